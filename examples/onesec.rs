@@ -39,6 +39,13 @@ fn main() {
     }
     times.sort_by(f64::total_cmp);
     let sim = last.unwrap();
-    println!("steps {} dte {:e}", sim.counters().steps, sim.outputs().dte);
+    let c = sim.counters();
+    println!(
+        "steps {} rejected {} rhs {} dte {:e}",
+        c.steps,
+        c.rejected,
+        c.rhs_evals,
+        sim.outputs().dte
+    );
     println!("{}", times[times.len() / 2]);
 }

@@ -142,7 +142,16 @@ pub struct Model {
     pub mesh_damping: f64,
     sin_alpha0: f64,
     cos_alpha0: f64,
-    inv_alpha0: f64,
+    /// ℓ0² = a0² − L0² and ℓ0: the line of action between the base-circle tangents at the
+    /// nominal centre distance, computed exactly as the hot path computes ℓ at a = a0, so
+    /// that α − α0 and b_t − b0 are exactly 0 there.
+    los0_squared: f64,
+    los0: f64,
+    /// Taylor coefficients of α − α0 in powers of ℓ − ℓ0 (see `dalpha_series`).
+    dalpha_coef: [f64; DALPHA_TERMS],
+    /// 1 / mass or inertia of (x_p, y_p, θ_p, x_g, y_g, θ_g): the right-hand side
+    /// multiplies (divisions sit on its critical path).
+    inv_mass: [f64; 6],
 }
 
 impl MeshKinematics {
@@ -199,12 +208,20 @@ impl Model {
             mesh_damping,
             sin_alpha0: alpha0.sin(),
             cos_alpha0: alpha0.cos(),
-            inv_alpha0: {
-                // inv α at a = a0 computed exactly as the hot path does, so that b_t = b0
-                // holds to the last bit whenever the centre distance is nominal.
-                let cos_a = (geom.l0 / geom.a0).min(1.0);
-                (1.0 - cos_a * cos_a).sqrt() / cos_a - cos_a.acos()
-            },
+            los0_squared: geom.a0 * geom.a0 - geom.l0 * geom.l0,
+            los0: (geom.a0 * geom.a0 - geom.l0 * geom.l0).max(0.0).sqrt(),
+            dalpha_coef: dalpha_series(
+                geom.l0,
+                (geom.a0 * geom.a0 - geom.l0 * geom.l0).max(0.0).sqrt(),
+            ),
+            inv_mass: [
+                1.0 / mass_p,
+                1.0 / mass_p,
+                1.0 / inertia_p,
+                1.0 / mass_g,
+                1.0 / mass_g,
+                1.0 / inertia_g,
+            ],
             geom,
         };
         if !(model.mesh_damping.is_finite() && model.mass_equivalent > 0.0) {
@@ -273,33 +290,46 @@ impl Model {
                 let big_x = g.a0 - dx;
                 let big_y = -dy;
                 let (vx, vy) = (-dvx, -dvy);
-                let a = (big_x * big_x + big_y * big_y).sqrt();
-                let a_rate = (big_x * vx + big_y * vy) / a;
-                // cos α = L0 / a; a < L0 would put the base circles through each other.
-                let cos_alpha = (g.l0 / a).min(1.0);
-                let alpha = cos_alpha.acos();
-                let sin_alpha = (1.0 - cos_alpha * cos_alpha).sqrt();
-                // inv α = tan α − α with tan α = sin α / cos α (no extra libm call on the hot path).
-                let inv_alpha = sin_alpha / cos_alpha - alpha;
-                let tv_backlash = self.params.backlash + g.l0 * (inv_alpha - self.inv_alpha0);
+                // Everything below follows from a² and the length of the line of action
+                // between the base-circle tangents, ℓ = √(a² − L0²) = a sin α, so that the
+                // chain from the state to the force has one square root and no inverse
+                // trigonometric call (the right-hand side is latency-bound: each stage of
+                // a step waits for the previous one; libm's acos alone was a quarter of
+                // the run time).
+                let a2 = big_x * big_x + big_y * big_y;
+                let inv_a2 = 1.0 / a2;
+                // a² − a0² without cancellation; ℓ² = (a0² − L0²) + (a² − a0²). ℓ = 0
+                // (clamped) if a < L0 would put the base circles through each other.
+                let da2 = dx * (dx - 2.0 * g.a0) + dy * dy;
+                let los = (self.los0_squared + da2).max(0.0).sqrt();
+                let a = a2.sqrt();
+                let sin_alpha = los / a;
+                // α = atan(ℓ / L0); α − α0 from its series in ℓ − ℓ0 (see `dalpha_series`).
+                let dlos = los - self.los0;
+                let dalpha = self.pressure_angle_change(dlos);
+                let alpha = g.alpha0 + dalpha;
+                // b_t − b0 = L0 (inv α − inv α0) = (ℓ − ℓ0) − L0 (α − α0), as L0 tan α = ℓ.
+                let tv_backlash = self.params.backlash + (dlos - g.l0 * dalpha);
+                let radial_rate = (big_x * vx + big_y * vy) * inv_a2; // ȧ / a
                 // b_t cannot be negative: clamp (and freeze its rate) if a huge approach
                 // of the centres would close the backlash entirely.
                 let (backlash, backlash_rate) = if tv_backlash > 0.0 {
-                    (tv_backlash, sin_alpha * a_rate) // = L0 tan²α α̇ exactly
+                    (tv_backlash, los * radial_rate) // ḃ_t = sin α ȧ = L0 tan²α α̇
                 } else {
                     (0.0, 0.0)
                 };
                 if self.params.backlash_model == BacklashModel::TimeVarying {
-                    // ψ = α − β without trigonometric calls: cos β = X/a, sin β = Y/a.
-                    let (cos_beta, sin_beta) = (big_x / a, big_y / a);
-                    let sp = sin_alpha * cos_beta - cos_alpha * sin_beta;
-                    let cp = cos_alpha * cos_beta + sin_alpha * sin_beta;
-                    let alpha_rate = if sin_alpha > 0.0 {
-                        cos_alpha * a_rate / (a * sin_alpha)
+                    // ψ = α − β without trigonometric calls: with cos α = L0/a,
+                    // sin α = ℓ/a, cos β = X/a, sin β = Y/a.
+                    let sp = (los * big_x - g.l0 * big_y) * inv_a2;
+                    let cp = (g.l0 * big_x + los * big_y) * inv_a2;
+                    // α̇ = L0 ℓ̇ / a² with ℓ̇ = a ȧ / ℓ.
+                    let alpha_rate = if los > 0.0 {
+                        g.l0 * radial_rate / los
                     } else {
                         0.0
                     };
-                    let beta_rate = (big_x * vy - big_y * vx) / (a * a);
+                    let beta_rate = (big_x * vy - big_y * vx) * inv_a2;
                     let psi_rate = alpha_rate - beta_rate;
                     MeshKinematics {
                         delta: dx * sp + dy * cp + torsion - ste,
@@ -400,12 +430,11 @@ impl Model {
         let q = self.generalized_forces(&kin, force);
         let mut d = [0.0; N_STATE];
         d[..6].copy_from_slice(&y[6..12]);
-        let m = [self.mass_p, self.mass_p, self.mass_g, self.mass_g];
         let mut bearing_power = 0.0;
         if !self.params.bearings_locked {
             for (j, &i) in [0usize, 1, 3, 4].iter().enumerate() {
                 let damping = self.bearing_c[j] * y[6 + i];
-                d[6 + i] = (q[i] - self.bearing_k[j] * y[i] - damping) / m[j];
+                d[6 + i] = (q[i] - self.bearing_k[j] * y[i] - damping) * self.inv_mass[i];
                 bearing_power += damping * y[6 + i];
             }
         } else {
@@ -413,8 +442,8 @@ impl Model {
                 d[i] = 0.0;
             }
         }
-        d[8] = (q[2] + seg.drive_torque) / self.inertia_p;
-        d[11] = (q[5] - seg.load_torque) / self.inertia_g;
+        d[8] = (q[2] + seg.drive_torque) * self.inv_mass[2];
+        d[11] = (q[5] - seg.load_torque) * self.inv_mass[5];
         d[12] = seg.drive_torque * y[8] - seg.load_torque * y[11];
         d[13] = bearing_power + self.mesh_damping * f1 * f1;
         (d, kin)
@@ -638,4 +667,132 @@ pub fn derived_quantities(params: &Params) -> Result<Vec<Quantity>, ParamError> 
         ));
     }
     Ok(q)
+}
+
+/// Terms kept of the series of α − α0 in ℓ − ℓ0.
+const DALPHA_TERMS: usize = 6;
+/// |ℓ − ℓ0| / a0 up to which the series is used (its radius of convergence is a0, so the
+/// first omitted term is then below 1e-18 of the sum). Beyond, libm's atan (a change of the
+/// centre distance by tens of microns or more: not reached with physical parameters).
+const DALPHA_SERIES_LIMIT: f64 = 1e-3;
+
+/// Taylor coefficients c₁…c_N of α(ℓ) − α0 = Σ c_k (ℓ − ℓ0)^k for α = atan(ℓ / L0):
+/// α′(ℓ) = L0 / (L0² + ℓ²) = L0 / (A + 2ℓ0 d + d²) with d = ℓ − ℓ0, A = L0² + ℓ0²; the series
+/// 1/(A + 2ℓ0 d + d²) = Σ r_n dⁿ follows from r_n = −(2ℓ0 r_{n−1} + r_{n−2}) / A, and
+/// c_k = L0 r_{k−1} / k. Hand-written: the pressure angle only ever moves by micro-radians,
+/// and a short polynomial is much cheaper on the critical path than acos or atan.
+fn dalpha_series(l0: f64, los0: f64) -> [f64; DALPHA_TERMS] {
+    let big_a = l0 * l0 + los0 * los0;
+    let mut r = [0.0; DALPHA_TERMS];
+    r[0] = 1.0 / big_a;
+    for n in 1..DALPHA_TERMS {
+        let r2 = if n >= 2 { r[n - 2] } else { 0.0 };
+        r[n] = -(2.0 * los0 * r[n - 1] + r2) / big_a;
+    }
+    let mut c = [0.0; DALPHA_TERMS];
+    for k in 1..=DALPHA_TERMS {
+        c[k - 1] = l0 * r[k - 1] / k as f64;
+    }
+    c
+}
+
+impl Model {
+    /// α − α0 for a change dlos = ℓ − ℓ0 of the line of action (exactly 0 for dlos = 0).
+    #[inline]
+    fn pressure_angle_change(&self, dlos: f64) -> f64 {
+        let g = &self.geom;
+        if dlos.abs() < DALPHA_SERIES_LIMIT * g.a0 {
+            // Estrin's scheme: three multiply-add levels instead of six (latency).
+            let c = &self.dalpha_coef;
+            let d2 = dlos * dlos;
+            let p01 = c[0] + c[1] * dlos;
+            let p23 = c[2] + c[3] * dlos;
+            let p45 = c[4] + c[5] * dlos;
+            dlos * (p01 + d2 * (p23 + d2 * p45))
+        } else {
+            // tan(α − α0) = L0 d / (L0² + ℓ ℓ0), free of cancellation.
+            (g.l0 * dlos / (g.l0 * g.l0 + (self.los0 + dlos) * self.los0)).atan()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pressure_angle_series_matches_libm_on_both_sides_of_its_limit() {
+        let model = Model::new(&Params::default()).unwrap();
+        let g = &model.geom;
+        for &d in &[
+            1e-12,
+            -3e-7,
+            2.5e-5,
+            -8e-5,
+            0.99e-3 * g.a0,
+            1.01e-3 * g.a0,
+            -2e-3,
+        ] {
+            let los = model.los0 + d;
+            // tan(α − α0) = L0 d / (L0² + ℓ ℓ0): no cancellation for small d.
+            let exact = (g.l0 * d / (g.l0 * g.l0 + los * model.los0)).atan();
+            let ours = model.pressure_angle_change(d);
+            assert!(
+                (ours - exact).abs() <= 1e-15 * exact.abs().max(1e-12),
+                "d = {d}: {ours} vs {exact}"
+            );
+        }
+        assert_eq!(model.pressure_angle_change(0.0), 0.0);
+    }
+
+    #[test]
+    fn time_varying_pressure_angle_and_backlash_follow_the_centre_distance() {
+        // Pull the gear 20 µm away along x: a = a0 + 20 µm exactly, so cos α = L0 / a and
+        // b_t − b0 = L0 (inv α − inv α0) can be checked against libm's acos and tan.
+        let params = Params {
+            backlash_model: BacklashModel::TimeVarying,
+            ..Params::default()
+        };
+        let model = Model::new(&params).unwrap();
+        let seg = Segment {
+            t0: 0.0,
+            phase0: 0.0,
+            zone_end: 0.5,
+            mesh_freq: 0.0,
+            speed: 0.0,
+            drive_torque: 0.0,
+            load_torque: 0.0,
+        };
+        let g = &model.geom;
+        let nominal = model.kinematics(0.0, &[0.0; N_STATE], &seg);
+        assert_eq!(
+            nominal.backlash, params.backlash,
+            "b_t = b0 exactly at a = a0"
+        );
+        assert_eq!(nominal.alpha, g.alpha0);
+        let mut y = [0.0; N_STATE];
+        y[3] = 20e-6;
+        let kin = model.kinematics(0.0, &y, &seg);
+        let a = g.a0 + 20e-6;
+        let alpha = (g.l0 / a).acos();
+        let inv = |x: f64| x.tan() - x;
+        let alpha0 = (g.l0 / g.a0).acos();
+        let backlash = params.backlash + g.l0 * (inv(alpha) - inv(alpha0));
+        assert!(
+            (kin.alpha - alpha).abs() < 1e-13,
+            "{} vs {alpha}",
+            kin.alpha
+        );
+        assert!(
+            (kin.backlash - backlash).abs() < 1e-15,
+            "{} vs {backlash}",
+            kin.backlash
+        );
+        assert!(
+            kin.backlash > params.backlash,
+            "pulling the centres apart opens the gap"
+        );
+        // The line of action turns with the centre line: ψ = α − β, here β = 0.
+        assert!((kin.psi() - alpha).abs() < 1e-13);
+    }
 }

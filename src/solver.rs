@@ -332,8 +332,12 @@ impl Integrator {
             }
             // Accepted: PI controller of Hairer's DOPRI5 (β = 0.04).
             if !fixed {
-                let beta = 0.04;
-                let fac = en.powf(0.2 - 0.75 * beta) * self.err_old.powf(-beta) / 0.9;
+                // In single precision: the factor is a heuristic clamped to [0.2, 10], and
+                // the two double-precision pows were 5 % of the run time.
+                let beta = 0.04f32;
+                let pi_factor =
+                    (en as f32).powf(0.2 - 0.75 * beta) * (self.err_old as f32).powf(-beta) / 0.9;
+                let fac = f64::from(pi_factor);
                 let fac = fac.clamp(1.0 / 10.0, 5.0);
                 self.err_old = en.max(1e-4);
                 self.h = if hits_zone_end {
