@@ -264,8 +264,10 @@ def simulate(model: Model, duration: float, method: str, rtol: float, atol_m: fl
     return dte, dict(steps=steps, nfev=nfev, switches=switches, contact_losses=losses)
 
 
-def write_toml(path: Path, p: dict):
-    text = "\n".join([
+def write_toml(path: Path, p: dict, tolerances: tuple | None = None):
+    """The parameters for the Rust side; `tolerances` = (rel_tol, abs_tol) or the defaults."""
+    extra = [] if tolerances is None else [f"rel_tol = {tolerances[0]!r}", f"abs_tol = {tolerances[1]!r}"]
+    text = "\n".join(extra + [
         'stiffness_model = "rectangular"',
         f"mesh_stiffness_single = {p['mesh_stiffness_single']!r}",
         f"mesh_stiffness_double = {p['mesh_stiffness_double']!r}",
@@ -319,6 +321,34 @@ def sweep_ratio(model_params: dict, cli: Path, rpms: list, periods: int) -> None
           f"command) {wall_rust:.2f} s: speed ratio {wall_scipy / wall_rust:.0f}x")
 
 
+def equal_accuracy(args, p: dict, grid, ref, bound: float, scipy_rtol: float, scipy_wall: float) -> None:
+    """The issue's comparison: each integrator at the loosest tolerance of a comparable grid
+    (factors 2-2.5 apart) whose DTE stays within 1e-3 b0 of the common DOP853 reference."""
+    chosen = None
+    print(f"\naccuracy of the Rust core over {args.check_window} s (rel_tol = 1000 abs_tol):")
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for abs_tol in sorted(args.rust_abs_tol, reverse=True):
+            params = tmp / f"params_{abs_tol:g}.toml"
+            write_toml(params, p, (1e3 * abs_tol, abs_tol))
+            run_cli(args.cli, params, args.check_window, float(grid[1] - grid[0]), tmp / "check.csv")
+            _, dte = read_cli_dte(tmp / "check.csv")
+            n = min(len(dte), len(grid))
+            err = float(np.max(np.abs(dte[:n] - ref[:n])))
+            ok = err <= bound
+            print(f"  abs_tol {abs_tol:.0e} m: max |DTE - ref| = {err:.2e} m ({err / p['backlash']:.1e} b0) "
+                  f"-> {'ok' if ok else 'too inaccurate'}")
+            if ok and chosen is None:
+                chosen = (abs_tol, time_core(args.core_timer, params, args.duration))
+    if chosen is None:
+        print("  no Rust tolerance met the bound")
+        return
+    abs_tol, wall = chosen
+    print(f"equal accuracy (each at its loosest passing tolerance): scipy RK45 rtol {scipy_rtol:.0e} "
+          f"{scipy_wall:.2f} s, Rust core abs_tol {abs_tol:.0e} m {wall * 1e3:.1f} ms: "
+          f"speed ratio {scipy_wall / wall:.0f}x")
+
+
 def read_cli_dte(path: Path):
     data = np.genfromtxt(path, delimiter=",", names=True)
     return data["time"], data["dte"]
@@ -328,7 +358,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=1.0, help="simulated time of the cost run [s]")
     ap.add_argument("--check-window", type=float, default=0.05, help="accuracy window [s]")
-    ap.add_argument("--rtol", type=float, nargs="+", default=[1e-3, 1e-4, 1e-5, 1e-6, 1e-7])
+    ap.add_argument("--rtol", type=float, nargs="+", default=[1e-3, 5e-4, 2e-4, 1e-4, 1e-5, 1e-6, 1e-7],
+                    help="RK45 relative tolerances tried (loosest passing one is timed)")
+    ap.add_argument("--rust-abs-tol", type=float, nargs="+", default=[1e-7, 5e-8, 2e-8, 1e-8, 1e-9],
+                    help="Rust abs_tol values tried, each with rel_tol = 1000 abs_tol (the default pairing)")
     ap.add_argument("--atol-scale", type=float, default=1e-5,
                     help="absolute tolerance = rtol x this length [m] (vibration scale)")
     ap.add_argument("--speed", type=float, default=PARAMS["speed_rpm"], help="pinion speed [rpm]")
@@ -410,6 +443,8 @@ def main() -> int:
         else:
             print(f"  (build {args.core_timer} with `cargo build --release --example onesec` "
                   "for the core-alone ratio)")
+        if wall_core is not None:
+            equal_accuracy(args, p, grid, ref, bound, chosen, walls[0])
         if args.sweep:
             sweep_ratio(p, args.cli, args.sweep, args.sweep_periods)
     else:
