@@ -332,8 +332,8 @@ impl Integrator {
             }
             // Accepted: PI controller of Hairer's DOPRI5 (β = 0.04).
             if !fixed {
-                // In single precision: the factor is a heuristic clamped to [0.2, 10], and
-                // the two double-precision pows were 5 % of the run time.
+                // In single precision: the factor is a heuristic (the step may change by
+                // 0.2–10×), and the two double-precision pows were 5 % of the run time.
                 let beta = 0.04f32;
                 let pi_factor =
                     (en as f32).powf(0.2 - 0.75 * beta) * (self.err_old as f32).powf(-beta) / 0.9;
