@@ -280,10 +280,13 @@ def distinct_points(values: list[float], tol: float) -> int:
 
 
 def sequence_period(x: list[float], tol: float, max_period: int = 16) -> int | None:
+    """The smallest n <= max_period for which every residue class x[r], x[r+n], ... spans at
+    most `tol` (the rule of `gearpair bifurcation`, src/analysis/cluster.rs): comparing whole
+    classes, not neighbours, so a slow drift is not taken for a periodic orbit."""
     if any(not math.isfinite(v) for v in x):
         return None
     for n in range(1, max_period + 1):
-        if len(x) >= 2 * n and all(abs(x[k + n] - x[k]) <= tol for k in range(len(x) - n)):
+        if len(x) >= 2 * n and all(max(x[r::n]) - min(x[r::n]) <= tol for r in range(n)):
             return n
     return None
 

@@ -150,3 +150,18 @@ def test_bad_options_are_named(fmu, tmp_path):
                        (["--speeds", "0"], "--speeds")):
         p = sweep(args, fmu, tmp_path / "x.csv")
         assert p.returncode != 0 and word in p.stderr, (args, p.stderr)
+
+
+def test_period_rule_compares_whole_residue_classes():
+    sys.path.insert(0, str(TOOL.parent))
+    try:
+        import dask_sweep
+    finally:
+        sys.path.pop(0)
+    tol = 1e-3
+    assert dask_sweep.sequence_period([1.0, 2.0] * 10, tol) == 2
+    assert dask_sweep.sequence_period([5.0] * 12, tol) == 1
+    # A drift of 0.6 tol per period passes a neighbour test but is not periodic.
+    drift = [0.6 * tol * k for k in range(40)]
+    assert dask_sweep.sequence_period(drift, tol) is None
+    assert dask_sweep.sequence_period([1.0, float("nan")] * 4, tol) is None
