@@ -59,7 +59,8 @@ const ZONE_SLIVER: f64 = 1e-12;
 
 /// Points per step at which the switch functions are sampled (the last is the step end).
 /// Steps are at most ~⅓ of the shortest natural period, so two samples catch any excursion
-/// that lasts longer than about a sixth of that period.
+/// that lasts longer than about a sixth of that period by sign; shorter, grazing ones are
+/// caught by the Hermite check on the values and rates at the samples (`hermite_dip`).
 const SWITCH_SAMPLES: usize = 2;
 
 /// Tolerances and step limits, resolved from the parameters.
@@ -145,9 +146,42 @@ pub struct Integrator {
     pub last_switch: Option<SwitchEvent>,
     /// Every located switch, when recording is on (diagnostics; not part of the state).
     pub switch_log: Option<Vec<SwitchEvent>>,
-    /// (δ − b_t, δ + b_t) at `t` when the last step ended there normally: a cache that saves
-    /// one kinematics evaluation per step (None after a restart or an event).
-    pub start_switch_values: Option<(f64, f64)>,
+    /// The switch functions and their rates at `t` when the last step ended there normally:
+    /// a cache that saves one kinematics evaluation per step (None after a restart or an
+    /// event).
+    pub start_switch_values: Option<SwitchValues>,
+}
+
+/// The two switch functions g = (δ − b_t, δ + b_t) and their time derivatives at one
+/// instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwitchValues {
+    pub g: (f64, f64),
+    pub rate: (f64, f64),
+}
+
+impl SwitchValues {
+    pub fn of(kin: &MeshKinematics) -> SwitchValues {
+        SwitchValues {
+            g: Model::switch_functions(kin),
+            rate: (
+                kin.delta_rate - kin.backlash_rate,
+                kin.delta_rate + kin.backlash_rate,
+            ),
+        }
+    }
+
+    /// The functions watched in mode `contact` and their rates, signed so that g > 0 means
+    /// "still in the mode" (∞ and rate 0 for a slot that mode does not watch).
+    fn watched(&self, contact: Contact) -> ([f64; 2], [f64; 2]) {
+        let (gd, gb) = self.g;
+        let (rd, rb) = self.rate;
+        match contact {
+            Contact::Drive => ([gd, f64::INFINITY], [rd, 0.0]),
+            Contact::Back => ([-gb, f64::INFINITY], [-rb, 0.0]),
+            Contact::Separated => ([-gd, gb], [-rd, rb]),
+        }
+    }
 }
 
 /// Why a step could not be taken.
@@ -258,16 +292,13 @@ impl Integrator {
         // The switch functions at the step start; if the state already lies outside the
         // current mode (a switch that rounding put exactly on the boundary, or one the
         // sampling missed), switch now, without a step.
-        let g_start = self.start_switch_values.unwrap_or_else(|| {
-            Model::switch_functions(&model.kinematics(self.t, &self.y, &self.seg))
-        });
-        if from_kin_pair(self.contact, g_start)
-            .iter()
-            .any(|&g| g < 0.0)
-        {
-            let to = if g_start.0 > 0.0 {
+        let start = self
+            .start_switch_values
+            .unwrap_or_else(|| SwitchValues::of(&model.kinematics(self.t, &self.y, &self.seg)));
+        if start.watched(self.contact).0.iter().any(|&g| g < 0.0) {
+            let to = if start.g.0 > 0.0 {
                 Contact::Drive
-            } else if g_start.1 < 0.0 {
+            } else if start.g.1 < 0.0 {
                 Contact::Back
             } else {
                 Contact::Separated
@@ -367,7 +398,7 @@ impl Integrator {
                 counters: self.counters,
             };
             self.counters.steps += 1;
-            match self.locate_switch(model, opts, &dense, t1, g_start, &kin_end) {
+            match self.locate_switch(model, opts, &dense, t1, start, &kin_end) {
                 Some((t_switch, new_contact)) => {
                     let y_switch = dense.eval(t_switch);
                     let mut dense = dense;
@@ -380,7 +411,7 @@ impl Integrator {
                     self.dense = Some(dense);
                     self.t = t1;
                     self.y = y1;
-                    self.start_switch_values = Some(Model::switch_functions(&kin_end));
+                    self.start_switch_values = Some(SwitchValues::of(&kin_end));
                     if hits_zone_end {
                         self.next_zone(model);
                     } else {
@@ -415,23 +446,31 @@ impl Integrator {
     }
 
     /// Looks for the first contact switch in (t0, t1] of the step: samples the switch
-    /// functions at `SWITCH_SAMPLES` points of the dense output, then refines the first sign change
-    /// by the Illinois method to `event_tol`. Returns the time just past the switch (the
-    /// right end of the final bracket, where the new mode is already true) and the new mode.
+    /// functions at `SWITCH_SAMPLES` points of the dense output, and between two samples
+    /// where a function stays positive, checks the cubic Hermite interpolant of its values
+    /// and rates for a dip (a grazing separation shorter than the sample spacing, which the
+    /// signs alone miss); then refines the first sign change by the Illinois method to
+    /// `event_tol`. Returns the time just past the switch (the right end of the final
+    /// bracket, where the new mode is already true) and the new mode.
     fn locate_switch(
         &mut self,
         model: &Model,
         opts: &SolverOptions,
         dense: &Dense,
         t1: f64,
-        g_start: (f64, f64),
+        start: SwitchValues,
         kin_end: &MeshKinematics,
     ) -> Option<(f64, Contact)> {
         let seg = &dense.seg;
         let contact = dense.contact;
         // g > 0 means "still in the current mode" for each watched function.
-        let from_kin = |kin: &MeshKinematics| from_kin_pair(contact, Model::switch_functions(kin));
-        let watch = |y: &State, t: f64| from_kin(&model.kinematics(t, y, seg));
+        // (Used for the refinement only: the samples below call the kinematics directly,
+        // which keeps them inlined into the step.)
+        let watch = |t: f64, which: usize| {
+            SwitchValues::of(&model.kinematics(t, &dense.eval(t), seg))
+                .watched(contact)
+                .0[which]
+        };
         let target = |which: usize| match (contact, which) {
             (Contact::Drive, _) | (Contact::Back, _) => Contact::Separated,
             (Contact::Separated, 0) => Contact::Drive,
@@ -441,32 +480,44 @@ impl Integrator {
         let h = t1 - t0;
         let mut t_prev = t0;
         // The step start is the previous step's end unless the integrator restarted there.
-        let mut g_prev = from_kin_pair(contact, g_start);
+        let (mut g_prev, mut r_prev) = start.watched(contact);
         for k in 1..=SWITCH_SAMPLES {
             let tk = if k == SWITCH_SAMPLES {
                 t1
             } else {
                 t0 + h * k as f64 / SWITCH_SAMPLES as f64
             };
-            let gk = if k == SWITCH_SAMPLES {
-                from_kin(kin_end)
+            let (gk, rk) = if k == SWITCH_SAMPLES {
+                SwitchValues::of(kin_end).watched(contact)
             } else {
-                watch(&dense.eval(tk), tk)
+                SwitchValues::of(&model.kinematics(tk, &dense.eval(tk), seg)).watched(contact)
             };
             // Earliest crossing among the watched functions in (t_prev, tk].
             let mut best: Option<(f64, usize)> = None;
             for which in 0..2 {
-                // From inside (g ≥ 0, a start exactly on the boundary included) to outside.
-                if gk[which] <= 0.0
-                    && g_prev[which] >= 0.0
-                    && !(gk[which] == 0.0 && g_prev[which] == 0.0)
-                {
+                let (ga, gb) = (g_prev[which], gk[which]);
+                // A bracket: from inside (g ≥ 0, a start exactly on the boundary included)
+                // to outside; or a dip of the interpolant below zero between two positive
+                // samples, confirmed on the dense output.
+                let bracket = if gb <= 0.0 && ga >= 0.0 && !(gb == 0.0 && ga == 0.0) {
+                    Some((tk, gb))
+                } else if ga > 0.0 && gb > 0.0 && ga.is_finite() && gb.is_finite() {
+                    let dt = tk - t_prev;
+                    hermite_dip(ga, r_prev[which] * dt, gb, rk[which] * dt).and_then(|theta| {
+                        let tm = t_prev + theta * dt;
+                        let gm = watch(tm, which);
+                        (gm <= 0.0).then_some((tm, gm))
+                    })
+                } else {
+                    None
+                };
+                if let Some((t_out, g_out)) = bracket {
                     let tb = refine(
-                        |t| watch(&dense.eval(t), t)[which],
+                        |t| watch(t, which),
                         t_prev,
-                        g_prev[which],
-                        tk,
-                        gk[which],
+                        ga,
+                        t_out,
+                        g_out,
                         opts.event_tol,
                     );
                     if best.is_none_or(|(tb_best, _)| tb < tb_best) {
@@ -479,18 +530,64 @@ impl Integrator {
             }
             t_prev = tk;
             g_prev = gk;
+            r_prev = rk;
         }
         None
     }
 }
 
-/// The watched switch functions of `contact` from the pair (δ − b_t, δ + b_t).
-fn from_kin_pair(contact: Contact, (g_drive, g_back): (f64, f64)) -> [f64; 2] {
-    match contact {
-        Contact::Drive => [g_drive, f64::INFINITY],
-        Contact::Back => [-g_back, f64::INFINITY],
-        Contact::Separated => [-g_drive, g_back],
+/// The position θ ∈ (0, 1) of an interior minimum of the cubic Hermite interpolant with
+/// values p0, p1 and scaled slopes m0, m1 (= rate × interval) at θ = 0, 1, when that minimum
+/// comes below a quarter of the smaller end value (so that the true function is worth
+/// evaluating there); None otherwise. Both end values are positive.
+#[inline(always)]
+fn hermite_dip(p0: f64, m0: f64, p1: f64, m1: f64) -> Option<f64> {
+    // The cubic lies within the hull of its Bernstein control points p0, p0 + m0/3,
+    // p1 − m1/3, p1: when those stay above the threshold there is nothing to look for (the
+    // common case, a few operations inlined into the step).
+    let threshold = 0.25 * p0.min(p1);
+    if (p0 + m0 * (1.0 / 3.0)).min(p1 - m1 * (1.0 / 3.0)) >= threshold {
+        return None;
     }
+    hermite_minimum(p0, m0, p1, m1, threshold)
+}
+
+/// The interior minimum of the Hermite cubic if it lies below `threshold` (see
+/// `hermite_dip`).
+#[cold]
+#[inline(never)]
+fn hermite_minimum(p0: f64, m0: f64, p1: f64, m1: f64, threshold: f64) -> Option<f64> {
+    // p′(θ) = a θ² + b θ + c.
+    let a = 6.0 * (p0 - p1) + 3.0 * (m0 + m1);
+    let b = -6.0 * (p0 - p1) - 4.0 * m0 - 2.0 * m1;
+    let c = m0;
+    let value = |t: f64| {
+        let (t2, t3) = (t * t, t * t * t);
+        (2.0 * t3 - 3.0 * t2 + 1.0) * p0
+            + (t3 - 2.0 * t2 + t) * m0
+            + (-2.0 * t3 + 3.0 * t2) * p1
+            + (t3 - t2) * m1
+    };
+    let mut roots = [f64::NAN; 2];
+    if a.abs() <= 1e-12 * (b.abs() + c.abs()) {
+        if b != 0.0 {
+            roots[0] = -c / b;
+        }
+    } else {
+        let disc = b * b - 4.0 * a * c;
+        if disc >= 0.0 {
+            // Numerically stable pair of roots.
+            let q = -0.5 * (b + b.signum() * disc.sqrt());
+            roots = [q / a, if q != 0.0 { c / q } else { f64::NAN }];
+        }
+    }
+    roots
+        .into_iter()
+        .filter(|&t| t > 0.0 && t < 1.0 && 2.0 * a * t + b > 0.0)
+        .map(|t| (t, value(t)))
+        .filter(|&(_, v)| v < threshold)
+        .min_by(|x, y| x.1.total_cmp(&y.1))
+        .map(|(t, _)| t)
 }
 
 /// Illinois (modified regula falsi) on a bracket with g(ta) > 0 ≥ g(tb): returns the right
@@ -536,6 +633,23 @@ fn refine(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn hermite_dip_finds_the_minimum_of_a_cubic_between_positive_ends() {
+        // g(θ) = 1 − 6θ + 6θ² + ... : take g(θ) = (θ − 0.4)² − 0.05 + 0.2 θ³, positive at
+        // both ends and negative near θ = 0.4; its Hermite data reproduce it exactly.
+        let g = |t: f64| (t - 0.4) * (t - 0.4) - 0.05 + 0.2 * t * t * t;
+        let dg = |t: f64| 2.0 * (t - 0.4) + 0.6 * t * t;
+        let theta = hermite_dip(g(0.0), dg(0.0), g(1.0), dg(1.0)).expect("a dip");
+        assert!(dg(theta).abs() < 1e-12, "θ = {theta} is the minimum");
+        assert!(g(theta) < 0.0);
+        // Monotone data, or a shallow dip that stays well above zero: nothing to check.
+        assert_eq!(hermite_dip(1.0, 0.5, 2.0, 0.5), None);
+        assert_eq!(hermite_dip(1.0, -0.1, 1.0, 0.1), None);
+        // Falling at the start but rising at the end only a little: the minimum may lie
+        // below a quarter of the ends, so it is reported.
+        assert!(hermite_dip(1.0, -4.0, 1.0, 4.0).is_some());
+    }
 
     #[test]
     fn illinois_finds_the_root_of_a_cubic_to_tolerance() {

@@ -531,3 +531,44 @@ fn a_restart_within_rounding_of_a_zone_end_does_not_panic() {
     sim.advance_to(0.0005).unwrap();
     assert!(sim.outputs().mesh_force.is_finite());
 }
+
+#[test]
+fn grazing_separations_between_the_switch_samples_are_found() {
+    // At 4463.44 rpm with time-varying backlash the steady orbit grazes: once per mesh
+    // period δ − b_t dips a few nm below zero for less than the spacing of the switch
+    // samples. The signs of the samples alone missed two dips in three (0.33 losses per
+    // period, and the contact state disagreed with δ by up to 3 nm at 67 of 10,000 output
+    // points); a run 1000× tighter finds exactly one loss per period.
+    let p = Params {
+        speed_rpm: 4463.439065108514,
+        backlash_model: BacklashModel::TimeVarying,
+        ..Params::default()
+    };
+    let abs_tol = p.abs_tol;
+    let mesh_period = 60.0 / (p.speed_rpm * p.teeth_pinion as f64);
+    let mut sim = Simulator::new(p).unwrap();
+    sim.advance_to(300.0 * mesh_period).unwrap();
+    let losses0 = sim.outputs().contact_losses;
+    let t_rec = sim.time();
+    let (periods, per_period) = (100, 100);
+    let mut mismatches = 0;
+    for i in 1..=periods * per_period {
+        sim.advance_to(t_rec + i as f64 * mesh_period / per_period as f64)
+            .unwrap();
+        let o = sim.outputs();
+        let violation = match o.contact {
+            Contact::Drive => o.backlash - o.dte,
+            Contact::Back => o.dte + o.backlash,
+            Contact::Separated => o.dte.abs() - o.backlash,
+        };
+        if violation > abs_tol {
+            mismatches += 1;
+        }
+    }
+    let losses = (sim.outputs().contact_losses - losses0) as f64 / periods as f64;
+    assert_eq!(mismatches, 0, "contact state disagrees with δ and b_t");
+    assert!(
+        (0.9..=1.25).contains(&losses),
+        "{losses} contact losses per period (1 in a run 1000× tighter)"
+    );
+}
