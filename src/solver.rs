@@ -636,8 +636,8 @@ mod tests {
 
     #[test]
     fn hermite_dip_finds_the_minimum_of_a_cubic_between_positive_ends() {
-        // g(θ) = 1 − 6θ + 6θ² + ... : take g(θ) = (θ − 0.4)² − 0.05 + 0.2 θ³, positive at
-        // both ends and negative near θ = 0.4; its Hermite data reproduce it exactly.
+        // g(θ) = (θ − 0.4)² − 0.05 + 0.2 θ³: positive at both ends, negative near θ = 0.4;
+        // a cubic, so its Hermite data reproduce it exactly.
         let g = |t: f64| (t - 0.4) * (t - 0.4) - 0.05 + 0.2 * t * t * t;
         let dg = |t: f64| 2.0 * (t - 0.4) + 0.6 * t * t;
         let theta = hermite_dip(g(0.0), dg(0.0), g(1.0), dg(1.0)).expect("a dip");
@@ -646,8 +646,8 @@ mod tests {
         // Monotone data, or a shallow dip that stays well above zero: nothing to check.
         assert_eq!(hermite_dip(1.0, 0.5, 2.0, 0.5), None);
         assert_eq!(hermite_dip(1.0, -0.1, 1.0, 0.1), None);
-        // Falling at the start but rising at the end only a little: the minimum may lie
-        // below a quarter of the ends, so it is reported.
+        // Falling steeply at the start and rising steeply at the end: the cubic dips far
+        // below a quarter of the end values, so the minimum is reported.
         assert!(hermite_dip(1.0, -4.0, 1.0, 4.0).is_some());
     }
 
