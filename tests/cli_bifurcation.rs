@@ -1,18 +1,10 @@
 //! `gearpair bifurcation` end to end: file schemas, thread independence, errors.
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn gearpair(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gearpair"))
-        .args(args)
-        .output()
-        .expect("the gearpair binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8(o.stderr.clone()).unwrap()
-}
+mod cli_common;
+use cli_common::{gearpair, stderr};
 
 /// A short sweep across the 4000 rpm region, where the teeth separate.
 fn short_sweep(dir: &Path, name: &str, extra: &[&str]) -> Output {

@@ -1,21 +1,7 @@
 //! `gearpair params` end to end: the built binary, its text and JSON output, its errors.
 
-use std::process::{Command, Output};
-
-fn gearpair(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gearpair"))
-        .args(args)
-        .output()
-        .expect("the gearpair binary runs")
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8(o.stdout.clone()).unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8(o.stderr.clone()).unwrap()
-}
+mod cli_common;
+use cli_common::{gearpair, stderr, stdout};
 
 fn json(args: &[&str]) -> serde_json::Value {
     let o = gearpair(args);

@@ -1,18 +1,9 @@
 //! `gearpair simulate` end to end: the built binary, its CSV, its PNG, its errors.
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn gearpair(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gearpair"))
-        .args(args)
-        .output()
-        .expect("the gearpair binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8(o.stderr.clone()).unwrap()
-}
+mod cli_common;
+use cli_common::{gearpair, stderr};
 
 struct Csv {
     header: Vec<String>,
