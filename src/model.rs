@@ -195,6 +195,8 @@ impl Model {
         let mesh_damping =
             2.0 * params.mesh_damping_ratio * (stiffness.mean() * mass_equivalent).sqrt();
         let alpha0 = geom.alpha0;
+        let los0_squared = geom.a0 * geom.a0 - geom.l0 * geom.l0;
+        let los0 = los0_squared.max(0.0).sqrt();
         let model = Model {
             params: params.clone(),
             stiffness,
@@ -208,12 +210,9 @@ impl Model {
             mesh_damping,
             sin_alpha0: alpha0.sin(),
             cos_alpha0: alpha0.cos(),
-            los0_squared: geom.a0 * geom.a0 - geom.l0 * geom.l0,
-            los0: (geom.a0 * geom.a0 - geom.l0 * geom.l0).max(0.0).sqrt(),
-            dalpha_coef: dalpha_series(
-                geom.l0,
-                (geom.a0 * geom.a0 - geom.l0 * geom.l0).max(0.0).sqrt(),
-            ),
+            los0_squared,
+            los0,
+            dalpha_coef: dalpha_series(geom.l0, los0),
             inv_mass: [
                 1.0 / mass_p,
                 1.0 / mass_p,

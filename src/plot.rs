@@ -419,24 +419,14 @@ pub fn scatter_figure_rgb(fig: &ScatterFigure, size: (u32, u32)) -> Result<Vec<u
         };
         let cols = top.split_evenly((1, fig.panels.len()));
         for (area, panel) in cols.iter().zip(&fig.panels) {
-            let mut chart = ChartBuilder::on(area)
-                .caption(&panel.title, (FONT, 20))
-                .margin(10)
-                .x_label_area_size(45)
-                .y_label_area_size(70)
-                .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
-                .map_err(draw_err)?;
-            chart
-                .configure_mesh()
-                .x_label_formatter(&tick_label)
-                .x_desc(&fig.x_label)
-                .y_desc(&fig.y_label)
-                .label_style((FONT, 14))
-                .axis_desc_style((FONT, 16))
-                .light_line_style(BLACK.mix(0.05))
-                .bold_line_style(BLACK.mix(0.12))
-                .draw()
-                .map_err(draw_err)?;
+            let chart = diagram_chart(
+                area,
+                (&panel.title, 20),
+                &fig.x_label,
+                &fig.y_label,
+                x_range,
+                y_range,
+            )?;
             let (px, py) = chart.plotting_area().get_pixel_range();
             maps.push(PixelMap {
                 x: x_range,
@@ -490,6 +480,40 @@ fn tick_label(v: &f64) -> String {
     }
 }
 
+/// A panel of the bifurcation figure (a diagram or a panel underneath it): caption of the
+/// given size, axes, grid and labels in the figure's one style.
+fn diagram_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    (title, title_size): (&str, u32),
+    x_desc: &str,
+    y_desc: &str,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+) -> Result<ChartContext<'a, DB, Linear2d>, PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, (FONT, title_size))
+        .margin(10)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_label_formatter(&tick_label)
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style((FONT, 14))
+        .axis_desc_style((FONT, 16))
+        .light_line_style(BLACK.mix(0.05))
+        .bold_line_style(BLACK.mix(0.12))
+        .draw()
+        .map_err(draw_err)?;
+    Ok(chart)
+}
+
 fn draw_extra<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     extra: &ExtraPanel,
@@ -509,24 +533,14 @@ where
         0.08,
     )
     .unwrap_or((-1.0, 1.0));
-    let mut chart = ChartBuilder::on(area)
-        .caption(&extra.title, (FONT, 18))
-        .margin(10)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
-        .map_err(draw_err)?;
-    chart
-        .configure_mesh()
-        .x_label_formatter(&tick_label)
-        .x_desc(x_label)
-        .y_desc(&extra.y_label)
-        .label_style((FONT, 14))
-        .axis_desc_style((FONT, 16))
-        .light_line_style(BLACK.mix(0.05))
-        .bold_line_style(BLACK.mix(0.12))
-        .draw()
-        .map_err(draw_err)?;
+    let mut chart = diagram_chart(
+        area,
+        (&extra.title, 18),
+        x_label,
+        &extra.y_label,
+        x_range,
+        y_range,
+    )?;
     if extra.zero_line {
         chart
             .draw_series(LineSeries::new(

@@ -24,8 +24,19 @@ fn api() -> &'static Api {
     API.get_or_init(|| Api::load(&cdylib_path()))
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum F {
+/// The enum of the 33 functions under test and the list of all of them, from one list of
+/// names.
+macro_rules! functions {
+    ($($name:ident),* $(,)?) => {
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        enum F {
+            $($name),*
+        }
+        const FUNCTIONS: &[F] = &[$(F::$name),*];
+    };
+}
+
+functions![
     GetTypesPlatform,
     GetVersion,
     SetDebugLogging,
@@ -59,46 +70,7 @@ enum F {
     GetIntegerStatus,
     GetBooleanStatus,
     GetStringStatus,
-}
-
-const FUNCTIONS: [F; 33] = {
-    use F::*;
-    [
-        GetTypesPlatform,
-        GetVersion,
-        SetDebugLogging,
-        FreeInstance,
-        SetupExperiment,
-        EnterInitializationMode,
-        ExitInitializationMode,
-        Terminate,
-        Reset,
-        GetReal,
-        GetInteger,
-        GetBoolean,
-        GetString,
-        SetReal,
-        SetInteger,
-        SetBoolean,
-        SetString,
-        GetFMUstate,
-        SetFMUstate,
-        FreeFMUstate,
-        SerializedFMUstateSize,
-        SerializeFMUstate,
-        DeSerializeFMUstate,
-        GetDirectionalDerivative,
-        SetRealInputDerivatives,
-        GetRealOutputDerivatives,
-        DoStep,
-        CancelStep,
-        GetStatus,
-        GetRealStatus,
-        GetIntegerStatus,
-        GetBooleanStatus,
-        GetStringStatus,
-    ]
-};
+];
 
 /// States in which the standard allows `f` (the FMU never enters StepInProgress,
 /// StepCanceled or Fatal, so they are left out of the table).
@@ -359,7 +331,7 @@ fn every_function_in_every_state() {
     let mut cells = 0;
     let mut illegal = 0;
     for &st in &ALL_STATES {
-        for &f in &FUNCTIONS {
+        for &f in FUNCTIONS {
             if f == F::FreeInstance {
                 continue;
             }
