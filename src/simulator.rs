@@ -184,6 +184,9 @@ impl Simulator {
             rel_tol: params.rel_tol,
             abs_tol,
             max_step,
+            // |hλ| ≈ 0.6 for the stiffest mode: Dormand–Prince's relative error on it is
+            // then ≈ 3e-5 per step.
+            jump_step: max_step.min(0.1 / f_high),
             fixed_step: params.fixed_step,
             event_tol: params.event_tol,
         };

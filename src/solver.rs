@@ -70,6 +70,8 @@ pub struct SolverOptions {
     /// Absolute tolerance per controlled component.
     pub abs_tol: [f64; N_CONTROLLED],
     pub max_step: f64,
+    /// Longest first step after a jump of the mesh stiffness (see `Integrator::step`).
+    pub jump_step: f64,
     /// > 0: every step has this length (except where an event or zone end cuts it).
     pub fixed_step: f64,
     pub event_tol: f64,
@@ -372,7 +374,18 @@ impl Integrator {
                 let fac = fac.clamp(1.0 / 10.0, 5.0);
                 self.err_old = en.max(1e-4);
                 self.h = if hits_zone_end {
-                    self.h.max(h / fac)
+                    // A step cut short by the zone end says nothing about the next zone:
+                    // keep the longer proposal. But where the stiffness jumps, the jump
+                    // excites the stiff mesh mode, which the error estimate of a step near
+                    // the cap (|hλ| ≈ 2) misjudges; starting the new zone with a short step
+                    // resolves that transient (2.4× smaller DTE error at loose tolerances for
+                    // the same number of steps, see docs/model.md §8).
+                    let next = self.h.max(h / fac);
+                    if model.stiffness.switch_phases().is_empty() {
+                        next
+                    } else {
+                        next.min(opts.jump_step)
+                    }
                 } else {
                     h / fac
                 };

@@ -572,3 +572,43 @@ fn grazing_separations_between_the_switch_samples_are_found() {
         "{losses} contact losses per period (1 in a run 1000× tighter)"
     );
 }
+
+#[test]
+fn loose_tolerances_resolve_the_transient_of_a_stiffness_jump() {
+    // Each jump of the mesh stiffness rings the stiff, heavily damped mesh mode. At loose
+    // tolerances the steps sit at the cap (|hλ| ≈ 2.2), where the embedded error estimate
+    // misjudges that transient; the first step of a zone after a jump is kept short so the
+    // DTE stays within the tolerance. Default model (potential-energy stiffness, jumps at
+    // both zone ends), time-varying backlash, 1500 rpm, teeth in contact throughout.
+    let base = Params {
+        backlash_model: BacklashModel::TimeVarying,
+        ..Params::default()
+    };
+    let abs_tol = 1e-7;
+    let sample = |rel_tol: f64, abs_tol: f64| {
+        let mut sim = Simulator::new(Params {
+            rel_tol,
+            abs_tol,
+            ..base.clone()
+        })
+        .unwrap();
+        (1..=400)
+            .map(|i| {
+                sim.advance_to(i as f64 * 1e-4).unwrap();
+                sim.outputs().dte
+            })
+            .collect::<Vec<f64>>()
+    };
+    let loose = sample(1e3 * abs_tol, abs_tol);
+    let tight = sample(1.0 * abs_tol, 1e-3 * abs_tol);
+    let err = loose
+        .iter()
+        .zip(&tight)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    // Without the short first step the error was 7.8e-8 m here (0.78 abs_tol).
+    assert!(
+        err < 0.5 * abs_tol,
+        "max DTE error {err:e} m at abs_tol {abs_tol:e} m"
+    );
+}
