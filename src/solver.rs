@@ -57,12 +57,6 @@ const D7: f64 = 69997945.0 / 29380423.0;
 /// would act for less than 1e-12 of the current time).
 const ZONE_SLIVER: f64 = 1e-12;
 
-/// Points per step at which the switch functions are sampled (the last is the step end).
-/// Steps are at most ~⅓ of the shortest natural period, so two samples catch any excursion
-/// that lasts longer than about a sixth of that period by sign; shorter, grazing ones are
-/// caught by the Hermite check on the values and rates at the samples (`hermite_dip`).
-const SWITCH_SAMPLES: usize = 2;
-
 /// Tolerances and step limits, resolved from the parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolverOptions {
@@ -458,13 +452,19 @@ impl Integrator {
         self.counters.rhs_evals += 1;
     }
 
-    /// Looks for the first contact switch in (t0, t1] of the step: samples the switch
-    /// functions at `SWITCH_SAMPLES` points of the dense output, and between two samples
-    /// where a function stays positive, checks the cubic Hermite interpolant of its values
-    /// and rates for a dip (a grazing separation shorter than the sample spacing, which the
-    /// signs alone miss); then refines the first sign change by the Illinois method to
-    /// `event_tol`. Returns the time just past the switch (the right end of the final
-    /// bracket, where the new mode is already true) and the new mode.
+    /// Looks for the first contact switch in (t0, t1] of the step. A watched function
+    /// that is outside its mode at the step end brackets a switch by sign. One that is
+    /// inside at both ends may still have dipped out and back in between (a grazing
+    /// separation): the cubic Hermite interpolant of its values and rates at the two ends
+    /// is checked for a dip, and the function evaluated on the dense output at the dip's
+    /// minimum. Steps are at most 0.35 of the shortest natural period (≈ 2.2 rad of the
+    /// fastest mode), over which the cubic follows the switch function to ≈ 6 % of its
+    /// oscillation — well inside the margin of the dip test (a quarter of the end values).
+    /// A second sample in mid-step (the previous design) found the same switches in every
+    /// check (Fig. 3, `examples/switch_audit.rs`, the grazing test) and cost 14 % of the
+    /// run time. The first bracket is refined by the Illinois method to `event_tol`.
+    /// Returns the time just past the switch (the right end of the final bracket, where the
+    /// new mode is already true) and the new mode.
     fn locate_switch(
         &mut self,
         model: &Model,
@@ -477,8 +477,6 @@ impl Integrator {
         let seg = &dense.seg;
         let contact = dense.contact;
         // g > 0 means "still in the current mode" for each watched function.
-        // (Used for the refinement only: the samples below call the kinematics directly,
-        // which keeps them inlined into the step.)
         let watch = |t: f64, which: usize| {
             SwitchValues::of(&model.kinematics(t, &dense.eval(t), seg))
                 .watched(contact)
@@ -490,62 +488,36 @@ impl Integrator {
             (Contact::Separated, _) => Contact::Back,
         };
         let t0 = dense.t0;
-        let h = t1 - t0;
-        let mut t_prev = t0;
+        let dt = t1 - t0;
         // The step start is the previous step's end unless the integrator restarted there.
-        let (mut g_prev, mut r_prev) = start.watched(contact);
-        for k in 1..=SWITCH_SAMPLES {
-            let tk = if k == SWITCH_SAMPLES {
-                t1
+        let (g0, r0) = start.watched(contact);
+        let (g1, r1) = SwitchValues::of(kin_end).watched(contact);
+        // Earliest crossing among the watched functions in (t0, t1].
+        let mut best: Option<(f64, usize)> = None;
+        for which in 0..2 {
+            let (ga, gb) = (g0[which], g1[which]);
+            // A bracket: from inside (g ≥ 0, a start exactly on the boundary included) to
+            // outside; or a dip of the interpolant below zero between two positive ends,
+            // confirmed on the dense output.
+            let bracket = if gb <= 0.0 && ga >= 0.0 && !(gb == 0.0 && ga == 0.0) {
+                Some((t1, gb))
+            } else if ga > 0.0 && gb > 0.0 && ga.is_finite() && gb.is_finite() {
+                hermite_dip(ga, r0[which] * dt, gb, r1[which] * dt).and_then(|theta| {
+                    let tm = t0 + theta * dt;
+                    let gm = watch(tm, which);
+                    (gm <= 0.0).then_some((tm, gm))
+                })
             } else {
-                t0 + h * k as f64 / SWITCH_SAMPLES as f64
+                None
             };
-            let (gk, rk) = if k == SWITCH_SAMPLES {
-                SwitchValues::of(kin_end).watched(contact)
-            } else {
-                SwitchValues::of(&model.kinematics(tk, &dense.eval(tk), seg)).watched(contact)
-            };
-            // Earliest crossing among the watched functions in (t_prev, tk].
-            let mut best: Option<(f64, usize)> = None;
-            for which in 0..2 {
-                let (ga, gb) = (g_prev[which], gk[which]);
-                // A bracket: from inside (g ≥ 0, a start exactly on the boundary included)
-                // to outside; or a dip of the interpolant below zero between two positive
-                // samples, confirmed on the dense output.
-                let bracket = if gb <= 0.0 && ga >= 0.0 && !(gb == 0.0 && ga == 0.0) {
-                    Some((tk, gb))
-                } else if ga > 0.0 && gb > 0.0 && ga.is_finite() && gb.is_finite() {
-                    let dt = tk - t_prev;
-                    hermite_dip(ga, r_prev[which] * dt, gb, rk[which] * dt).and_then(|theta| {
-                        let tm = t_prev + theta * dt;
-                        let gm = watch(tm, which);
-                        (gm <= 0.0).then_some((tm, gm))
-                    })
-                } else {
-                    None
-                };
-                if let Some((t_out, g_out)) = bracket {
-                    let tb = refine(
-                        |t| watch(t, which),
-                        t_prev,
-                        ga,
-                        t_out,
-                        g_out,
-                        opts.event_tol,
-                    );
-                    if best.is_none_or(|(tb_best, _)| tb < tb_best) {
-                        best = Some((tb, which));
-                    }
+            if let Some((t_out, g_out)) = bracket {
+                let tb = refine(|t| watch(t, which), t0, ga, t_out, g_out, opts.event_tol);
+                if best.is_none_or(|(tb_best, _)| tb < tb_best) {
+                    best = Some((tb, which));
                 }
             }
-            if let Some((tb, which)) = best {
-                return Some((tb, target(which)));
-            }
-            t_prev = tk;
-            g_prev = gk;
-            r_prev = rk;
         }
-        None
+        best.map(|(tb, which)| (tb, target(which)))
     }
 }
 
