@@ -360,7 +360,7 @@ def main() -> int:
     ap.add_argument("--check-window", type=float, default=0.05, help="accuracy window [s]")
     ap.add_argument("--rtol", type=float, nargs="+", default=[1e-3, 5e-4, 2e-4, 1e-4, 1e-5, 1e-6, 1e-7],
                     help="RK45 relative tolerances tried (loosest passing one is timed)")
-    ap.add_argument("--rust-abs-tol", type=float, nargs="+", default=[1e-7, 5e-8, 2e-8, 1e-8, 1e-9],
+    ap.add_argument("--rust-abs-tol", type=float, nargs="+", default=[1e-6, 5e-7, 2e-7, 1e-7, 1e-8, 1e-9],
                     help="Rust abs_tol values tried, each with rel_tol = 1000 abs_tol (the default pairing)")
     ap.add_argument("--atol-scale", type=float, default=1e-5,
                     help="absolute tolerance = rtol x this length [m] (vibration scale)")

@@ -461,7 +461,7 @@ impl Integrator {
     /// fastest mode), over which the cubic follows the switch function to ≈ 6 % of its
     /// oscillation — well inside the margin of the dip test (a quarter of the end values).
     /// A second sample in mid-step (the previous design) found the same switches in every
-    /// check (Fig. 3, `examples/switch_audit.rs`, the grazing test) and cost 14 % of the
+    /// check (Fig. 3 and the switch tests of tests/physics.rs) and cost 14 % of the
     /// run time. The first bracket is refined by the Illinois method to `event_tol`.
     /// Returns the time just past the switch (the right end of the final bracket, where the
     /// new mode is already true) and the new mode.

@@ -612,3 +612,45 @@ fn loose_tolerances_resolve_the_transient_of_a_stiffness_jump() {
         "max DTE error {err:e} m at abs_tol {abs_tol:e} m"
     );
 }
+
+#[test]
+fn no_contact_switch_is_missed_across_impacting_speeds() {
+    // One switch sample per step (its end) plus the Hermite dip check: at every output
+    // point the contact state must agree with δ and b_t. Large transmission error and light
+    // mesh damping, so that most speeds separate, many of them chaotically; 48 runs of 60
+    // mesh periods, 50 output points per period. With the dip check switched off, 3 points
+    // disagree (fixed 5781 rpm, time-varying 5103 rpm).
+    let mut mismatches = Vec::new();
+    for model in [BacklashModel::Fixed, BacklashModel::TimeVarying] {
+        for k in 0..24 {
+            let p = Params {
+                speed_rpm: 807.3 + 5200.0 * k as f64 / 23.0,
+                backlash_model: model,
+                transmission_error_amplitude: 6e-5,
+                mesh_damping_ratio: 0.05,
+                ..Params::default()
+            };
+            let mesh_period = 60.0 / (p.speed_rpm * p.teeth_pinion as f64);
+            let abs_tol = p.abs_tol;
+            let mut sim = Simulator::new(p).unwrap();
+            sim.advance_to(50.0 * mesh_period).unwrap();
+            let t0 = sim.time();
+            for i in 1..=60 * 50 {
+                sim.advance_to(t0 + i as f64 * mesh_period / 50.0).unwrap();
+                let o = sim.outputs();
+                let violation = match o.contact {
+                    Contact::Drive => o.backlash - o.dte,
+                    Contact::Back => o.dte + o.backlash,
+                    Contact::Separated => o.dte.abs() - o.backlash,
+                };
+                if violation > abs_tol {
+                    mismatches.push((model, o.time, violation));
+                }
+            }
+        }
+    }
+    assert!(
+        mismatches.is_empty(),
+        "contact state disagrees: {mismatches:?}"
+    );
+}
