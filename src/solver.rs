@@ -372,8 +372,8 @@ impl Integrator {
                     // keep the longer proposal. But where the stiffness jumps, the jump
                     // excites the stiff mesh mode, which the error estimate of a step near
                     // the cap (|hλ| ≈ 2) misjudges; starting the new zone with a short step
-                    // resolves that transient (2.4× smaller DTE error at loose tolerances for
-                    // the same number of steps, see docs/model.md §8).
+                    // resolves that transient (≈ 2× smaller DTE error at loose and default
+                    // tolerances for the same number of steps, see docs/model.md §8).
                     let next = self.h.max(h / fac);
                     if model.stiffness.switch_phases().is_empty() {
                         next
