@@ -3,7 +3,7 @@
 //! order, chunk independence, event location, and the fixed ↔ time-varying limits.
 
 use gearpair::modal::natural_modes;
-use gearpair::{BacklashModel, Contact, InitialState, Params, Simulator, StiffnessModel};
+use gearpair::{BacklashModel, Contact, InitialState, Outputs, Params, Simulator, StiffnessModel};
 use rustfft::{FftPlanner, num_complex::Complex};
 use std::f64::consts::PI;
 
@@ -532,6 +532,16 @@ fn a_restart_within_rounding_of_a_zone_end_does_not_panic() {
     assert!(sim.outputs().mesh_force.is_finite());
 }
 
+/// How far [m] the reported contact state is from what δ and b_t imply (≤ 0 when they
+/// agree): a missed or late switch shows as a positive value.
+fn contact_violation(o: &Outputs) -> f64 {
+    match o.contact {
+        Contact::Drive => o.backlash - o.dte,
+        Contact::Back => o.dte + o.backlash,
+        Contact::Separated => o.dte.abs() - o.backlash,
+    }
+}
+
 #[test]
 fn grazing_separations_between_the_switch_samples_are_found() {
     // At 4463.44 rpm with time-varying backlash the steady orbit grazes: once per mesh
@@ -555,13 +565,7 @@ fn grazing_separations_between_the_switch_samples_are_found() {
     for i in 1..=periods * per_period {
         sim.advance_to(t_rec + i as f64 * mesh_period / per_period as f64)
             .unwrap();
-        let o = sim.outputs();
-        let violation = match o.contact {
-            Contact::Drive => o.backlash - o.dte,
-            Contact::Back => o.dte + o.backlash,
-            Contact::Separated => o.dte.abs() - o.backlash,
-        };
-        if violation > abs_tol {
+        if contact_violation(&sim.outputs()) > abs_tol {
             mismatches += 1;
         }
     }
@@ -638,11 +642,7 @@ fn no_contact_switch_is_missed_across_impacting_speeds() {
             for i in 1..=60 * 50 {
                 sim.advance_to(t0 + i as f64 * mesh_period / 50.0).unwrap();
                 let o = sim.outputs();
-                let violation = match o.contact {
-                    Contact::Drive => o.backlash - o.dte,
-                    Contact::Back => o.dte + o.backlash,
-                    Contact::Separated => o.dte.abs() - o.backlash,
-                };
+                let violation = contact_violation(&o);
                 if violation > abs_tol {
                     mismatches.push((model, o.time, violation));
                 }
