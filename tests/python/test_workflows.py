@@ -207,17 +207,29 @@ def test_steady_state_at_constant_load(fmu):
     (zp1, zg1), (zp2, zg2) = Z["stage1"], Z["stage2"]
     ratio = (zg1 / zp1) * (zg2 / zp2)
     for load in (balanced, 0.9 * balanced):
-        r = run_fmpy.run(0.3, fmu, overrides={"stage2": {"torque_load": ("Real", load)}})
+        r = run_fmpy.run(0.6, fmu, overrides={"stage2": {"torque_load": ("Real", load)}})
         # The motor's operating point: its torque equals the load reflected to the pinion.
         torque = load / ratio
         speed = (offset - torque) / -factor
-        windows = [window(r, a, a + 0.1) for a in (0.1, 0.2)]
-        for name, expected, rel in (("stage1.speed_pinion", speed, 2e-4),
-                                    ("stage1.torque_in", torque, 2e-3),
-                                    ("stage2.speed_out", speed / ratio, 2e-4),
+        # The mean over the steady window 0.1-0.6 s, and over its two 0.25 s halves (steady:
+        # no drift left from the start-up). The coupled reducer does not settle to a
+        # periodic motion: its torques carry the two mesh frequencies and combination tones
+        # down to tens of Hz (motor torque std 3.5 % of its mean), and a window's mean
+        # scatters. Measured at 0.9 of the balanced load, at rel_tol 1e-6 ... 1e-9 and two
+        # step caps: the whole window +5e-4 ... +2.9e-3 from the prediction (mean 1.9e-3,
+        # std 7.5e-4), the halves -1e-4 ... +3.4e-3, not converging with the tolerance (the
+        # motion is sensitive to small perturbations); at the balanced load the mean
+        # converges (-3.4e-4, halves -6.5e-4 and -3e-5). Hence 5e-3 on the torque and the
+        # force over the whole window (a twentieth of the 10 % load step between the two
+        # cases) and 1e-3 on the speeds (through the motor's slope, 5e-3 of torque is 9e-4
+        # of speed; the two loads' speeds differ by 2.1 %); 1.5 times that on the halves.
+        # test_steady_power_balance holds the coupling itself to 1e-3 of the power.
+        windows = [(window(r, 0.1, 0.6), 1.0), (window(r, 0.1, 0.35), 1.5), (window(r, 0.35, 0.6), 1.5)]
+        for name, expected, rel in (("stage1.speed_pinion", speed, 1e-3),
+                                    ("stage1.torque_in", torque, 5e-3),
+                                    ("stage2.speed_out", speed / ratio, 1e-3),
                                     ("stage2.mesh_force", load / (zg2 * 3e-3 / 2 * math.cos(math.radians(20))), 5e-3)):
-            means = [r[name][w].mean() for w in windows]
-            # Two consecutive windows give the same mean (steady), and it is the predicted one.
-            for x in means:
-                assert x == pytest.approx(expected, rel=rel), f"{name} at load {load:.3f} N m: {means}"
+            means = [r[name][w].mean() for w, _ in windows]
+            for x, (_, widen) in zip(means, windows):
+                assert x == pytest.approx(expected, rel=widen * rel), f"{name} at load {load:.3f} N m: {means}"
         assert r["stage1.contact_losses"][-1] == 0 and r["stage2.contact_losses"][-1] == 0
