@@ -7,7 +7,7 @@
 //! dropped. With locked bearings only the torsional block remains.
 
 use crate::model::Model;
-use nalgebra::{DMatrix, SymmetricEigen};
+use nalgebra::{Complex, DMatrix, Schur, SymmetricEigen};
 use std::f64::consts::PI;
 
 #[derive(Debug, Clone, PartialEq)]
@@ -17,11 +17,27 @@ pub struct Mode {
     pub shape: [f64; 6],
 }
 
-/// Mass and stiffness matrices of the linearised model (6×6).
+/// Mass and stiffness matrices of the linearised model (6×6), at the mean mesh stiffness.
 pub fn mass_stiffness(model: &Model) -> (DMatrix<f64>, DMatrix<f64>) {
+    let (mass, stiffness, _) = linearised_matrices(model, model.stiffness.mean());
+    (mass, stiffness)
+}
+
+/// ∂δ/∂q at the nominal geometry (ψ = α0).
+fn mesh_gradient(model: &Model) -> [f64; 6] {
     let g = &model.geom;
     let (s, c) = g.alpha0.sin_cos();
-    let grad = [s, c, g.r_bp, -s, -c, -g.r_bg];
+    [s, c, g.r_bp, -s, -c, -g.r_bg]
+}
+
+/// Mass, stiffness and damping matrices (6×6) of the pair linearised in permanent contact
+/// at mesh stiffness `mesh_stiffness`: mesh spring and damper along g = ∂δ/∂q, bearings on
+/// the diagonal.
+fn linearised_matrices(
+    model: &Model,
+    mesh_stiffness: f64,
+) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+    let grad = mesh_gradient(model);
     let masses = [
         model.mass_p,
         model.mass_p,
@@ -31,12 +47,51 @@ pub fn mass_stiffness(model: &Model) -> (DMatrix<f64>, DMatrix<f64>) {
         model.inertia_g,
     ];
     let mass = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&masses));
-    let k_mean = model.stiffness.mean();
-    let mut stiffness = DMatrix::from_fn(6, 6, |i, j| k_mean * grad[i] * grad[j]);
+    let mut stiffness = DMatrix::from_fn(6, 6, |i, j| mesh_stiffness * grad[i] * grad[j]);
+    let mut damping = DMatrix::from_fn(6, 6, |i, j| model.mesh_damping * grad[i] * grad[j]);
     for (j, &i) in [0usize, 1, 3, 4].iter().enumerate() {
         stiffness[(i, i)] += model.bearing_k[j];
+        damping[(i, i)] += model.bearing_c[j];
     }
-    (mass, stiffness)
+    (mass, stiffness, damping)
+}
+
+/// Eigenvalues λ [1/s] of the linearised first-order system in permanent contact at mesh
+/// stiffness `mesh_stiffness`, with the mesh and bearing damping: the rates the integrator
+/// meets (Re λ < 0 decay, Im λ oscillation). Includes the rigid-body pair at 0. With locked
+/// bearings only the torsional block. None when the iteration does not converge (for
+/// non-finite or wildly scaled parameters).
+pub fn damped_eigenvalues(model: &Model, mesh_stiffness: f64) -> Option<Vec<Complex<f64>>> {
+    let (mass, stiffness, damping) = linearised_matrices(model, mesh_stiffness);
+    let dofs: Vec<usize> = if model.params.bearings_locked {
+        vec![2, 5]
+    } else {
+        (0..6).collect()
+    };
+    let n = dofs.len();
+    // x = (q, q̇): A = [[0, I], [−M⁻¹K, −M⁻¹C]].
+    let a = DMatrix::from_fn(2 * n, 2 * n, |r, c| {
+        if r < n {
+            if c == n + r { 1.0 } else { 0.0 }
+        } else {
+            let (i, inv_m) = (dofs[r - n], 1.0 / mass[(dofs[r - n], dofs[r - n])]);
+            if c < n {
+                -inv_m * stiffness[(i, dofs[c])]
+            } else {
+                -inv_m * damping[(i, dofs[c - n])]
+            }
+        }
+    });
+    if !a.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    // Bounded iteration: nalgebra's unbounded default never returns on some inputs.
+    let schur = Schur::try_new(a, f64::EPSILON, 1000 * n)?;
+    let eigenvalues: Vec<Complex<f64>> = schur.complex_eigenvalues().iter().copied().collect();
+    eigenvalues
+        .iter()
+        .all(|l| l.re.is_finite() && l.im.is_finite())
+        .then_some(eigenvalues)
 }
 
 /// Natural modes, ascending in frequency, without the rigid-body rotation.

@@ -142,6 +142,27 @@ pub struct Simulator {
     fingerprint: u64,
 }
 
+/// The step cap when `max_step` = 0: 0.35 of the shortest natural period, raised up to 0.45
+/// of it where the stiffest modes are damped enough that Dormand–Prince stays stable with a
+/// 10 % margin (at the largest mesh stiffness). The cap keeps the contact-switch check's
+/// cubic close to the switch functions (docs/model.md §8) and the stiff mesh mode damped;
+/// for the defaults (mesh damping ratio 0.25, its mode ζ ≈ 0.29) it is 0.42 of the period,
+/// for a lightly damped mesh it stays at 0.35.
+fn automatic_max_step(model: &Model, f_high: f64) -> f64 {
+    let base = 0.35 / f_high;
+    match crate::modal::damped_eigenvalues(model, model.stiffness.max()) {
+        Some(eigenvalues) => {
+            let stable = crate::solver::stable_step(&eigenvalues);
+            if stable.is_finite() {
+                (0.9 * stable).clamp(base, 0.45 / f_high)
+            } else {
+                base
+            }
+        }
+        None => base,
+    }
+}
+
 const MAX_SPEED: f64 = 1e5; // rad/s (≈ 955,000 rpm): far beyond any gear, keeps phases sane
 const MAX_TORQUE: f64 = 1e7; // N·m
 
@@ -178,7 +199,7 @@ impl Simulator {
         let max_step = if params.max_step > 0.0 {
             params.max_step
         } else {
-            0.35 / f_high
+            automatic_max_step(&model, f_high)
         };
         let opts = SolverOptions {
             rel_tol: params.rel_tol,

@@ -12,6 +12,7 @@
 //! trajectory (outputs between steps come from the dense output).
 
 use crate::model::{Contact, MeshKinematics, Model, N_CONTROLLED, N_STATE, Segment, State};
+use nalgebra::Complex;
 
 // Dormand–Prince 5(4) tableau (Dormand & Prince 1980; Hairer, Nørsett & Wanner, Table II.5.2).
 const C2: f64 = 1.0 / 5.0;
@@ -52,6 +53,60 @@ const D4: f64 = -10690763975.0 / 1880347072.0;
 const D5: f64 = 701980252875.0 / 199316789632.0;
 const D6: f64 = -1453857185.0 / 822651844.0;
 const D7: f64 = 69997945.0 / 29380423.0;
+
+/// |R(z)| of Dormand–Prince 5(4)'s stability function R(z) = Σ_{k≤5} z^k/k! + z^6/600 (the
+/// factor a step of size h multiplies a mode y' = λ y by, z = hλ).
+fn dopri5_amplification(z: Complex<f64>) -> f64 {
+    const COEF: [f64; 7] = [
+        1.0,
+        1.0,
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 600.0,
+    ];
+    COEF.iter()
+        .rev()
+        .fold(Complex::new(0.0, 0.0), |acc, &c| acc * z + c)
+        .norm()
+}
+
+/// The distance r from the origin to the edge of Dormand–Prince 5(4)'s stability region
+/// along the ray z = r e^{iθ} (|R| ≤ 1 on all of [0, r]); θ in (π/2, π] for decaying modes.
+pub fn dopri5_stability_radius(theta: f64) -> f64 {
+    let ray = Complex::from_polar(1.0, theta);
+    let unstable = |r: f64| dopri5_amplification(ray * r) > 1.0;
+    // Scan for the first unstable point (the region reaches at most ≈ 3.4 from the origin),
+    // then bisect.
+    let step = 1e-3;
+    let mut r = step;
+    while r < 5.0 && !unstable(r) {
+        r += step;
+    }
+    let (mut lo, mut hi) = (r - step, r);
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if unstable(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    lo
+}
+
+/// The longest step that keeps every eigenvalue λ (1/s) inside the stability region:
+/// min over λ of radius(arg λ) / |λ| (∞ for no non-zero eigenvalue; the rigid-body zeros
+/// and a growing mode, Re λ > 0, which no step size damps, are skipped).
+pub fn stable_step(eigenvalues: &[Complex<f64>]) -> f64 {
+    let scale = eigenvalues.iter().map(|l| l.norm()).fold(0.0, f64::max);
+    eigenvalues
+        .iter()
+        .filter(|l| l.norm() > 1e-9 * scale && l.re < 0.0)
+        .map(|l| dopri5_stability_radius(l.arg().abs()) / l.norm())
+        .fold(f64::INFINITY, f64::min)
+}
 
 /// Relative length below which a zone left over from a restart is skipped (its stiffness
 /// would act for less than 1e-12 of the current time).
@@ -457,9 +512,10 @@ impl Integrator {
     /// inside at both ends may still have dipped out and back in between (a grazing
     /// separation): the cubic Hermite interpolant of its values and rates at the two ends
     /// is checked for a dip, and the function evaluated on the dense output at the dip's
-    /// minimum. Steps are at most 0.35 of the shortest natural period (≈ 2.2 rad of the
-    /// fastest mode), over which the cubic follows the switch function to ≈ 6 % of its
-    /// oscillation — well inside the margin of the dip test (a quarter of the end values).
+    /// minimum. Steps are at most 0.35–0.45 of the shortest natural period (2.2–2.8 rad of
+    /// the fastest mode, see `automatic_max_step` in simulator.rs), over which the cubic
+    /// follows the switch function to 6–15 % of its oscillation — inside the margin of the
+    /// dip test (a quarter of the end values).
     /// A second sample in mid-step (the previous design) found the same switches in every
     /// check (Fig. 3 and the switch tests of tests/physics.rs) and cost 14 % of the
     /// run time. The first bracket is refined by the Illinois method to `event_tol`.
@@ -634,6 +690,28 @@ mod tests {
         // Falling steeply at the start and rising steeply at the end: the cubic dips far
         // below a quarter of the end values, so the minimum is reported.
         assert!(hermite_dip(1.0, -4.0, 1.0, 4.0).is_some());
+    }
+
+    #[test]
+    fn stability_radius_matches_the_known_edges_of_the_region() {
+        // Negative real axis: R(−r) = 1 − r + r²/2 − … crosses −1 at r ≈ 3.3066.
+        let real = dopri5_stability_radius(std::f64::consts::PI);
+        assert!((real - 3.3066).abs() < 1e-3, "{real}");
+        // At the edge the amplification is 1; just inside it is below.
+        let theta = 1.87; // ≈ 107°, the heavily damped mesh mode
+        let r = dopri5_stability_radius(theta);
+        let z = |r: f64| Complex::from_polar(r, theta);
+        assert!((dopri5_amplification(z(r)) - 1.0).abs() < 1e-9);
+        assert!(dopri5_amplification(z(0.99 * r)) < 1.0);
+        assert!(r > 3.0 && r < 3.4, "{r}");
+        // The step that keeps two modes stable is set by the harder one.
+        let modes = [
+            Complex::from_polar(1e4, 3.0),
+            Complex::from_polar(6e4, theta),
+        ];
+        let h = stable_step(&modes);
+        assert!((h - r / 6e4).abs() < 1e-12 * h);
+        assert_eq!(stable_step(&[Complex::new(0.0, 0.0)]), f64::INFINITY);
     }
 
     #[test]

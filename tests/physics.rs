@@ -580,14 +580,21 @@ fn grazing_separations_between_the_switch_samples_are_found() {
 #[test]
 fn loose_tolerances_resolve_the_transient_of_a_stiffness_jump() {
     // Each jump of the mesh stiffness rings the stiff, heavily damped mesh mode. At loose
-    // tolerances the steps sit at the cap (|hλ| ≈ 2.2), where the embedded error estimate
-    // misjudges that transient; the first step of a zone after a jump is kept short so the
-    // DTE stays within the tolerance. Default model (potential-energy stiffness, jumps at
-    // both zone ends), time-varying backlash, 1500 rpm, teeth in contact throughout.
-    let base = Params {
+    // tolerances the steps sit at the cap, where the embedded error estimate misjudges that
+    // transient; the first step of a zone after a jump is kept short so the DTE stays well
+    // within the tolerance. Default model (potential-energy stiffness, jumps at both zone
+    // ends), time-varying backlash, 1500 rpm, teeth in contact throughout. The cap is pinned
+    // at 0.35 of the shortest natural period (|hλ| ≈ 2.2 for the stiff mode), so that the
+    // test measures the short first step alone.
+    let mut base = Params {
         backlash_model: BacklashModel::TimeVarying,
         ..Params::default()
     };
+    let f_high = natural_modes(Simulator::new(base.clone()).unwrap().model())
+        .last()
+        .unwrap()
+        .frequency_hz;
+    base.max_step = 0.35 / f_high;
     let abs_tol = 1e-7;
     let sample = |rel_tol: f64, abs_tol: f64| {
         let mut sim = Simulator::new(Params {
@@ -653,4 +660,41 @@ fn no_contact_switch_is_missed_across_impacting_speeds() {
         mismatches.is_empty(),
         "contact state disagrees: {mismatches:?}"
     );
+}
+
+#[test]
+fn the_automatic_step_cap_follows_the_damping_of_the_stiffest_mode() {
+    // The cap keeps Dormand–Prince stable (with margin) on every linearised mode at the
+    // largest mesh stiffness, is raised above 0.35 of the shortest period only for a damped
+    // mesh, and never beyond 0.45.
+    let cap = |zeta: f64| {
+        let sim = Simulator::new(Params {
+            mesh_damping_ratio: zeta,
+            ..Params::default()
+        })
+        .unwrap();
+        let f_high = natural_modes(sim.model()).last().unwrap().frequency_hz;
+        let model = sim.model();
+        let eigenvalues =
+            gearpair::modal::damped_eigenvalues(model, model.stiffness.max()).unwrap();
+        (
+            sim.solver_options().max_step * f_high,
+            eigenvalues,
+            sim.solver_options().max_step,
+        )
+    };
+    let (default_cap, eigenvalues, h) = cap(0.25);
+    assert!(default_cap > 0.40 && default_cap <= 0.45, "{default_cap}");
+    // Every mode stays inside the stability region at the cap, with the 10 % margin.
+    assert!(gearpair::solver::stable_step(&eigenvalues) >= h / 0.9 * (1.0 - 1e-12));
+    // The heavily damped mesh mode is the one that sets it: ζ ≈ 0.29 at k_max.
+    let stiffest = eigenvalues
+        .iter()
+        .max_by(|a, b| a.norm().total_cmp(&b.norm()))
+        .unwrap();
+    let zeta = -stiffest.re / stiffest.norm();
+    assert!((zeta - 0.29).abs() < 0.02, "ζ = {zeta}");
+    // A lightly damped mesh keeps the base cap; the error control handles the rest.
+    let (light_cap, _, _) = cap(0.01);
+    assert!((light_cap - 0.35).abs() < 1e-12, "{light_cap}");
 }
