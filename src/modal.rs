@@ -94,9 +94,15 @@ pub fn damped_eigenvalues(model: &Model, mesh_stiffness: f64) -> Option<Vec<Comp
         .then_some(eigenvalues)
 }
 
-/// Natural modes, ascending in frequency, without the rigid-body rotation.
+/// Natural modes at the mean mesh stiffness, ascending in frequency, without the
+/// rigid-body rotation.
 pub fn natural_modes(model: &Model) -> Vec<Mode> {
-    let (mass, stiffness) = mass_stiffness(model);
+    natural_modes_at(model, model.stiffness.mean())
+}
+
+/// Natural modes as `natural_modes`, linearised at mesh stiffness `mesh_stiffness`.
+pub fn natural_modes_at(model: &Model, mesh_stiffness: f64) -> Vec<Mode> {
+    let (mass, stiffness, _) = linearised_matrices(model, mesh_stiffness);
     let dofs: Vec<usize> = if model.params.bearings_locked {
         vec![2, 5]
     } else {

@@ -243,11 +243,31 @@ impl Model {
             .unwrap_or_else(|| self.balanced_load_torque(self.params.drive_torque))
     }
 
+    /// (sin, cos) of the static transmission error's angle 2π φ(t).
+    #[inline(always)]
+    pub fn ste_sin_cos(&self, t: f64, seg: &Segment) -> (f64, f64) {
+        (2.0 * PI * seg.phase(t)).sin_cos()
+    }
+
     /// Mesh kinematics δ, δ̇, b_t, ḃ_t, ψ, α, a, k_m, e at time t and state y.
+    #[inline(always)]
+    pub fn kinematics(&self, t: f64, y: &State, seg: &Segment) -> MeshKinematics {
+        self.kinematics_with_ste(t, y, seg, self.ste_sin_cos(t, seg))
+    }
+
+    /// `kinematics` with the transmission error's (sin, cos) 2π φ(t) given: the integrator
+    /// has them from one rotation per stage instead of a libm call (see
+    /// `solver::SteRotation`).
     // Always inlined: the right-hand side is latency-bound, and inlining into the stages
     // lets the compiler keep the state in registers (measured −9 % per simulated second).
     #[inline(always)]
-    pub fn kinematics(&self, t: f64, y: &State, seg: &Segment) -> MeshKinematics {
+    pub fn kinematics_with_ste(
+        &self,
+        t: f64,
+        y: &State,
+        seg: &Segment,
+        (s2, c2): (f64, f64),
+    ) -> MeshKinematics {
         let g = &self.geom;
         let phase = seg.phase(t);
         // Stiffness: smooth continuation of the current zone (see `Segment`).
@@ -256,7 +276,6 @@ impl Model {
         // changed at a phase a rounding error below a switch), where clamp would panic.
         let k_phase = phase.max(seg.phase0 + INSIDE).min(seg.zone_end - INSIDE);
         let stiffness = self.stiffness.at(k_phase);
-        let (s2, c2) = (2.0 * PI * phase).sin_cos();
         let e_a = self.params.transmission_error_amplitude;
         let ste = e_a * s2;
         let ste_rate = e_a * 2.0 * PI * seg.mesh_freq * c2;
@@ -290,7 +309,6 @@ impl Model {
                 // Centre line from pinion to gear: X along x, Y along y.
                 let big_x = g.a0 - dx;
                 let big_y = -dy;
-                let (vx, vy) = (-dvx, -dvy);
                 // Everything below follows from a² and the length of the line of action
                 // between the base-circle tangents, ℓ = √(a² − L0²) = a sin α, so that the
                 // chain from the state to the force has one square root and no inverse
@@ -311,34 +329,35 @@ impl Model {
                 let alpha = g.alpha0 + dalpha;
                 // b_t − b0 = L0 (inv α − inv α0) = (ℓ − ℓ0) − L0 (α − α0), as L0 tan α = ℓ.
                 let tv_backlash = self.params.backlash + (dlos - g.l0 * dalpha);
-                let radial_rate = (big_x * vx + big_y * vy) * inv_a2; // ȧ / a
+                // The rates are gradients (from the positions) dotted with the velocities:
+                // the velocities, which each stage waits on, then reach the force through
+                // one multiply-add per component instead of a chain of products.
+                // ḃ_t = sin α ȧ = ℓ (X Ẋ + Y Ẏ)/a² (= L0 tan²α α̇), Ẋ = −dẋ, Ẏ = −dẏ.
                 // b_t cannot be negative: clamp (and freeze its rate) if a huge approach
                 // of the centres would close the backlash entirely.
-                let (backlash, backlash_rate) = if tv_backlash > 0.0 {
-                    (tv_backlash, los * radial_rate) // ḃ_t = sin α ȧ = L0 tan²α α̇
+                let (backlash, backlash_grad) = if tv_backlash > 0.0 {
+                    let los_inv_a2 = los * inv_a2;
+                    (tv_backlash, (-los_inv_a2 * big_x, -los_inv_a2 * big_y))
                 } else {
-                    (0.0, 0.0)
+                    (0.0, (0.0, 0.0))
                 };
+                let backlash_rate = dvx * backlash_grad.0 + dvy * backlash_grad.1;
                 if self.params.backlash_model == BacklashModel::TimeVarying {
                     // ψ = α − β without trigonometric calls: with cos α = L0/a,
                     // sin α = ℓ/a, cos β = X/a, sin β = Y/a.
                     let sp = (los * big_x - g.l0 * big_y) * inv_a2;
                     let cp = (g.l0 * big_x + los * big_y) * inv_a2;
-                    // α̇ = L0 ℓ̇ / a² with ℓ̇ = a ȧ / ℓ.
-                    let alpha_rate = if los > 0.0 {
-                        g.l0 * radial_rate / los
-                    } else {
-                        0.0
-                    };
-                    let beta_rate = (big_x * vy - big_y * vx) * inv_a2;
-                    let psi_rate = alpha_rate - beta_rate;
+                    // ψ̇ = α̇ − β̇ with α̇ = L0 (X Ẋ + Y Ẏ)/(a² ℓ), β̇ = (X Ẏ − Y Ẋ)/a²,
+                    // as ψ̇ = ψ_x dẋ + ψ_y dẏ; then δ̇ = δ_x dẋ + δ_y dẏ + τ̇ − ė with
+                    // δ_x = sin ψ + ψ_x u, δ_y = cos ψ + ψ_y u, u = dx cos ψ − dy sin ψ.
+                    let l0_over_los = if los > 0.0 { g.l0 / los } else { 0.0 };
+                    let psi_x = -(l0_over_los * big_x + big_y) * inv_a2;
+                    let psi_y = (big_x - l0_over_los * big_y) * inv_a2;
+                    let lever = dx * cp - dy * sp;
+                    let (delta_x, delta_y) = (sp + psi_x * lever, cp + psi_y * lever);
                     MeshKinematics {
                         delta: dx * sp + dy * cp + torsion - ste,
-                        delta_rate: dvx * sp
-                            + dvy * cp
-                            + psi_rate * (dx * cp - dy * sp)
-                            + torsion_rate
-                            - ste_rate,
+                        delta_rate: (dvx * delta_x + dvy * delta_y) + (torsion_rate - ste_rate),
                         backlash,
                         backlash_rate,
                         alpha,
@@ -426,7 +445,20 @@ impl Model {
         seg: &Segment,
         contact: Contact,
     ) -> (State, MeshKinematics) {
-        let kin = self.kinematics(t, y, seg);
+        self.rhs_with_ste(t, y, seg, contact, self.ste_sin_cos(t, seg))
+    }
+
+    /// `rhs_with_kinematics` with the transmission error's (sin, cos) 2π φ(t) given.
+    #[inline(always)]
+    pub fn rhs_with_ste(
+        &self,
+        t: f64,
+        y: &State,
+        seg: &Segment,
+        contact: Contact,
+        ste_sin_cos: (f64, f64),
+    ) -> (State, MeshKinematics) {
+        let kin = self.kinematics_with_ste(t, y, seg, ste_sin_cos);
         let (force, f1) = self.mesh_force(&kin, contact);
         let q = self.generalized_forces(&kin, force);
         let mut d = [0.0; N_STATE];
@@ -435,7 +467,8 @@ impl Model {
         if !self.params.bearings_locked {
             for (j, &i) in [0usize, 1, 3, 4].iter().enumerate() {
                 let damping = self.bearing_c[j] * y[6 + i];
-                d[6 + i] = (q[i] - self.bearing_k[j] * y[i] - damping) * self.inv_mass[i];
+                // The mesh force, at the end of the longest chain, is added last.
+                d[6 + i] = (q[i] - (self.bearing_k[j] * y[i] + damping)) * self.inv_mass[i];
                 bearing_power += damping * y[6 + i];
             }
         } else {

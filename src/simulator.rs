@@ -5,6 +5,7 @@ pub use crate::model::Contact;
 use crate::model::{Model, N_CONTROLLED, N_STATE, Segment, State};
 use crate::params::{InitialState, ParamError, Params};
 use crate::solver::{Counters, Integrator, SolverOptions, StepError, zone_end_after};
+use crate::stiffness::MAX_ZONES;
 use serde::Serialize;
 use std::f64::consts::PI;
 
@@ -142,15 +143,21 @@ pub struct Simulator {
     fingerprint: u64,
 }
 
-/// The step cap when `max_step` = 0: 0.35 of the shortest natural period, raised up to 0.45
+/// The step cap of a stiffness zone when `max_step` = 0, from the linearised pair at the
+/// zone's largest mesh stiffness k: 0.35 of its shortest natural period, raised up to 0.45
 /// of it where the stiffest modes are damped enough that Dormand–Prince stays stable with a
-/// 10 % margin (at the largest mesh stiffness). The cap keeps the contact-switch check's
-/// cubic close to the switch functions (docs/model.md §8) and the stiff mesh mode damped;
-/// for the defaults (mesh damping ratio 0.25, its mode ζ ≈ 0.29) it is 0.42 of the period,
-/// for a lightly damped mesh it stays at 0.35.
-fn automatic_max_step(model: &Model, f_high: f64) -> f64 {
+/// 10 % margin. The cap keeps the contact-switch check's cubic close to the switch
+/// functions (docs/model.md §8) and the stiff mesh mode damped; for the defaults (mesh
+/// damping ratio 0.25, its mode ζ ≈ 0.29) the 0.45 bound holds, for a lightly damped mesh
+/// it stays at 0.35. Per zone, because the single-contact zone's softer mesh has a slower
+/// stiffest mode: its cap is ≈ 29 % longer than the double-contact zone's (−7 % steps in
+/// the Fig. 3 sweep).
+fn automatic_zone_max_step(model: &Model, k: f64) -> f64 {
+    let f_high = crate::modal::natural_modes_at(model, k)
+        .last()
+        .map_or(1e4, |m| m.frequency_hz);
     let base = 0.35 / f_high;
-    match crate::modal::damped_eigenvalues(model, model.stiffness.max()) {
+    match crate::modal::damped_eigenvalues(model, k) {
         Some(eigenvalues) => {
             let stable = crate::solver::stable_step(&eigenvalues);
             if stable.is_finite() {
@@ -196,19 +203,24 @@ impl Simulator {
             abs_tol[6 + i] = abs_tol[i] * w_ref;
         }
         debug_assert_eq!(abs_tol.len(), N_CONTROLLED);
-        let max_step = if params.max_step > 0.0 {
-            params.max_step
-        } else {
-            automatic_max_step(&model, f_high)
-        };
+        let zones = model.stiffness.zones();
+        let mut zone_max_step = [params.max_step; MAX_ZONES];
+        if params.max_step <= 0.0 {
+            for (cap, &zone) in zone_max_step.iter_mut().zip(&zones) {
+                *cap = automatic_zone_max_step(&model, model.stiffness.zone_max(zone));
+            }
+        }
+        let zone_max_step = &zone_max_step[..zones.len()];
+        let max_step = zone_max_step.iter().copied().fold(0.0, f64::max);
         let opts = SolverOptions {
             rel_tol: params.rel_tol,
             abs_tol,
             max_step,
+            zone_max_step: std::array::from_fn(|i| zone_max_step[i.min(zones.len() - 1)]),
             // |hλ| ≈ 1.3 for the stiffest mode: Dormand–Prince's relative error on it is
             // then ≈ 3e-3 per step (0.1 of the period measured no more accurate, and took
             // one more step per jump).
-            jump_step: max_step.min(0.2 / f_high),
+            jump_step: zone_max_step.iter().copied().fold(0.2 / f_high, f64::min),
             fixed_step: params.fixed_step,
             event_tol: params.event_tol,
         };
@@ -566,7 +578,7 @@ impl Simulator {
         w.real(&mut self.inputs.load_torque);
         let it = &mut self.integ;
         // A cache, not state: a restored simulator recomputes it (bit-identically).
-        it.start_switch_values = None;
+        it.step_start = None;
         w.real(&mut it.t);
         w.reals(&mut it.y);
         w.reals(&mut it.k1);

@@ -12,7 +12,9 @@
 //! trajectory (outputs between steps come from the dense output).
 
 use crate::model::{Contact, MeshKinematics, Model, N_CONTROLLED, N_STATE, Segment, State};
+use crate::stiffness::MAX_ZONES;
 use nalgebra::Complex;
+use std::f64::consts::PI;
 
 // Dormand–Prince 5(4) tableau (Dormand & Prince 1980; Hairer, Nørsett & Wanner, Table II.5.2).
 const C2: f64 = 1.0 / 5.0;
@@ -118,7 +120,10 @@ pub struct SolverOptions {
     pub rel_tol: f64,
     /// Absolute tolerance per controlled component.
     pub abs_tol: [f64; N_CONTROLLED],
+    /// The largest step in any zone.
     pub max_step: f64,
+    /// The largest step in each stiffness zone (`MeshStiffness::zones`).
+    pub zone_max_step: [f64; MAX_ZONES],
     /// Longest first step after a jump of the mesh stiffness (see `Integrator::step`).
     pub jump_step: f64,
     /// > 0: every step has this length (except where an event or zone end cuts it).
@@ -197,10 +202,60 @@ pub struct Integrator {
     pub last_switch: Option<SwitchEvent>,
     /// Every located switch, when recording is on (diagnostics; not part of the state).
     pub switch_log: Option<Vec<SwitchEvent>>,
-    /// The switch functions and their rates at `t` when the last step ended there normally:
-    /// a cache that saves one kinematics evaluation per step (None after a restart or an
-    /// event).
-    pub start_switch_values: Option<SwitchValues>,
+    /// The switch values and the transmission error's angle at `t` when the last step
+    /// ended there normally: a cache that saves one kinematics evaluation and one sin_cos
+    /// per step (None after a restart or an event).
+    pub step_start: Option<StepStart>,
+    /// The stage rotations of the last step size (a cache: a pure function of the step).
+    ste_rotation: Option<SteRotation>,
+}
+
+/// What a step needs at its start besides the state: the switch values and (sin, cos) of
+/// the transmission error's angle 2π φ(t).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepStart {
+    pub switch: SwitchValues,
+    pub ste: (f64, f64),
+}
+
+impl StepStart {
+    fn at(model: &Model, t: f64, y: &State, seg: &Segment) -> StepStart {
+        let ste = model.ste_sin_cos(t, seg);
+        StepStart {
+            switch: SwitchValues::of(&model.kinematics_with_ste(t, y, seg, ste)),
+            ste,
+        }
+    }
+}
+
+/// The transmission error's (sin, cos) at the interior stages t + c_i h (i = 2…5) by
+/// rotating those at the step start through 2π f_m c_i h, instead of one sin_cos per
+/// stage: −10 % run time at loose and at default tolerances (measured A/B). The rotations
+/// repeat while the step size does (at the cap); a changed step costs four sin_cos. The
+/// step's end (stages 6 and 7) takes one direct sin_cos, which the next step starts from,
+/// so that the end of a step is bit-identical to a restart there (a restored state).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SteRotation {
+    /// 2π f_m h: what the rotations are a function of.
+    advance: f64,
+    /// (sin, cos) of c_i × advance for c2…c5.
+    by_stage: [(f64, f64); 4],
+}
+
+impl SteRotation {
+    fn new(advance: f64) -> SteRotation {
+        SteRotation {
+            advance,
+            by_stage: [C2, C3, C4, C5].map(|c| (c * advance).sin_cos()),
+        }
+    }
+
+    /// (sin, cos) of (the angle at the step start + c_i × advance), stage index 0…3.
+    #[inline(always)]
+    fn rotate(&self, stage: usize, (s0, c0): (f64, f64)) -> (f64, f64) {
+        let (sb, cb) = self.by_stage[stage];
+        (s0 * cb + c0 * sb, c0 * cb - s0 * sb)
+    }
 }
 
 /// The two switch functions g = (δ − b_t, δ + b_t) and their time derivatives at one
@@ -243,17 +298,50 @@ pub enum StepError {
 }
 
 /// y + h Σ c_j k_j, with the number of terms known at compile time so the loops unroll.
+/// The last stage, which the others wait on, enters last through one multiply-add:
+/// (y + h Σ_{j<K} c_j k_j) + (h c_K) k_K.
 #[inline(always)]
 fn axpy<const K: usize>(y: &State, h: f64, c: [f64; K], k: [&State; K]) -> State {
     let mut out = *y;
+    let h_last = h * c[K - 1];
     for i in 0..N_STATE {
-        let mut s = 0.0;
-        for j in 0..K {
-            s += c[j] * k[j][i];
+        if K > 1 {
+            let mut s = 0.0;
+            for j in 0..K - 1 {
+                s += c[j] * k[j][i];
+            }
+            out[i] += h * s;
         }
-        out[i] += h * s;
+        out[i] += h_last * k[K - 1][i];
     }
     out
+}
+
+/// Exponent β of the previous error in the PI step-size controller (Hairer's DOPRI5).
+const PI_BETA: f32 = 0.04;
+/// Exponent of the current error: 1/5 − 0.75 β.
+const PI_ALPHA: f32 = 0.2 - 0.75 * PI_BETA;
+
+/// The factor the PI controller multiplies the step by, 0.9 err^(−α) err_old^β, from the
+/// square of the current error norm and the previous norm, clamped to a change of 0.2–10×.
+/// A factor to multiply (not a divisor): a division less on the chain between steps.
+#[inline(always)]
+fn pi_step_factor(err_squared: f64, err_old: f64) -> f64 {
+    // In single precision: the factor is a heuristic, and the two double-precision pows
+    // were 5 % of the run time.
+    let factor = 0.9 * (err_squared as f32).powf(-0.5 * PI_ALPHA) * (err_old as f32).powf(PI_BETA);
+    f64::from(factor).clamp(0.2, 10.0)
+}
+
+/// Σ x in four interleaved partial sums: a quarter of the dependent additions of a
+/// running sum.
+#[inline(always)]
+fn interleaved_sum<const N: usize>(x: &[f64; N]) -> f64 {
+    let mut acc = [0.0; 4];
+    for (i, v) in x.iter().enumerate() {
+        acc[i % 4] += v;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
 /// End of the stiffness zone that starts at (or contains) `phase` ∈ [0, 1): the next
@@ -269,7 +357,53 @@ pub fn zone_end_after(model: &Model, phase: f64) -> f64 {
         .unwrap_or(1.0)
 }
 
+/// The index of the stiffness zone a segment is in (`MeshStiffness::zones`): the zone that
+/// ends at its `zone_end`.
+fn zone_index(model: &Model, seg: &Segment) -> usize {
+    let below = model
+        .stiffness
+        .switch_phases()
+        .iter()
+        .filter(|&&s| s < seg.zone_end);
+    below.count().saturating_sub(1).min(MAX_ZONES - 1)
+}
+
+/// How fast the step limit after a stiffness jump grows back to the cap: by this factor per
+/// step (see `Integrator::jump_ramp_limit`).
+const JUMP_RAMP_GROWTH: f64 = 1.25;
+
+/// Time since the stiffness last jumped (the start of the current zone), extrapolated with
+/// the segment's mesh frequency; None for a smooth stiffness model or at standstill.
+fn time_since_stiffness_jump(model: &Model, seg: &Segment, t: f64) -> Option<f64> {
+    let switches = model.stiffness.switch_phases();
+    if switches.is_empty() || seg.mesh_freq <= 0.0 {
+        return None;
+    }
+    let zone_start = switches
+        .iter()
+        .copied()
+        .rfind(|&s| s <= seg.phase0)
+        .unwrap_or(0.0);
+    Some(((seg.phase(t) - zone_start) / seg.mesh_freq).max(0.0))
+}
+
 impl Integrator {
+    /// The longest step allowed at time t after a jump of the mesh stiffness: `jump_step`
+    /// right at the jump, growing by `JUMP_RAMP_GROWTH` per step (h_k = h_0 g^k, which after
+    /// τ = Σ h is h_0 + (g − 1) τ) until the zone's cap takes over, four to five steps later
+    /// for the defaults. The jump rings the stiff mesh mode, which steps near the cap
+    /// (|hλ| ≈ 2.7) misintegrate at loose tolerances while the error estimate misjudges
+    /// it. Measured on the SciPy comparison's case (rectangular stiffness, rel_tol 1e-3,
+    /// abs_tol 1e-6 m): DTE error 1.64e-7 → 6.1e-8 m for 3 % more steps; with the default
+    /// potential-energy stiffness no gain at loose tolerances (3 % more steps), no change at
+    /// the default ones (docs/model.md §8).
+    fn jump_ramp_limit(&self, model: &Model, opts: &SolverOptions) -> f64 {
+        match time_since_stiffness_jump(model, &self.seg, self.t) {
+            Some(tau) => opts.jump_step + (JUMP_RAMP_GROWTH - 1.0) * tau,
+            None => f64::INFINITY,
+        }
+    }
+
     pub fn new(model: &Model, t: f64, y: State, contact: Contact, seg: Segment, h0: f64) -> Self {
         let k1 = model.rhs(t, &y, &seg, contact);
         Integrator {
@@ -284,7 +418,8 @@ impl Integrator {
             counters: Counters::default(),
             last_switch: None,
             switch_log: None,
-            start_switch_values: None,
+            step_start: None,
+            ste_rotation: None,
         }
     }
 
@@ -298,17 +433,20 @@ impl Integrator {
         self.k1 = model.rhs(t, &y, &seg, contact);
         self.counters.rhs_evals += 1;
         self.dense = None;
-        self.start_switch_values = None;
+        self.step_start = None;
     }
 
-    fn error_norm(&self, opts: &SolverOptions, y0: &State, y1: &State, err: &State) -> f64 {
-        let mut sum = 0.0;
+    /// The square of the RMS error norm, err². Squared because the step control needs no
+    /// square root: it sits on the chain from one step to the next (as does the sum, which
+    /// is not a running one, and the mean, a multiplication).
+    fn error_norm_squared(opts: &SolverOptions, y0: &State, y1: &State, err: &State) -> f64 {
+        let mut squares = [0.0; N_CONTROLLED];
         for i in 0..N_CONTROLLED {
             let sc = opts.abs_tol[i] + opts.rel_tol * y0[i].abs().max(y1[i].abs());
             let e = err[i] / sc;
-            sum += e * e;
+            squares[i] = e * e;
         }
-        (sum / N_CONTROLLED as f64).sqrt()
+        interleaved_sum(&squares) * (1.0 / N_CONTROLLED as f64)
     }
 
     /// Moves to the next stiffness zone (called when t has reached the zone end).
@@ -322,7 +460,7 @@ impl Integrator {
         self.seg.zone_end = zone_end_after(model, phase0);
         // The phase law changed: recompute rather than reuse (keeps every run bit-identical
         // to one restored from a serialised state, which has no cache).
-        self.start_switch_values = None;
+        self.step_start = None;
         self.k1 = model.rhs(self.t, &self.y, &self.seg, self.contact);
         self.counters.rhs_evals += 1;
     }
@@ -344,12 +482,18 @@ impl Integrator {
         // current mode (a switch that rounding put exactly on the boundary, or one the
         // sampling missed), switch now, without a step.
         let start = self
-            .start_switch_values
-            .unwrap_or_else(|| SwitchValues::of(&model.kinematics(self.t, &self.y, &self.seg)));
-        if start.watched(self.contact).0.iter().any(|&g| g < 0.0) {
-            let to = if start.g.0 > 0.0 {
+            .step_start
+            .unwrap_or_else(|| StepStart::at(model, self.t, &self.y, &self.seg));
+        if start
+            .switch
+            .watched(self.contact)
+            .0
+            .iter()
+            .any(|&g| g < 0.0)
+        {
+            let to = if start.switch.g.0 > 0.0 {
                 Contact::Drive
-            } else if start.g.1 < 0.0 {
+            } else if start.switch.g.1 < 0.0 {
                 Contact::Back
             } else {
                 Contact::Separated
@@ -361,7 +505,9 @@ impl Integrator {
         let mut h = if fixed {
             opts.fixed_step
         } else {
-            self.h.min(opts.max_step)
+            self.h
+                .min(opts.zone_max_step[zone_index(model, &self.seg)])
+                .min(self.jump_ramp_limit(model, opts))
         };
         loop {
             let hits_zone_end = h >= room;
@@ -374,31 +520,44 @@ impl Integrator {
             let t = self.t;
             let seg = self.seg;
             let c = self.contact;
+            let advance = 2.0 * PI * seg.mesh_freq * h;
+            let rot = match self.ste_rotation {
+                Some(rot) if rot.advance == advance => rot,
+                _ => *self.ste_rotation.insert(SteRotation::new(advance)),
+            };
             let y = &self.y;
             let k1 = &self.k1;
-            let f = |tt: f64, yy: &State| model.rhs(tt, yy, &seg, c);
-            let k2 = f(t + C2 * h, &axpy(y, h, [A21], [k1]));
-            let k3 = f(t + C3 * h, &axpy(y, h, [A31, A32], [k1, &k2]));
-            let k4 = f(t + C4 * h, &axpy(y, h, [A41, A42, A43], [k1, &k2, &k3]));
+            let f = |tt: f64, yy: &State, ste| model.rhs_with_ste(tt, yy, &seg, c, ste).0;
+            let ste_at = |stage| rot.rotate(stage, start.ste);
+            let k2 = f(t + C2 * h, &axpy(y, h, [A21], [k1]), ste_at(0));
+            let k3 = f(t + C3 * h, &axpy(y, h, [A31, A32], [k1, &k2]), ste_at(1));
+            let k4 = f(
+                t + C4 * h,
+                &axpy(y, h, [A41, A42, A43], [k1, &k2, &k3]),
+                ste_at(2),
+            );
             let k5 = f(
                 t + C5 * h,
                 &axpy(y, h, [A51, A52, A53, A54], [k1, &k2, &k3, &k4]),
+                ste_at(3),
             );
             let t1 = if hits_zone_end { t_zone } else { t + h };
+            let ste_end = model.ste_sin_cos(t1, &seg);
             let k6 = f(
                 t1,
                 &axpy(y, h, [A61, A62, A63, A64, A65], [k1, &k2, &k3, &k4, &k5]),
+                ste_end,
             );
             let y1 = axpy(y, h, [A71, A73, A74, A75, A76], [k1, &k3, &k4, &k5, &k6]);
-            let (k7, kin_end) = model.rhs_with_kinematics(t1, &y1, &seg, c);
+            let (k7, kin_end) = model.rhs_with_ste(t1, &y1, &seg, c, ste_end);
             self.counters.rhs_evals += 6;
             let mut err = [0.0; N_STATE];
             for i in 0..N_STATE {
                 err[i] = h
                     * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
             }
-            let en = self.error_norm(opts, y, &y1, &err);
-            if !en.is_finite() || y1.iter().any(|v| !v.is_finite()) {
+            let en2 = Self::error_norm_squared(opts, y, &y1, &err);
+            if !en2.is_finite() || y1.iter().any(|v| !v.is_finite()) {
                 if fixed {
                     return Err(StepError::NonFinite(t));
                 }
@@ -406,38 +565,24 @@ impl Integrator {
                 h *= 0.1;
                 continue;
             }
-            if !fixed && en > 1.0 {
+            if !fixed && en2 > 1.0 {
                 // Rejected: shrink (no growth right after a rejection).
                 self.counters.rejected += 1;
-                h *= (0.9 * en.powf(-0.2)).clamp(0.2, 1.0);
+                h *= (0.9 * en2.powf(-0.1)).clamp(0.2, 1.0); // 0.9 err^(−1/5)
                 continue;
             }
             // Accepted: PI controller of Hairer's DOPRI5 (β = 0.04).
             if !fixed {
-                // In single precision: the factor is a heuristic (the step may change by
-                // 0.2–10×), and the two double-precision pows were 5 % of the run time.
-                let beta = 0.04f32;
-                let pi_factor =
-                    (en as f32).powf(0.2 - 0.75 * beta) * (self.err_old as f32).powf(-beta) / 0.9;
-                let fac = f64::from(pi_factor);
-                let fac = fac.clamp(1.0 / 10.0, 5.0);
-                self.err_old = en.max(1e-4);
+                let factor = pi_step_factor(en2, self.err_old);
                 self.h = if hits_zone_end {
                     // A step cut short by the zone end says nothing about the next zone:
-                    // keep the longer proposal. But where the stiffness jumps, the jump
-                    // excites the stiff mesh mode, which the error estimate of a step near
-                    // the cap (|hλ| ≈ 2) misjudges; starting the new zone with a short step
-                    // resolves that transient (≈ 2× smaller DTE error at loose and default
-                    // tolerances for the same number of steps, see docs/model.md §8).
-                    let next = self.h.max(h / fac);
-                    if model.stiffness.switch_phases().is_empty() {
-                        next
-                    } else {
-                        next.min(opts.jump_step)
-                    }
+                    // keep the longer proposal (a stiffness jump there is met by
+                    // `jump_ramp_limit`).
+                    self.h.max(h * factor)
                 } else {
-                    h / fac
+                    h * factor
                 };
+                self.err_old = en2.sqrt().max(1e-4);
             }
             let mut rc = [[0.0; N_STATE]; 5];
             for i in 0..N_STATE {
@@ -460,7 +605,7 @@ impl Integrator {
                 counters: self.counters,
             };
             self.counters.steps += 1;
-            match self.locate_switch(model, opts, &dense, t1, start, &kin_end) {
+            match self.locate_switch(model, opts, &dense, t1, start.switch, &kin_end) {
                 Some((t_switch, new_contact)) => {
                     let y_switch = dense.eval(t_switch);
                     let mut dense = dense;
@@ -473,7 +618,10 @@ impl Integrator {
                     self.dense = Some(dense);
                     self.t = t1;
                     self.y = y1;
-                    self.start_switch_values = Some(SwitchValues::of(&kin_end));
+                    self.step_start = Some(StepStart {
+                        switch: SwitchValues::of(&kin_end),
+                        ste: ste_end,
+                    });
                     if hits_zone_end {
                         self.next_zone(model);
                     } else {
@@ -502,7 +650,7 @@ impl Integrator {
             _ => {}
         }
         self.contact = to;
-        self.start_switch_values = None;
+        self.step_start = None;
         self.k1 = model.rhs(self.t, &self.y, &self.seg, self.contact);
         self.counters.rhs_evals += 1;
     }

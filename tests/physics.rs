@@ -664,37 +664,68 @@ fn no_contact_switch_is_missed_across_impacting_speeds() {
 
 #[test]
 fn the_automatic_step_cap_follows_the_damping_of_the_stiffest_mode() {
-    // The cap keeps Dormand–Prince stable (with margin) on every linearised mode at the
-    // largest mesh stiffness, is raised above 0.35 of the shortest period only for a damped
-    // mesh, and never beyond 0.45.
-    let cap = |zeta: f64| {
+    // Per stiffness zone, the cap keeps Dormand–Prince stable (with margin) on every
+    // linearised mode at the zone's largest mesh stiffness, is raised above 0.35 of the
+    // zone's shortest period only for a damped mesh, and never beyond 0.45.
+    let caps = |zeta: f64| {
         let sim = Simulator::new(Params {
             mesh_damping_ratio: zeta,
             ..Params::default()
         })
         .unwrap();
-        let f_high = natural_modes(sim.model()).last().unwrap().frequency_hz;
         let model = sim.model();
-        let eigenvalues =
-            gearpair::modal::damped_eigenvalues(model, model.stiffness.max()).unwrap();
-        (
-            sim.solver_options().max_step * f_high,
-            eigenvalues,
-            sim.solver_options().max_step,
-        )
+        let opts = *sim.solver_options();
+        let zones = model.stiffness.zones();
+        assert_eq!(zones.len(), 2, "double- and single-contact zones");
+        let per_zone: Vec<_> = zones
+            .iter()
+            .enumerate()
+            .map(|(i, &zone)| {
+                let k = model.stiffness.zone_max(zone);
+                let f_high = gearpair::modal::natural_modes_at(model, k)
+                    .last()
+                    .unwrap()
+                    .frequency_hz;
+                let eigenvalues = gearpair::modal::damped_eigenvalues(model, k).unwrap();
+                (
+                    opts.zone_max_step[i],
+                    opts.zone_max_step[i] * f_high,
+                    eigenvalues,
+                )
+            })
+            .collect();
+        let largest = per_zone.iter().map(|z| z.0).fold(0.0, f64::max);
+        assert_eq!(opts.max_step, largest);
+        per_zone
     };
-    let (default_cap, eigenvalues, h) = cap(0.25);
-    assert!(default_cap > 0.40 && default_cap <= 0.45, "{default_cap}");
-    // Every mode stays inside the stability region at the cap, with the 10 % margin.
-    assert!(gearpair::solver::stable_step(&eigenvalues) >= h / 0.9 * (1.0 - 1e-12));
-    // The heavily damped mesh mode is the one that sets it: ζ ≈ 0.29 at k_max.
-    let stiffest = eigenvalues
+    let default = caps(0.25);
+    for (h, periods, eigenvalues) in &default {
+        assert!(*periods > 0.40 && *periods <= 0.45 + 1e-12, "{periods}");
+        // Every mode stays inside the stability region at the cap, with the 10 % margin.
+        assert!(gearpair::solver::stable_step(eigenvalues) >= h / 0.9 * (1.0 - 1e-12));
+    }
+    // The double-contact zone holds the stiffest mesh: its heavily damped mesh mode,
+    // ζ ≈ 0.29 at k_max, is the fastest of all.
+    let stiffest = default[0]
+        .2
         .iter()
         .max_by(|a, b| a.norm().total_cmp(&b.norm()))
         .unwrap();
     let zeta = -stiffest.re / stiffest.norm();
     assert!((zeta - 0.29).abs() < 0.02, "ζ = {zeta}");
+    // The single-contact zone's softer mesh allows ≈ 25 % longer steps.
+    let ratio = default[1].0 / default[0].0;
+    assert!(ratio > 1.15 && ratio < 1.4, "{ratio}");
     // A lightly damped mesh keeps the base cap; the error control handles the rest.
-    let (light_cap, _, _) = cap(0.01);
-    assert!((light_cap - 0.35).abs() < 1e-12, "{light_cap}");
+    for (_, periods, _) in caps(0.01) {
+        assert!((periods - 0.35).abs() < 1e-12, "{periods}");
+    }
+    // A given max_step holds in every zone.
+    let given = Simulator::new(Params {
+        max_step: 3e-5,
+        ..Params::default()
+    })
+    .unwrap();
+    let opts = given.solver_options();
+    assert_eq!((opts.max_step, opts.zone_max_step), (3e-5, [3e-5; 2]));
 }

@@ -28,6 +28,8 @@ use std::f64::consts::PI;
 /// Intervals of the cubic Hermite table in each contact zone. With 64 the interpolant
 /// matches the direct potential-energy evaluation to ~1e-10 relative (see tests).
 pub const INTERVALS_PER_ZONE: usize = 64;
+/// The most stiffness zones a model has in one mesh period (double and single contact).
+pub const MAX_ZONES: usize = 2;
 
 /// Figures of the potential-energy curve of the pair [N/m].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -276,6 +278,31 @@ impl MeshStiffness {
             Curve::Harmonic { mean, kappa } => mean * (1.0 + kappa * (2.0 * PI * phase).cos()),
             Curve::Constant(k) => *k,
         }
+    }
+
+    /// The stiffness zones of one mesh period as (start, end) phases: between consecutive
+    /// switch phases (the last zone ends at 1), or the whole period for a smooth model.
+    /// At most `MAX_ZONES`.
+    pub fn zones(&self) -> Vec<(f64, f64)> {
+        let s = self.switch_phases();
+        if s.is_empty() {
+            return vec![(0.0, 1.0)];
+        }
+        (0..s.len())
+            .map(|i| (s[i], s.get(i + 1).copied().unwrap_or(1.0)))
+            .collect()
+    }
+
+    /// The largest k_m over the zone (start, end), sampled at 256 interior points and just
+    /// inside both ends (the curve is smooth inside a zone).
+    pub fn zone_max(&self, (start, end): (f64, f64)) -> f64 {
+        const SAMPLES: usize = 256;
+        let inside = 1e-9 * (end - start);
+        (0..SAMPLES)
+            .map(|j| start + (end - start) * (j as f64 + 0.5) / SAMPLES as f64)
+            .chain([start + inside, end - inside])
+            .map(|phase| self.at(phase))
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 
     /// Sorted phases in [0, 1) where k_m jumps (empty for smooth models): 0 (a pair enters)
