@@ -247,8 +247,8 @@ pub struct Params {
     /// Absolute tolerance on displacements [m] (angles are scaled by the base radius,
     /// velocities by 2π times the lowest natural frequency).
     pub abs_tol: f64,
-    /// Largest step [s]; 0 = automatic (0.35–0.45 of the shortest natural period, from the
-    /// damping of the stiffest modes, see docs/model.md §8).
+    /// Largest step [s]; 0 = automatic, per stiffness zone (0.35–0.45 of the zone's shortest
+    /// natural period, from the damping of its stiffest modes, see docs/model.md §8).
     pub max_step: f64,
     /// Fixed step mode [s]: when > 0 every step has this length (tolerances ignored except
     /// for event location); for convergence studies.

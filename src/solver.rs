@@ -230,8 +230,11 @@ impl StepStart {
 
 /// The transmission error's (sin, cos) at the interior stages t + c_i h (i = 2…5) by
 /// rotating those at the step start through 2π f_m c_i h, instead of one sin_cos per
-/// stage: −10 % run time at loose and at default tolerances (measured A/B). The rotations
-/// repeat while the step size does (at the cap); a changed step costs four sin_cos. The
+/// stage. With the shorter dependency chain of the right-hand side (gradient form of the
+/// rates, see `Model::kinematics_with_ste`) −10 % run time at loose tolerances and −5 % at
+/// the defaults; either alone measured no gain (A/B): the step was bound by both the chain
+/// and the sin_cos throughput. The rotations repeat while the step size does (at the
+/// cap); a changed step costs four sin_cos. The
 /// step's end (stages 6 and 7) takes one direct sin_cos, which the next step starts from,
 /// so that the end of a step is bit-identical to a restart there (a restored state).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -984,8 +984,8 @@ impl Instance {
 
 /// At most this many integrator steps in one fmi2DoStep: ≈ 0.5 s in a release build on
 /// the project machine (a debug build is ~10 times slower). At the default parameters the
-/// integrator's largest step is ≈ 4.0e-5 s, so communication steps up to ≈ 37 s pass (with
-/// the two zone-end steps per mesh period at 1500 rpm).
+/// integrator's largest step is ≈ 6.1e-5 s (the single-contact zone's cap), so communication
+/// steps up to ≈ 56 s pass (with the two zone-end steps per mesh period at 1500 rpm).
 const MAX_STEPS_PER_CALL: f64 = 1e6;
 
 /// The integrator's largest step: `fixed_step`, or `max_step` (given, or derived by the
