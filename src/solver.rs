@@ -79,11 +79,12 @@ fn dopri5_amplification(z: Complex<f64>) -> f64 {
 pub fn dopri5_stability_radius(theta: f64) -> f64 {
     let ray = Complex::from_polar(1.0, theta);
     let unstable = |r: f64| dopri5_amplification(ray * r) > 1.0;
-    // Scan for the first unstable point (the region reaches at most ≈ 3.4 from the origin),
-    // then bisect.
-    let step = 1e-3;
+    // Scan for the first unstable point, then bisect. The scan step, 0.01 of the region's
+    // size (≈ 3.3), would step over an unstable sliver thinner than that on the ray, which
+    // Dormand–Prince's region does not have in the left half-plane.
+    let step = 1e-2;
     let mut r = step;
-    while r < 5.0 && !unstable(r) {
+    while r < STABILITY_REACH && !unstable(r) {
         r += step;
     }
     let (mut lo, mut hi) = (r - step, r);
@@ -98,16 +99,30 @@ pub fn dopri5_stability_radius(theta: f64) -> f64 {
     lo
 }
 
+/// Beyond this distance from the origin Dormand–Prince 5(4) is unstable in every direction
+/// (its region reaches ≈ 3.4).
+const STABILITY_REACH: f64 = 5.0;
+
 /// The longest step that keeps every eigenvalue λ (1/s) inside the stability region:
 /// min over λ of radius(arg λ) / |λ| (∞ for no non-zero eigenvalue; the rigid-body zeros
-/// and a growing mode, Re λ > 0, which no step size damps, are skipped).
+/// and a growing mode, Re λ > 0, which no step size damps, are skipped). The radius is
+/// found by a scan, so the eigenvalues are taken largest first, once per conjugate pair,
+/// and one that cannot lower the minimum (STABILITY_REACH / |λ| above it) is skipped.
 pub fn stable_step(eigenvalues: &[Complex<f64>]) -> f64 {
     let scale = eigenvalues.iter().map(|l| l.norm()).fold(0.0, f64::max);
-    eigenvalues
+    let mut decaying: Vec<Complex<f64>> = eigenvalues
         .iter()
-        .filter(|l| l.norm() > 1e-9 * scale && l.re < 0.0)
-        .map(|l| dopri5_stability_radius(l.arg().abs()) / l.norm())
-        .fold(f64::INFINITY, f64::min)
+        .copied()
+        .filter(|l| l.norm() > 1e-9 * scale && l.re < 0.0 && l.im >= 0.0)
+        .collect();
+    decaying.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
+    let mut best = f64::INFINITY;
+    for l in decaying {
+        if STABILITY_REACH / l.norm() < best {
+            best = best.min(dopri5_stability_radius(l.arg()) / l.norm());
+        }
+    }
+    best
 }
 
 /// Relative length below which a zone left over from a restart is skipped (its stiffness
