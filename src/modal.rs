@@ -56,6 +56,16 @@ fn linearised_matrices(
     (mass, stiffness, damping)
 }
 
+/// The degrees of freedom that move: all six, or the two rotations θ_p, θ_g with locked
+/// bearings.
+fn active_dofs(model: &Model) -> Vec<usize> {
+    if model.params.bearings_locked {
+        vec![2, 5]
+    } else {
+        (0..6).collect()
+    }
+}
+
 /// Eigenvalues λ [1/s] of the linearised first-order system in permanent contact at mesh
 /// stiffness `mesh_stiffness`, with the mesh and bearing damping: the rates the integrator
 /// meets (Re λ < 0 decay, Im λ oscillation). Includes the rigid-body pair at 0. With locked
@@ -63,11 +73,7 @@ fn linearised_matrices(
 /// non-finite or wildly scaled parameters).
 pub fn damped_eigenvalues(model: &Model, mesh_stiffness: f64) -> Option<Vec<Complex<f64>>> {
     let (mass, stiffness, damping) = linearised_matrices(model, mesh_stiffness);
-    let dofs: Vec<usize> = if model.params.bearings_locked {
-        vec![2, 5]
-    } else {
-        (0..6).collect()
-    };
+    let dofs = active_dofs(model);
     let n = dofs.len();
     // x = (q, q̇): A = [[0, I], [−M⁻¹K, −M⁻¹C]].
     let a = DMatrix::from_fn(2 * n, 2 * n, |r, c| {
@@ -103,11 +109,7 @@ pub fn natural_modes(model: &Model) -> Vec<Mode> {
 /// Natural modes as `natural_modes`, linearised at mesh stiffness `mesh_stiffness`.
 pub fn natural_modes_at(model: &Model, mesh_stiffness: f64) -> Vec<Mode> {
     let (mass, stiffness, _) = linearised_matrices(model, mesh_stiffness);
-    let dofs: Vec<usize> = if model.params.bearings_locked {
-        vec![2, 5]
-    } else {
-        (0..6).collect()
-    };
+    let dofs = active_dofs(model);
     let n = dofs.len();
     let inv_sqrt_m: Vec<f64> = dofs.iter().map(|&i| 1.0 / mass[(i, i)].sqrt()).collect();
     let a = DMatrix::from_fn(n, n, |r, c| {
