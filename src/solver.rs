@@ -678,10 +678,10 @@ impl Integrator {
     /// inside at both ends may still have dipped out and back in between (a grazing
     /// separation): the cubic Hermite interpolant of its values and rates at the two ends
     /// is checked for a dip, and the function evaluated on the dense output at the dip's
-    /// minimum. Steps are at most 0.35–0.45 of the shortest natural period (2.2–2.8 rad of
-    /// the fastest mode, see `automatic_max_step` in simulator.rs), over which the cubic
-    /// follows the switch function to 6–15 % of its oscillation — inside the margin of the
-    /// dip test (a quarter of the end values).
+    /// minimum. Steps are at most 0.35–0.45 of the zone's shortest natural period (2.2–2.8
+    /// rad of its fastest mode, see `automatic_zone_max_step` in simulator.rs), over which
+    /// the cubic follows the switch function to 6–15 % of its oscillation — inside the
+    /// margin of the dip test (a quarter of the end values).
     /// A second sample in mid-step (the previous design) found the same switches in every
     /// check (Fig. 3 and the switch tests of tests/physics.rs) and cost 14 % of the
     /// run time. The first bracket is refined by the Illinois method to `event_tol`.
