@@ -150,8 +150,9 @@ pub struct Simulator {
 /// functions (docs/model.md §8) and the stiff mesh mode damped; for the defaults (mesh
 /// damping ratio 0.25, its mode ζ ≈ 0.29) the 0.45 bound holds, for a lightly damped mesh
 /// it stays at 0.35. Per zone, because the single-contact zone's softer mesh has a slower
-/// stiffest mode: its cap is ≈ 29 % longer than the double-contact zone's (−7 % steps in
-/// the Fig. 3 sweep).
+/// stiffest mode: its cap is ≈ 29 % longer than the double-contact zone's. (Against one
+/// cap of 0.35 of the period at the mean stiffness, the rule before: −15 % steps at loose
+/// tolerances, −7 % in the Fig. 3 sweep.)
 fn automatic_zone_max_step(model: &Model, k: f64) -> f64 {
     let f_high = crate::modal::natural_modes_at(model, k)
         .last()
