@@ -5,7 +5,6 @@ pub use crate::model::Contact;
 use crate::model::{Model, N_CONTROLLED, N_STATE, Segment, State};
 use crate::params::{InitialState, ParamError, Params};
 use crate::solver::{Counters, Integrator, SolverOptions, StepError, zone_end_after};
-use crate::stiffness::MAX_ZONES;
 use serde::Serialize;
 use std::f64::consts::PI;
 
@@ -204,24 +203,30 @@ impl Simulator {
             abs_tol[6 + i] = abs_tol[i] * w_ref;
         }
         debug_assert_eq!(abs_tol.len(), N_CONTROLLED);
-        let zones = model.stiffness.zones();
-        let mut zone_max_step = [params.max_step; MAX_ZONES];
-        if params.max_step <= 0.0 {
-            for (cap, &zone) in zone_max_step.iter_mut().zip(&zones) {
-                *cap = automatic_zone_max_step(&model, model.stiffness.zone_max(zone));
-            }
-        }
-        let zone_max_step = &zone_max_step[..zones.len()];
-        let max_step = zone_max_step.iter().copied().fold(0.0, f64::max);
+        // One cap per stiffness zone (a given max_step holds in all of them).
+        let caps: Vec<f64> = model
+            .stiffness
+            .zones()
+            .into_iter()
+            .map(|zone| {
+                if params.max_step > 0.0 {
+                    params.max_step
+                } else {
+                    automatic_zone_max_step(&model, model.stiffness.zone_max(zone))
+                }
+            })
+            .collect();
+        let max_step = caps.iter().copied().fold(0.0, f64::max);
         let opts = SolverOptions {
             rel_tol: params.rel_tol,
             abs_tol,
             max_step,
-            zone_max_step: std::array::from_fn(|i| zone_max_step[i.min(zones.len() - 1)]),
+            // A model with one zone uses its cap for both slots.
+            zone_max_step: std::array::from_fn(|i| caps[i.min(caps.len() - 1)]),
             // |hλ| ≈ 1.3 for the stiffest mode: Dormand–Prince's relative error on it is
             // then ≈ 3e-3 per step (0.1 of the period measured no more accurate, and took
             // one more step per jump).
-            jump_step: zone_max_step.iter().copied().fold(0.2 / f_high, f64::min),
+            jump_step: caps.iter().copied().fold(0.2 / f_high, f64::min),
             fixed_step: params.fixed_step,
             event_tol: params.event_tol,
         };

@@ -139,7 +139,8 @@ pub struct SolverOptions {
     pub max_step: f64,
     /// The largest step in each stiffness zone (`MeshStiffness::zones`).
     pub zone_max_step: [f64; MAX_ZONES],
-    /// Longest first step after a jump of the mesh stiffness (see `Integrator::step`).
+    /// Longest step right at a jump of the mesh stiffness, where the post-jump ramp starts
+    /// (see `Integrator::jump_ramp_limit`).
     pub jump_step: f64,
     /// > 0: every step has this length (except where an event or zone end cuts it).
     pub fixed_step: f64,

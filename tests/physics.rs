@@ -617,7 +617,8 @@ fn loose_tolerances_resolve_the_transient_of_a_stiffness_jump() {
         .zip(&tight)
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
-    // Without the short first step the error was 7.8e-8 m here (0.78 abs_tol).
+    // Without the short first step (now where the post-jump ramp starts) the error was
+    // 7.8e-8 m here (0.78 abs_tol).
     assert!(
         err < 0.5 * abs_tol,
         "max DTE error {err:e} m at abs_tol {abs_tol:e} m"
