@@ -3,8 +3,8 @@
 //! Run: `cargo bench --bench core`. Figures quoted in the README are medians.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use gearpair::model::{Contact, Segment};
-use gearpair::{BacklashModel, Params, Simulator};
+use gearpair_core::model::{Contact, Segment};
+use gearpair_core::{BacklashModel, Params, Simulator};
 use std::hint::black_box;
 
 fn params(model: BacklashModel) -> Params {

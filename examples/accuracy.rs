@@ -1,6 +1,6 @@
 //! Accuracy and cost of one simulated second at 1500 rpm (time-varying backlash) versus
 //! tolerance: max |DTE − reference| against a run 1000× tighter.
-use gearpair::{BacklashModel, Params, Simulator};
+use gearpair_core::{BacklashModel, Params, Simulator};
 use std::time::Instant;
 
 fn run(p: &Params, n: usize) -> (Vec<f64>, f64, u64) {

@@ -139,7 +139,7 @@ fn main() {
         // location of the panic.
         let site = bt
             .lines()
-            .find(|l| l.contains("gearpair::") && !l.contains("fmi2::exports"))
+            .find(|l| l.contains("gearpair_core::") && !l.contains("fmi2::exports"))
             .unwrap_or("?")
             .trim()
             .to_owned();

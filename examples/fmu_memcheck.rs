@@ -87,25 +87,25 @@ fn main() {
     let cycles: usize = arg("--cycles").map_or(1000, |s| s.parse().expect("--cycles N"));
     let cheap = args.iter().any(|a| a == "--cheap");
     let lib_path = arg("--lib").map(PathBuf::from).unwrap_or_else(|| {
-        // target/<profile>/examples/fmu_memcheck -> target/<profile>/deps/libgearpair.so
+        // target/<profile>/examples/fmu_memcheck -> target/<profile>/deps/libgearpair_fmu.so
         let exe = std::env::current_exe().unwrap();
         exe.parent()
             .unwrap()
             .parent()
             .unwrap()
             .join("deps")
-            .join(format!("libgearpair{}", std::env::consts::DLL_SUFFIX))
+            .join(format!("libgearpair_fmu{}", std::env::consts::DLL_SUFFIX))
     });
     // SAFETY: our own FMU binary.
     let lib = unsafe { libloading::Library::new(&lib_path) }
         .unwrap_or_else(|e| panic!("{}: {e}", lib_path.display()));
     // SAFETY: as above.
     let a = unsafe { Api::load(&lib) };
-    let guid = CString::new(gearpair::fmi2::xml::guid()).unwrap();
-    let vr = |n: &str| gearpair::fmi2::variables::by_name(n).unwrap().vr;
-    let reals: Vec<u32> = gearpair::fmi2::variables::VARIABLES
+    let guid = CString::new(gearpair_fmu::xml::guid()).unwrap();
+    let vr = |n: &str| gearpair_fmu::variables::by_name(n).unwrap().vr;
+    let reals: Vec<u32> = gearpair_fmu::variables::VARIABLES
         .iter()
-        .filter(|v| v.var_type() == gearpair::fmi2::variables::VarType::Real)
+        .filter(|v| v.var_type() == gearpair_fmu::variables::VarType::Real)
         .map(|v| v.vr)
         .collect();
     let log: Box<Log> = Box::new(Mutex::new(vec![]));

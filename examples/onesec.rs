@@ -2,7 +2,7 @@
 //! `cargo run --release --example onesec -- [--params FILE] [--duration S] [--repeat N]`
 //! Prints the DTE at the end and, last, the median wall time in seconds (used by
 //! `bench/scipy_baseline.py`).
-use gearpair::{BacklashModel, Params, Simulator};
+use gearpair_core::{BacklashModel, Params, Simulator};
 use std::time::Instant;
 
 fn main() {

@@ -1,9 +1,9 @@
 //! Quick timing of `MeshStiffness::at` (no criterion): ns per call for each model.
 //! Run optimised, e.g. `cargo run --release --example stiffness_timing`.
 
-use gearpair::geometry::Geometry;
-use gearpair::stiffness::MeshStiffness;
-use gearpair::{Params, StiffnessModel};
+use gearpair_core::geometry::Geometry;
+use gearpair_core::stiffness::MeshStiffness;
+use gearpair_core::{Params, StiffnessModel};
 use std::hint::black_box;
 use std::time::Instant;
 

@@ -52,7 +52,7 @@ fn json_has_every_input_and_consistent_derived_values() {
     let inputs = v["inputs"].as_array().unwrap();
     // Every Params field appears, with a unit and a description (the default Params
     // serialised by serde is the reference list of fields).
-    let reference = serde_json::to_value(gearpair::Params::default()).unwrap();
+    let reference = serde_json::to_value(gearpair_core::Params::default()).unwrap();
     let fields = reference.as_object().unwrap();
     assert_eq!(inputs.len(), fields.len());
     for (name, value) in fields {

@@ -11,8 +11,8 @@ mod fmu_harness;
 use fmi_rs::fmi2::types::*;
 use fmu_common::{Api, Fmu, cdylib_path, vr};
 use fmu_harness::{RawCallbacks, St, contains, phase_of, printf_safe, reach, real_vrs};
-use gearpair::fmi2::variables::{self, Binding, Causality, VarType};
-use gearpair::fmi2::xml;
+use gearpair_fmu::variables::{self, Binding, Causality, VarType};
+use gearpair_fmu::xml;
 use std::ffi::{CString, c_int, c_void};
 use std::sync::OnceLock;
 

@@ -5,9 +5,9 @@ mod fmu_common;
 
 use fmi_rs::fmi2::types::*;
 use fmu_common::{Api, Fmu, cdylib_path, vr};
-use gearpair::fmi2::{self, variables, xml};
-use gearpair::geometry::Geometry;
-use gearpair::{Params, Simulator};
+use gearpair_core::geometry::Geometry;
+use gearpair_core::{Params, Simulator};
+use gearpair_fmu::{variables, xml};
 use std::ffi::{CStr, CString, c_void};
 use std::sync::OnceLock;
 
@@ -29,7 +29,7 @@ fn contains(msgs: &[String], needle: &str) -> bool {
 #[test]
 fn exports_every_function_and_reports_version() {
     let lib = unsafe { libloading::Library::new(cdylib_path()) }.unwrap();
-    for f in fmi2::FUNCTIONS {
+    for f in gearpair_fmu::FUNCTIONS {
         let sym = unsafe { lib.get::<*const c_void>(f.as_bytes()) };
         assert!(sym.is_ok(), "{f} is not exported");
     }
@@ -371,7 +371,7 @@ fn fmu_state_before_initialisation_round_trips_and_rejects_corruption() {
     );
     let s = fmu.get_state();
     let bytes = fmu.serialize(s);
-    assert_eq!(&bytes[..8], fmi2::STATE_FILE_MAGIC);
+    assert_eq!(&bytes[..8], gearpair_fmu::STATE_FILE_MAGIC);
     assert_eq!(fmu.set_real(&["module"], &[4e-3]), fmi2Status::Ok);
     let d = fmu.deserialize(&bytes).unwrap();
     assert_eq!(fmu.set_state(d), fmi2Status::Ok);

@@ -14,8 +14,8 @@ use fmi_rs::model_description::fmi2::ModelDescription;
 use fmi_rs::sim::fmi2::recorder::Recorder;
 use fmi_rs::sim::fmi2::{SimulationSettings, Trajectories, VariableValue};
 use fmu_common::{cdylib_path, package_fmu, stage_fmu, vr};
-use gearpair::Params;
-use gearpair::fmi2::xml;
+use gearpair_core::Params;
+use gearpair_fmu::xml;
 use std::ffi::{CString, c_void};
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
@@ -163,7 +163,7 @@ fn co_simulation_driver_runs_the_fmu() {
     // Rigid-body acceleration along the line of action a = (T_p/r_bp − T_g/r_bg) /
     // (I_p/r_bp² + I_g/r_bg²) with T_g = 0; the mesh force is what accelerates the gear,
     // F = I_g a / r_bg². Averaged over 0.02..0.04 s (13.5 mesh periods at 1500 rpm).
-    let model = gearpair::Simulator::new(Params::default())
+    let model = gearpair_core::Simulator::new(Params::default())
         .unwrap()
         .model()
         .clone();

@@ -6,7 +6,7 @@
 //! (or `GEARPAIR_WRITE_GENERATED=1 cargo test --test fmu_model_description`).
 
 use fmi_rs::model_description::fmi2::{Causality, ModelDescription, VariableType};
-use gearpair::fmi2::{self, docs, variables, xml};
+use gearpair_fmu::{self as fmi2, docs, variables, xml};
 use std::path::Path;
 
 fn root() -> &'static Path {

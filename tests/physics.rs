@@ -2,8 +2,10 @@
 //! the code cannot fake: static equilibrium, eigen-analysis, energy balance, convergence
 //! order, chunk independence, event location, and the fixed ↔ time-varying limits.
 
-use gearpair::modal::natural_modes;
-use gearpair::{BacklashModel, Contact, InitialState, Outputs, Params, Simulator, StiffnessModel};
+use gearpair_core::modal::natural_modes;
+use gearpair_core::{
+    BacklashModel, Contact, InitialState, Outputs, Params, Simulator, StiffnessModel,
+};
 use rustfft::{FftPlanner, num_complex::Complex};
 use std::f64::consts::PI;
 
@@ -440,7 +442,7 @@ fn state_serialisation_round_trips_and_rejects_bad_buffers() {
     .unwrap();
     assert_eq!(
         different.restore_state(&saved),
-        Err(gearpair::StateError::OtherParameters)
+        Err(gearpair_core::StateError::OtherParameters)
     );
     assert_eq!(
         sim.outputs(),
@@ -683,11 +685,11 @@ fn the_automatic_step_cap_follows_the_damping_of_the_stiffest_mode() {
             .enumerate()
             .map(|(i, &zone)| {
                 let k = model.stiffness.zone_max(zone);
-                let f_high = gearpair::modal::natural_modes_at(model, k)
+                let f_high = gearpair_core::modal::natural_modes_at(model, k)
                     .last()
                     .unwrap()
                     .frequency_hz;
-                let eigenvalues = gearpair::modal::damped_eigenvalues(model, k).unwrap();
+                let eigenvalues = gearpair_core::modal::damped_eigenvalues(model, k).unwrap();
                 (
                     opts.zone_max_step[i],
                     opts.zone_max_step[i] * f_high,
@@ -703,7 +705,7 @@ fn the_automatic_step_cap_follows_the_damping_of_the_stiffest_mode() {
     for (h, periods, eigenvalues) in &default {
         assert!(*periods > 0.40 && *periods <= 0.45 + 1e-12, "{periods}");
         // Every mode stays inside the stability region at the cap, with the 10 % margin.
-        assert!(gearpair::solver::stable_step(eigenvalues) >= h / 0.9 * (1.0 - 1e-12));
+        assert!(gearpair_core::solver::stable_step(eigenvalues) >= h / 0.9 * (1.0 - 1e-12));
     }
     // The double-contact zone holds the stiffest mesh: its heavily damped mesh mode,
     // ζ ≈ 0.29 at k_max, is the fastest of all.

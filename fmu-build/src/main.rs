@@ -1,4 +1,4 @@
-//! Packages the `gearpair` cdylib into `SpurGearPair.fmu`.
+//! Packages the `gearpair-fmu` cdylib into `SpurGearPair.fmu`.
 //!
 //! ```sh
 //! cargo run --release -p fmu-build                                # → target/fmu/SpurGearPair.fmu
@@ -6,7 +6,7 @@
 //! cargo run -p fmu-build -- --write-model-description            # regenerate checked-in files
 //! ```
 //!
-//! Steps: build the release cdylib (`cargo build --release --lib -p gearpair` as a
+//! Steps: build the release cdylib (`cargo build --release --lib -p gearpair-fmu` as a
 //! subprocess), check that its ELF dynamic symbol table exports every FMI 2.0 function, load
 //! it and instantiate it once with the GUID of the model description (so a binary and an
 //! XML from different builds cannot be packaged together), write the zip
@@ -14,8 +14,8 @@
 //! `documentation/index.html`) and print its path on stdout (the only stdout line; progress
 //! goes to stderr).
 //!
-//! The model description and the documentation come from the `gearpair` library's writers
-//! (`gearpair::fmi2::xml`, `gearpair::fmi2::docs`), the same code the binary uses for its
+//! The model description and the documentation come from the `gearpair-fmu` library's writers
+//! (`gearpair_fmu::xml`, `gearpair_fmu::docs`), the same code the binary uses for its
 //! GUID. The checked-in `modelDescription/modelDescription.xml` is compared and a stale
 //! copy is reported.
 
@@ -23,7 +23,7 @@ use fmi_rs::fmi2::types::{
     fmi2CallbackFunctions, fmi2ComponentEnvironment, fmi2FreeInstanceTYPE, fmi2GetVersionTYPE,
     fmi2InstantiateTYPE, fmi2Status, fmi2String, fmi2Type,
 };
-use gearpair::fmi2::{self as gp, xml};
+use gearpair_fmu::{self as gp, xml};
 use object::{Object, ObjectSymbol, SymbolKind};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeSet;
@@ -71,14 +71,14 @@ fn target_dir(root: &Path) -> Result<PathBuf, Error> {
 
 /// Builds the release cdylib and returns the path of the shared library.
 fn build_cdylib(root: &Path) -> Result<PathBuf, Error> {
-    eprintln!("fmu-build: cargo build --release --lib -p gearpair");
+    eprintln!("fmu-build: cargo build --release --lib -p gearpair-fmu");
     let mut child = Command::new(cargo())
         .args([
             "build",
             "--release",
             "--lib",
             "-p",
-            "gearpair",
+            "gearpair-fmu",
             "--message-format=json-render-diagnostics",
             "--manifest-path",
         ])
@@ -93,7 +93,7 @@ fn build_cdylib(root: &Path) -> Result<PathBuf, Error> {
         let Ok(msg) = serde_json::from_str::<serde_json::Value>(&line) else {
             continue;
         };
-        if msg["reason"] == "compiler-artifact" && msg["target"]["name"] == "gearpair" {
+        if msg["reason"] == "compiler-artifact" && msg["target"]["name"] == "gearpair_fmu" {
             let kinds = msg["target"]["kind"]
                 .as_array()
                 .cloned()
@@ -110,9 +110,9 @@ fn build_cdylib(root: &Path) -> Result<PathBuf, Error> {
         }
     }
     if !child.wait()?.success() {
-        return Err("cargo build of the gearpair cdylib failed".into());
+        return Err("cargo build of the gearpair-fmu cdylib failed".into());
     }
-    library.ok_or_else(|| "cargo built no gearpair cdylib (is crate-type cdylib set?)".into())
+    library.ok_or_else(|| "cargo built no gearpair-fmu cdylib (is crate-type cdylib set?)".into())
 }
 
 /// Reads the ELF dynamic symbol table and checks every FMI 2 function is a defined,

@@ -4,19 +4,22 @@
 #![allow(dead_code, non_snake_case)]
 
 use fmi_rs::fmi2::types::*;
-use gearpair::fmi2::{docs, variables, xml};
+use gearpair_fmu::{docs, variables, xml};
 use std::ffi::{CStr, CString, c_void};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-/// The `gearpair` cdylib of this build: `target/<profile>/deps/libgearpair.so`, next to
+/// The `gearpair` cdylib of this build: `target/<profile>/deps/libgearpair_fmu.so`, next to
 /// the test executable. rustc writes it in the same invocation as the rlib that the test
 /// links, so it is never stale (the copy in `target/<profile>/` is only refreshed by
 /// `cargo build`).
 pub fn cdylib_path() -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
     let deps = exe.parent().expect("target/<profile>/deps/<test>");
-    let lib = deps.join(format!("libgearpair{}", fmi_rs::SHARED_LIBRARY_EXTENSION));
+    let lib = deps.join(format!(
+        "libgearpair_fmu{}",
+        fmi_rs::SHARED_LIBRARY_EXTENSION
+    ));
     assert!(
         lib.exists(),
         "{} not found: cargo builds it with the library (crate-type cdylib)",

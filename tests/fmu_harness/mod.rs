@@ -126,9 +126,9 @@ pub fn reach(fmu: &Fmu, st: St) {
 
 /// Value references of every Real variable.
 pub fn real_vrs() -> Vec<u32> {
-    gearpair::fmi2::variables::VARIABLES
+    gearpair_fmu::variables::VARIABLES
         .iter()
-        .filter(|v| v.var_type() == gearpair::fmi2::variables::VarType::Real)
+        .filter(|v| v.var_type() == gearpair_fmu::variables::VarType::Real)
         .map(|v| v.vr)
         .collect()
 }

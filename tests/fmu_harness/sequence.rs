@@ -68,7 +68,7 @@ macro_rules! table {
             /// code as the cdylib; used where the process is instrumented as a whole:
             /// libFuzzer, valgrind).
             pub fn in_process() -> Fns {
-                Fns {$($name: gearpair::fmi2::exports::$name,)*}
+                Fns {$($name: gearpair_fmu::exports::$name,)*}
             }
         }
     };
@@ -129,10 +129,10 @@ pub struct Model {
 impl Model {
     /// From the FMU's variable table.
     pub fn new() -> Model {
-        use gearpair::fmi2::variables::{Binding, VARIABLES, VarType};
-        let p = gearpair::Params::default();
+        use gearpair_fmu::variables::{Binding, VARIABLES, VarType};
+        let p = gearpair_core::Params::default();
         let mut m = Model {
-            guid: std::ffi::CString::new(gearpair::fmi2::xml::guid()).unwrap(),
+            guid: std::ffi::CString::new(gearpair_fmu::xml::guid()).unwrap(),
             reals: vec![],
             integers: vec![],
             booleans: vec![],
@@ -143,9 +143,7 @@ impl Model {
             match v.var_type() {
                 VarType::Real => {
                     let start = match v.binding {
-                        Binding::Input(i) => {
-                            gearpair::fmi2::variables::default_inputs()[i as usize]
-                        }
+                        Binding::Input(i) => gearpair_fmu::variables::default_inputs()[i as usize],
                         Binding::RealParam(get, _) => get(&p),
                         Binding::Time => {
                             m.time_vr = v.vr;

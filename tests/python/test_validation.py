@@ -71,10 +71,10 @@ def test_input_start_values(variables):
 
 
 def _params_fields() -> list[str]:
-    """Field names of `pub struct Params` in src/params.rs (the FMU's parameter names)."""
-    text = (REPO / "src" / "params.rs").read_text()
+    """Field names of `pub struct Params` in crates/core/src/params.rs (the FMU's parameter names)."""
+    text = (REPO / "crates" / "core" / "src" / "params.rs").read_text()
     body = re.search(r"pub struct Params \{(.*?)\n\}", text, re.S)
-    assert body, "could not find `pub struct Params` in src/params.rs"
+    assert body, "could not find `pub struct Params` in crates/core/src/params.rs"
     return re.findall(r"^\s*pub (\w+):", body.group(1), re.M)
 
 

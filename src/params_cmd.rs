@@ -3,8 +3,8 @@
 use crate::fields::{Value, fields};
 use crate::{CliError, format_number, inputs, print_stdout};
 use clap::Args;
-use gearpair::Params;
-use gearpair::model::{Quantity, derived_quantities};
+use gearpair_core::Params;
+use gearpair_core::model::{Quantity, derived_quantities};
 use serde::Serialize;
 use std::path::PathBuf;
 

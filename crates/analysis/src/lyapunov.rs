@@ -35,8 +35,8 @@
 //! integration error and would swamp a strongly contracted `d`).
 
 use super::bifurcation::{ContactCheck, SpeedError};
-use crate::model::Model;
-use crate::simulator::Simulator;
+use gearpair_core::model::Model;
+use gearpair_core::simulator::Simulator;
 use std::f64::consts::PI;
 
 /// Number of reduced coordinates (rigid-body rotation and spin removed).
@@ -57,7 +57,7 @@ pub struct TangentMetric {
 impl TangentMetric {
     pub fn new(model: &Model) -> TangentMetric {
         let g = &model.geom;
-        let modes = crate::modal::natural_modes(model);
+        let modes = gearpair_core::modal::natural_modes(model);
         let f1 = modes.first().map_or(1e3, |m| m.frequency_hz);
         let m_e = model.mass_equivalent;
         TangentMetric {
@@ -251,9 +251,9 @@ impl Lyapunov {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::analysis::bifurcation::{SweepConfig, SweepMode, sweep};
-    use crate::analysis::variables::variable;
-    use crate::{BacklashModel, Params, StiffnessModel};
+    use crate::bifurcation::{SweepConfig, SweepMode, sweep};
+    use crate::variables::variable;
+    use gearpair_core::{BacklashModel, Params, StiffnessModel};
     use nalgebra::{Complex, DMatrix, DVector};
     use std::sync::atomic::AtomicBool;
 

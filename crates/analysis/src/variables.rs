@@ -2,7 +2,7 @@
 //! and the unit it is displayed in. Resolved once to a plain accessor, so that sampling a
 //! variable costs a field read, not a lookup.
 
-use crate::simulator::Outputs;
+use gearpair_core::simulator::Outputs;
 
 /// One output field as a response variable.
 #[derive(Debug, Clone, Copy)]
@@ -101,7 +101,7 @@ pub fn variable_names() -> Vec<&'static str> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Params, Simulator};
+    use gearpair_core::{Params, Simulator};
 
     #[test]
     fn every_output_field_is_a_variable_and_reads_the_right_field() {

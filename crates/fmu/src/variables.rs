@@ -11,9 +11,9 @@
 //! The value reference of a row is its index in [`VARIABLES`] (checked at compile time), so a
 //! lookup is an index, not a search: libcosim reads every Real variable after every step.
 
-use crate::geometry::Geometry;
-use crate::params::{BacklashModel, InitialState, Params, StiffnessModel};
-use crate::simulator::Outputs;
+use gearpair_core::geometry::Geometry;
+use gearpair_core::params::{BacklashModel, InitialState, Params, StiffnessModel};
+use gearpair_core::simulator::Outputs;
 use std::f64::consts::PI;
 
 /// FMI 2 base type of a variable.

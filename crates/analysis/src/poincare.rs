@@ -7,7 +7,7 @@
 //! series instead, with the interpolation error that implies.
 
 use super::{AnalysisError, check_series};
-use crate::simulator::{Outputs, SimError, Simulator};
+use gearpair_core::simulator::{Outputs, SimError, Simulator};
 use std::f64::consts::PI;
 
 /// Mesh period 2π / (z_p Ω_p) [s] for a pinion with `teeth_pinion` teeth turning at

@@ -8,16 +8,11 @@
 //! 2 bad arguments or parameters (the message names the argument or parameter field).
 //! See `docs/cli.md`.
 
-// The binary's crate root is this file, so its modules are located explicitly.
-#[path = "gearpair/bifurcation.rs"]
 mod bifurcation;
-#[path = "gearpair/fields.rs"]
 mod fields;
-#[path = "gearpair/inputs.rs"]
 mod inputs;
-#[path = "gearpair/params_cmd.rs"]
 mod params_cmd;
-#[path = "gearpair/simulate.rs"]
+mod plot;
 mod simulate;
 
 use clap::{Parser, Subcommand};
@@ -72,8 +67,8 @@ impl CliError {
     }
 }
 
-impl From<gearpair::ParamError> for CliError {
-    fn from(e: gearpair::ParamError) -> Self {
+impl From<gearpair_core::ParamError> for CliError {
+    fn from(e: gearpair_core::ParamError) -> Self {
         CliError::Usage(e.to_string())
     }
 }

@@ -7,7 +7,7 @@
 //! - `instance`: one FMU instance (state machine, stepping, FMU states) in safe Rust;
 //! - [`exports`]: the `fmi2*` functions exported from the cdylib.
 //!
-//! The FMU uses only the public [`crate::Simulator`] API. See `docs/fmu.md`.
+//! The FMU uses only the public [`gearpair_core::Simulator`] API. See `docs/fmu.md`.
 
 mod codec;
 pub mod docs;

@@ -5,9 +5,9 @@
 use super::codec::{self, Reader, Writer};
 use super::variables::{self, Binding, Input, VarType, Variable};
 use super::xml::LOG_CATEGORIES;
-use crate::params::{ParamError, Params};
-use crate::simulator::{InputError, Outputs, Simulator};
 use fmi_rs::fmi2::types::{fmi2ComponentEnvironment, fmi2Status, fmi2String};
+use gearpair_core::params::{ParamError, Params};
+use gearpair_core::simulator::{InputError, Outputs, Simulator};
 use std::collections::HashMap;
 use std::ffi::{CString, c_void};
 use std::path::PathBuf;
@@ -1011,7 +1011,7 @@ fn min_integrator_steps(sim: &Simulator, h: f64) -> f64 {
 const STEPS_PER_CHUNK: f64 = 100.0;
 
 enum Advance {
-    Failed(crate::simulator::SimError),
+    Failed(gearpair_core::simulator::SimError),
     /// The work limit would be exceeded; the simulator is back where it started.
     TooMuchWork {
         steps: u64,

@@ -20,8 +20,8 @@ use super::lyapunov::{Lyapunov, LyapunovConfig};
 use super::maxima::StreamingMaxima;
 use super::variables::Variable;
 use super::{distinct_points, sequence_period};
-use crate::params::{BacklashModel, ParamError, Params};
-use crate::simulator::{Contact, InputError, Outputs, SimError, Simulator};
+use gearpair_core::params::{BacklashModel, ParamError, Params};
+use gearpair_core::simulator::{Contact, InputError, Outputs, SimError, Simulator};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::f64::consts::PI;
@@ -666,8 +666,8 @@ pub fn detect_jumps(results: &[SpeedResult], rel: f64) -> Vec<Jump> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::StiffnessModel;
-    use crate::analysis::variables::variable;
+    use crate::variables::variable;
+    use gearpair_core::StiffnessModel;
 
     fn quick(params: Params, speeds: Vec<f64>) -> SweepConfig {
         let mut cfg = SweepConfig::new(params, *variable("dte").unwrap());

@@ -2,15 +2,15 @@
 //! summary and the figure (paper Fig. 3: fixed and time-varying backlash side by side).
 
 use crate::params_cmd::load_params;
+use crate::plot::{self, ExtraPanel, PALETTE, ScatterFigure, ScatterPanel, Series};
 use crate::{CliError, format_number, print_stdout};
 use clap::Args;
-use gearpair::analysis::LyapunovConfig;
-use gearpair::analysis::bifurcation::{
+use gearpair_analysis::LyapunovConfig;
+use gearpair_analysis::bifurcation::{
     Direction, SpeedResult, SweepConfig, SweepMode, detect_jumps, linspace, sweep,
 };
-use gearpair::analysis::{variable, variable_names};
-use gearpair::plot::{self, ExtraPanel, PALETTE, ScatterFigure, ScatterPanel, Series};
-use gearpair::{BacklashModel, StiffnessModel};
+use gearpair_analysis::{variable, variable_names};
+use gearpair_core::{BacklashModel, StiffnessModel};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 use std::io::{BufWriter, IsTerminal, Write};
@@ -440,7 +440,7 @@ impl Timing {
     }
 }
 
-fn jump_report(jumps: &[gearpair::analysis::bifurcation::Jump]) -> String {
+fn jump_report(jumps: &[gearpair_analysis::bifurcation::Jump]) -> String {
     if jumps.is_empty() {
         return "no jumps detected\n".into();
     }
@@ -588,15 +588,15 @@ struct SummaryJson<'a> {
     lyapunov: Option<LyapunovJson>,
     timing: &'a Timing,
     interrupted: bool,
-    params: &'a gearpair::Params,
+    params: &'a gearpair_core::Params,
     speeds: Vec<SummaryRow<'a>>,
-    jumps: &'a [gearpair::analysis::bifurcation::Jump],
+    jumps: &'a [gearpair_analysis::bifurcation::Jump],
 }
 
 fn write_summary(
     plan: &Plan,
     results: &[SpeedResult],
-    jumps: &[gearpair::analysis::bifurcation::Jump],
+    jumps: &[gearpair_analysis::bifurcation::Jump],
     timing: &Timing,
     interrupted: bool,
 ) -> Result<(), CliError> {
@@ -658,9 +658,9 @@ fn write_summary(
                 .and_then(|m| {
                     let mut p = cfg.params.clone();
                     p.backlash_model = *m;
-                    gearpair::model::Model::new(&p).ok()
+                    gearpair_core::model::Model::new(&p).ok()
                 })
-                .map_or(f64::NAN, |m| gearpair::analysis::TangentMetric::new(&m).w_ref),
+                .map_or(f64::NAN, |m| gearpair_analysis::TangentMetric::new(&m).w_ref),
         }),
         timing,
         interrupted,

@@ -372,7 +372,7 @@ mod tests {
 
     #[test]
     fn params_and_outputs_flatten() {
-        let p = fields(&gearpair::Params::default()).unwrap();
+        let p = fields(&gearpair_core::Params::default()).unwrap();
         assert_eq!(p[0].0, "teeth_pinion");
         assert!(
             p.iter()

@@ -2,12 +2,14 @@
 
 use crate::fields::{Value, fields};
 use crate::params_cmd::load_params;
+use crate::plot::{self, SimulationSheet};
 use crate::{CliError, format_number, print_stdout};
 use clap::Args;
-use gearpair::analysis::{self, Advance, amplitude_spectrum, distinct_points, mesh_period};
-use gearpair::geometry::Geometry;
-use gearpair::plot::{self, SimulationSheet};
-use gearpair::{BacklashModel, Outputs, Params, Simulator, StiffnessModel};
+use gearpair_analysis::{
+    self as analysis, Advance, amplitude_spectrum, distinct_points, mesh_period,
+};
+use gearpair_core::geometry::Geometry;
+use gearpair_core::{BacklashModel, Outputs, Params, Simulator, StiffnessModel};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::fmt::Write as _;
 use std::fs::File;
@@ -664,7 +666,7 @@ fn draw_sheet(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use gearpair::Contact;
+    use gearpair_core::Contact;
 
     /// A real output record (so the tests follow new `Outputs` fields automatically).
     fn template() -> Outputs {

@@ -122,7 +122,7 @@ mod tests {
 
     #[test]
     fn every_params_field_is_described_and_nothing_else() {
-        let fields = crate::fields::fields(&gearpair::Params::default()).unwrap();
+        let fields = crate::fields::fields(&gearpair_core::Params::default()).unwrap();
         let names: Vec<&str> = fields.iter().map(|(n, _)| *n).collect();
         for n in &names {
             assert!(

@@ -2,7 +2,7 @@
 //! field-by-field encoding of [`Params`] (f64 as raw bits, so a restored state has
 //! bit-identical parameters; text formats such as JSON do not promise that).
 
-use crate::params::{BacklashModel, InitialState, Params, StiffnessModel};
+use gearpair_core::params::{BacklashModel, InitialState, Params, StiffnessModel};
 
 #[derive(Default)]
 pub struct Writer {
