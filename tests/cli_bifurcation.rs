@@ -219,3 +219,106 @@ fn bad_options_exit_2_naming_the_option() {
         assert!(!err.contains("panicked"), "{err}");
     }
 }
+
+/// The data rows of a CSV (header dropped).
+fn rows(path: &Path) -> Vec<String> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn speed_indices_run_the_same_rows_as_the_full_grid() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(format!("{name}.csv"));
+        let mut args = vec![
+            "bifurcation",
+            "--rpm-min",
+            "3700",
+            "--rpm-max",
+            "4300",
+            "--speeds",
+            "5",
+            "--transient",
+            "60",
+            "--record",
+            "20",
+            "--max-sample-step",
+            "2e-5",
+            "--no-plot",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = gearpair(&args);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        (
+            rows(&out),
+            rows(&dir.path().join(format!("{name}_summary.csv"))),
+        )
+    };
+    let (full_long, full_summary) = run("full", &[]);
+    // Rows of the full run: fixed speeds 0..5, then time_varying speeds 0..5.
+    assert_eq!(full_summary.len(), 10);
+    let speed = |row: &str| row.split(',').nth(2).unwrap().to_string();
+    for (start, end) in [(1, 4), (4, 5)] {
+        let (long, summary) = run(
+            &format!("part{start}"),
+            &["--speed-indices", &format!("{start}:{end}")],
+        );
+        // The summary rows of those speeds, bit for bit (numbers are written round-trip).
+        let expected: Vec<String> = [0, 5]
+            .iter()
+            .flat_map(|m| full_summary[m + start..m + end].iter().cloned())
+            .collect();
+        assert_eq!(summary, expected, "summary of {start}:{end}");
+        // The long rows of those speeds, in the same order.
+        let speeds: Vec<String> = full_summary[start..end].iter().map(|r| speed(r)).collect();
+        let expected: Vec<String> = full_long
+            .iter()
+            .filter(|r| speeds.contains(&speed(r)))
+            .cloned()
+            .collect();
+        assert!(expected.len() >= 2 * (end - start) * 20, "{start}:{end}");
+        assert_eq!(long, expected, "long CSV of {start}:{end}");
+    }
+}
+
+#[test]
+fn bad_speed_indices_exit_2_naming_the_option() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.csv");
+    let out = out.to_str().unwrap();
+    for (range, extra, needle) in [
+        ("3", &[][..], "START:END"),
+        ("a:3", &[], "`a`"),
+        ("1:-2", &[], "`-2`"),
+        ("2:2", &[], "selects no speed"),
+        ("3:1", &[], "selects no speed"),
+        ("0:5", &[], "past the grid of --speeds 4"),
+        ("0:2", &["--mode", "continuation"], "--mode independent"),
+    ] {
+        let mut args = vec![
+            "bifurcation",
+            "--speeds",
+            "4",
+            "--no-plot",
+            "--out",
+            out,
+            "--speed-indices",
+            range,
+        ];
+        args.extend_from_slice(extra);
+        let o = gearpair(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{range} {extra:?}: {err}");
+        assert!(err.contains("--speed-indices"), "{range}: {err}");
+        assert!(err.contains(needle), "{range}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    assert!(!Path::new(out).exists(), "nothing was run");
+}

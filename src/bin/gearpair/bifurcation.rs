@@ -39,6 +39,11 @@ pub struct BifurcationArgs {
     /// Number of speeds, equally spaced from --rpm-min to --rpm-max.
     #[arg(long, value_name = "N", default_value_t = 600)]
     pub speeds: usize,
+    /// Run only the speeds START, START+1, …, END-1 (0-based, END excluded) of that grid;
+    /// their rpm values and results are those of the full sweep, so chunks run separately
+    /// (tools/dask_sweep.py) concatenate to it. Independent mode only.
+    #[arg(long, value_name = "START:END", value_parser = parse_index_range)]
+    pub speed_indices: Option<(usize, usize)>,
     /// Backlash models, comma-separated: fixed, time-varying, consistent, or both
     /// (= fixed,time-varying). One panel each, side by side.
     #[arg(long, value_name = "MODELS", default_value = "both")]
@@ -121,6 +126,25 @@ pub struct BifurcationArgs {
 
 fn usage(msg: impl Into<String>) -> CliError {
     CliError::Usage(msg.into())
+}
+
+/// `START:END` of --speed-indices (the range against --speeds is checked in `plan`).
+fn parse_index_range(s: &str) -> Result<(usize, usize), String> {
+    let (a, b) = s
+        .split_once(':')
+        .ok_or_else(|| format!("`{s}` is not START:END"))?;
+    let index = |t: &str| {
+        t.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("`{t}` in `{s}` is not an index (0, 1, 2, …)"))
+    };
+    let (start, end) = (index(a)?, index(b)?);
+    if start >= end {
+        return Err(format!(
+            "`{s}` selects no speed: START must be below END (END is excluded)"
+        ));
+    }
+    Ok((start, end))
 }
 
 fn parse_models(s: &str) -> Result<Vec<BacklashModel>, CliError> {
@@ -237,6 +261,21 @@ fn plan(args: &BifurcationArgs) -> Result<Plan, CliError> {
     let mut cfg = SweepConfig::new(p, var);
     cfg.models = parse_models(&args.backlash)?;
     cfg.speeds_rpm = linspace(args.rpm_min, args.rpm_max, args.speeds);
+    if let Some((start, end)) = args.speed_indices {
+        if mode == SweepMode::Continuation {
+            return Err(usage(
+                "--speed-indices needs --mode independent: a continuation sweep starts each speed from the previous one's state, so it cannot be split",
+            ));
+        }
+        if end > args.speeds {
+            return Err(usage(format!(
+                "--speed-indices {start}:{end} reaches past the grid of --speeds {} (indices 0 to {})",
+                args.speeds,
+                args.speeds - 1
+            )));
+        }
+        cfg.speeds_rpm = cfg.speeds_rpm[start..end].to_vec();
+    }
     cfg.transient_periods = args.transient;
     cfg.record_periods = args.record;
     cfg.mode = mode;
