@@ -1,29 +1,32 @@
-"""Bifurcation sweeps of SpurGearPair.fmu spread over a dask.distributed cluster.
+"""`gearpair bifurcation` spread over a dask.distributed cluster, chunk by chunk of the speed grid.
 
     python tools/dask_sweep.py --rpm-min 1000 --rpm-max 6000 --speeds 200 \\
-        [--backlash both|fixed|time-varying|consistent|all|LIST] [--param NAME=V1,V2,...]... \\
-        [--variable dte] [--transient 300] [--record 100] [--max-sample-step 1e-5] \\
-        [--workers 2 | --scheduler tcp://HOST:8786] [--out sweep.csv] [--summary FILE]
+        [--backlash both|fixed|time-varying|consistent|all|LIST] [--params FILE] [--stiffness MODEL]
+        [--torque NM] [--variable dte] [--transient 300] [--record 100] [--tolerance TOL]
+        [--max-sample-step 1e-5] [--lyapunov [--lyapunov-d0 1e-8] [--lyapunov-align 20]]
+        [--workers 2 | --scheduler tcp://HOST:8786] [--chunk-size N] [--gearpair PATH]
+        [--out sweep.csv] [--summary FILE] [--quiet]
 
-The grid is speeds x backlash models x every --param list (any FMU parameter, and the inputs
-torque_in / torque_load; torque_load defaults to the balanced value). Each grid point is one
-task: it simulates the point with the FMU through fmpy and samples the response exactly as
-`gearpair bifurcation` (independent mode) does:
+Every Dask task runs the native CLI, `gearpair bifurcation --speed-indices START:END`, on one
+chunk of the grid that --rpm-min, --rpm-max and --speeds define, with the model options given
+here passed through unchanged. The chunks' rows are those of one run over the whole grid (the
+CLI computes the rpm values of the whole grid and each speed independently), so the tool only
+puts them in the CLI's order: the CSV and the summary CSV are byte for byte those of
 
-- the FMU starts at its static equilibrium; it runs `--transient` mesh periods, then records
-  `--record` mesh periods;
-- Poincare points: one per mesh period, at mesh phase 0, i.e. at t_rec + k T with
-  T = 2 pi / (z_p Omega); the FMU is stepped exactly to each sample time (it integrates exactly to
-  every communication point and its steps do not depend on them);
-- maxima: every strict local maximum of the samples taken m = max(32, ceil(T / max_sample_step))
-  times per mesh period, refined by the parabola through three samples.
+    gearpair bifurcation <the same options> --out sweep.csv --no-plot
 
-It writes the long CSV of `gearpair bifurcation` (backlash_model,direction,speed_rpm,sample,value,
-then one column per swept --param) and the per-point summary (its columns, then the --param
-columns; `period` is `failed` and `error` says why for a point that failed). A failing point
-(e.g. a bad parameter value: the FMU's message is kept) does not stop the others; the tool
-lists the missing points on stderr and exits with code 1. Without --scheduler it starts a
-LocalCluster of --workers processes (one thread each: an FMU instance is single-threaded work).
+(the summary JSON with the jumps and the timing, and the figure, need the whole sweep in one
+process and are not written). Independent mode only: a continuation sweep is sequential.
+
+Without --scheduler a LocalCluster of --workers processes (one thread each) is started. The
+gearpair binary (and the parameter file) are sent to the workers, so they need Python with
+dask/distributed and the same OS and architecture, not this repository.
+
+Exit codes as the CLI's: 0 done (speeds that failed are in the summary's `error` column), 2 bad
+arguments or an output that cannot be created (checked before any work is submitted), 1 the run
+failed (a chunk's gearpair failed, a worker was lost, writing failed); 130 on Ctrl-C, which
+cancels the running chunks and writes nothing. The outputs are written to temporary files
+beside the targets and renamed at the end, so an existing file is never truncated.
 """
 
 from __future__ import annotations
@@ -31,468 +34,515 @@ from __future__ import annotations
 import argparse
 import csv
 import hashlib
-import itertools
-import json
 import math
 import os
+import signal
+import stat
 import sys
 import tempfile
 import time
+import uuid
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-DEFAULT_FMU = Path(os.environ.get("SPURGEAR_FMU", REPO / "target" / "fmu" / "SpurGearPair.fmu"))
+DEFAULT_GEARPAIR = Path(os.environ.get("GEARPAIR_CLI", REPO / "target" / "release" / "gearpair"))
 
-MODELS = {"fixed": 0, "time_varying": 1, "time_varying_consistent": 2}
-MODEL_ALIASES = {"fixed": ["fixed"], "time-varying": ["time_varying"], "consistent": ["time_varying_consistent"],
-                 "time_varying": ["time_varying"], "time_varying_consistent": ["time_varying_consistent"],
-                 "both": ["fixed", "time_varying"], "all": list(MODELS)}
-LONG_COLUMNS = ["backlash_model", "direction", "speed_rpm", "sample", "value"]
-SUMMARY_COLUMNS = ["backlash_model", "direction", "speed_rpm", "poincare_points", "distinct_poincare",
-                   "period", "maxima", "distinct_maxima", "contact_losses_per_period",
-                   "back_flank_impacts", "peak_mesh_force", "value_min", "value_max",
-                   "samples_per_period", "lyapunov", "error"]
-SWEEPABLE_INPUTS = ("torque_in", "torque_load")
+# Options of `gearpair bifurcation` passed through verbatim (as text, so the CLI parses them
+# exactly as in a single run); None = not given, the CLI's default applies.
+PASSED = ("rpm_min", "rpm_max", "speeds", "mode", "backlash", "stiffness", "torque", "variable", "transient",
+          "record", "tolerance", "max_sample_step", "lyapunov_d0", "lyapunov_align")
+
+EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
+
+
+class Failure(Exception):
+    """An error with the exit code it maps to; the message is printed as one `error:` line."""
+
+    def __init__(self, code: int, message: str):
+        super().__init__(message)
+        self.code = code
 
 
 # ---------------------------------------------------------------------------------------------
-# What one task does (runs on a worker; everything it needs is imported inside).
+# On the workers (the functions are shipped by value: workers do not need this file).
 
 
-def _fmu_dir(fmu: bytes) -> str:
-    """Extracts the FMU once per machine and content (the directory name is its hash), so a
-    worker's later tasks reuse it; safe when several processes race for it."""
-    import zipfile
+def _registry(worker) -> dict:
+    """Per worker process: the gearpair processes of each sweep, the cancelled sweeps, and one
+    lock (the binary is written and the processes are started under it, so that no process
+    inherits the binary's open write handle)."""
+    import threading
 
-    digest = hashlib.sha256(fmu).hexdigest()[:20]
-    target = Path(tempfile.gettempdir()) / f"gearpair-sweep-{digest}"
-    if not (target / ".complete").is_file():
-        tmp = Path(tempfile.mkdtemp(prefix=f"gearpair-sweep-{digest}-"))
-        fmu_file = tmp / "SpurGearPair.fmu"
-        fmu_file.write_bytes(fmu)
-        with zipfile.ZipFile(fmu_file) as z:
-            z.extractall(tmp / "fmu")
-        (tmp / "fmu" / ".complete").write_text("")
-        try:
-            os.rename(tmp / "fmu", target)
-        except OSError:
-            pass  # another process was first: its copy is identical
+    return vars(worker).setdefault("_gearpair_dask_sweep", {
+        "cond": threading.Condition(), "procs": {}, "cancelled": set()})
+
+
+def _binary(blob: bytes, digest: str) -> str:
+    """The gearpair binary on this machine: written once per content into the temporary
+    directory (the name is its hash), shared by the worker processes of the machine."""
+    target = Path(tempfile.gettempdir()) / f"gearpair-sweep-{digest}" / "gearpair"
+    if not target.is_file():
+        target.parent.mkdir(exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".gearpair-")
+        with os.fdopen(fd, "wb") as f:
+            f.write(blob)
+        os.chmod(tmp, 0o755)
+        os.replace(tmp, target)  # atomic: a racing process writes the same bytes
     return str(target)
 
 
-def _refine(t0, v0, t1, v1, t2, v2):
-    # The parabola through three samples (non-uniform steps), as gearpair's analysis does.
-    h1, h2 = t1 - t0, t2 - t1
-    d1, d2 = (v1 - v0) / h1, (v2 - v1) / h2
-    a = (d2 - d1) / (h1 + h2)
-    slope = (d1 * h2 + d2 * h1) / (h1 + h2)
-    if a >= 0.0 or not math.isfinite(a):
-        return t1, v1
-    dt = min(max(-slope / (2.0 * a), -h1), h2)
-    return t1 + dt, v1 + slope * dt + a * dt * dt
+def run_chunk(binary: bytes, digest: str, cli_args: list, params: tuple | None, start: int, end: int,
+              token: str) -> dict:
+    """Runs `gearpair bifurcation ... --speed-indices START:END` in a temporary directory and
+    returns its CSV and summary CSV as text (or its exit code and stderr)."""
+    import subprocess
 
+    from distributed import get_worker
 
-def simulate_point(fmu: bytes, point: dict, settings: dict) -> dict:
-    """Simulates one grid point; returns its Poincare points and maxima, or the error (with the
-    FMU's own messages) instead of raising, so the sweep goes on."""
-    started = time.perf_counter()
-    result = {"point": point, "poincare": [], "maxima": [], "error": None}
-    messages: list[str] = []
-    slave = None
+    t0 = time.perf_counter()
+    reg = _registry(get_worker())
+    result = {"start": start, "end": end, "returncode": None, "stderr": "", "long": "", "summary": ""}
+    proc = None
     try:
-        from ctypes import byref
-
-        from fmpy import calloc, free, read_model_description
-        from fmpy.fmi2 import (
-            FMU2Slave,
-            fmi2CallbackAllocateMemoryTYPE,
-            fmi2CallbackFreeMemoryTYPE,
-            fmi2CallbackFunctions,
-            fmi2CallbackLoggerTYPE,
-        )
-        from fmpy.logging import addLoggerProxy
-
-        unzipdir = _fmu_dir(fmu)
-        md = read_model_description(unzipdir)
-        variables = {v.name: v for v in md.modelVariables}
-
-        def log(env, name, status, category, message):
-            if status >= 2:  # warnings and errors
-                messages.append(message.decode("utf-8", "replace") if message else "")
-
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(log)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(callbacks))
-
-        slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                          modelIdentifier=md.coSimulation.modelIdentifier,
-                          instanceName=f"sweep{point['index']}")
-        slave.instantiate(callbacks=callbacks, loggingOn=False)
-
-        def vr(name):
-            return [variables[name].valueReference]
-
-        def set_value(name, value):
-            kind = variables[name].type
-            if kind == "Real":
-                slave.setReal(vr(name), [float(value)])
-            elif kind == "Integer":
-                slave.setInteger(vr(name), [int(value)])
-            else:
-                slave.setBoolean(vr(name), [bool(value)])
-
-        def get(name):
-            return slave.getReal(vr(name))[0]
-
-        params = dict(point["params"])
-        params["backlash_model"] = MODELS[point["backlash_model"]]
-        speed_rpm = point["speed_rpm"]
-        omega = speed_rpm * math.pi / 30.0
-        for name, value in params.items():
-            if name not in SWEEPABLE_INPUTS:
-                set_value(name, value)
-        get_param = lambda n: params.get(n, variables[n].start)  # noqa: E731
-        torque = float(get_param("torque_in"))
-        if "torque_load" in params:
-            load = float(params["torque_load"])
-        else:
-            # Balanced: T_p r_bg / r_bp (what `gearpair` uses when no load torque is given).
-            m, alpha = float(get_param("module")), float(get_param("pressure_angle_nominal"))
-            r_bp = m * int(get_param("teeth_pinion")) / 2.0 * math.cos(alpha)
-            r_bg = m * int(get_param("teeth_gear")) / 2.0 * math.cos(alpha)
-            load = torque * r_bg / r_bp
-        slave.setupExperiment(startTime=0.0)
-        slave.enterInitializationMode()
-        slave.setReal(vr("speed_in") + vr("torque_in") + vr("torque_load"), [omega, torque, load])
-        slave.exitInitializationMode()
-
-        z_p = int(get_param("teeth_pinion"))
-        period = 1.0 / (z_p * omega / (2.0 * math.pi))
-        now = 0.0
-
-        def advance(t):
-            nonlocal now
-            if t > now:
-                slave.doStep(currentCommunicationPoint=now, communicationStepSize=t - now)
-                now = t
-
-        var = settings["variable"]
-        margin = float(get_param("abs_tol"))
-        refs = vr(var) + vr("dte") + vr("backlash") + vr("mesh_force")
-        ints = vr("contact") + vr("contact_losses") + vr("back_flank_impacts")
-
-        def sample():
-            v, d, b, f = slave.getReal(refs)
-            contact, losses, back = slave.getInteger(ints)
-            gap = {1: b - d, -1: d + b, 0: abs(d) - b}[contact]
-            if gap > margin or not math.isfinite(gap):
-                raise RuntimeError(f"contact state inconsistent at t = {now} s: contact {contact}, "
-                                   f"dte {d} m, backlash {b} m")
-            return v, f, losses, back
-
-        phase = get("mesh_phase")
-        to_phase_zero = 1.0 - phase if phase > 0.0 else 0.0
-        t_rec = (settings["transient"] + to_phase_zero) * period
-        advance(t_rec)
-        n = settings["record"]
-        by_step = math.ceil(period / settings["max_sample_step"])
-        m_samples = max(int(min(by_step, 1e7)), settings["min_samples"])
-        _, _, losses0, back0 = sample()
-        peak = -math.inf
-        prev2 = prev = None
-        t_end = t_rec + n * period
-
-        def push(t, v):
-            nonlocal prev2, prev
-            if prev2 is not None and prev2[1] < prev[1] and prev[1] > v:
-                te, ve = _refine(*prev2, *prev, t, v)
-                if t_rec <= te < t_end:
-                    result["maxima"].append(ve)
-            prev2, prev = prev, (t, v)
-
-        # Sample times exactly as gearpair computes them: t_rec + (k + j/m) T.
-        steps = m_samples if settings["maxima"] else 1
-        for k in range(n):
-            for j in range(steps):
-                t = t_rec + (k + j / m_samples) * period
-                advance(t)
-                v, f, _, _ = sample()
-                if j == 0:
-                    result["poincare"].append(v)
-                peak = max(peak, f)
-                if settings["maxima"]:
-                    push(t, v)
-        advance(t_end)
-        v, f, losses, back = sample()
-        if settings["maxima"]:
-            push(t_end, v)
-        peak = max(peak, f)
-        result.update(contact_losses_per_period=(losses - losses0) / n, back_flank_impacts=back - back0,
-                      peak_mesh_force=peak, samples_per_period=steps)
-    except Exception as e:  # noqa: BLE001 - any failure of one point is reported, not raised
-        detail = "; ".join(m for m in messages if m)
-        result["error"] = f"{type(e).__name__}: {e}" + (f" (FMU: {detail})" if detail else "")
-        result["poincare"], result["maxima"] = [], []
-    finally:
-        if slave is not None:
+        with tempfile.TemporaryDirectory(prefix="gearpair-chunk-") as tmp:
+            args = [*cli_args, "--speed-indices", f"{start}:{end}", "--no-plot", "--threads", "1",
+                    "--out", os.path.join(tmp, "chunk.csv"), "--summary", os.path.join(tmp, "chunk_summary.csv")]
+            shown = {}
+            if params is not None:
+                name, text, display = params
+                os.mkdir(os.path.join(tmp, "params"))
+                path = os.path.join(tmp, "params", name)  # the same name: TOML or JSON by extension
+                with open(path, "wb") as f:
+                    f.write(text)
+                args += ["--params", path]
+                shown[path] = display
+            with reg["cond"]:
+                if token in reg["cancelled"]:
+                    result["returncode"] = "cancelled"
+                    return result
+                exe = _binary(binary, digest)
+                # Its own session: a Ctrl-C on the terminal is the client's to handle; the
+                # client stops these processes itself (stop_sweep).
+                proc = subprocess.Popen([exe, "bifurcation", *args], stdin=subprocess.DEVNULL,
+                                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                        start_new_session=True)
+                reg["procs"].setdefault(token, set()).add(proc)
             try:
-                slave.freeInstance()
-            except Exception:  # noqa: BLE001
-                pass
-        result["task_seconds"] = time.perf_counter() - started
+                _, err = proc.communicate()
+            except BaseException:
+                proc.kill()
+                proc.wait()
+                raise
+            err = err.decode("utf-8", "replace")
+            for path, display in shown.items():
+                err = err.replace(path, display)
+            result.update(returncode=proc.returncode, stderr=err)
+            if proc.returncode == 0:
+                with open(os.path.join(tmp, "chunk.csv"), encoding="utf-8", newline="") as f:
+                    result["long"] = f.read()
+                with open(os.path.join(tmp, "chunk_summary.csv"), encoding="utf-8", newline="") as f:
+                    result["summary"] = f.read()
+    finally:
+        if proc is not None:
+            with reg["cond"]:
+                reg["procs"][token].discard(proc)
+                reg["cond"].notify_all()
+        result["seconds"] = time.perf_counter() - t0
     return result
+
+
+def stop_sweep(token: str, dask_worker=None) -> int:
+    """Run on every worker on Ctrl-C: no new chunk of the sweep starts, the running gearpair
+    processes are killed, and it returns once their tasks have removed their files."""
+    reg = _registry(dask_worker)
+    with reg["cond"]:
+        reg["cancelled"].add(token)
+        procs = list(reg["procs"].get(token, ()))
+        for p in procs:
+            p.kill()
+        reg["cond"].wait_for(lambda: not reg["procs"].get(token), timeout=30)
+    return len(procs)
 
 
 # ---------------------------------------------------------------------------------------------
 # The client side.
 
 
-def fmt(x) -> str:
-    """Numbers as `gearpair` writes them (Rust's shortest round-trip `{:e}`: 1e3, 1.0167e-4)."""
-    if isinstance(x, bool):
-        return str(x).lower()
-    if isinstance(x, int):
-        return str(x)
-    if x is None:
-        return ""
-    if isinstance(x, float):
-        if math.isnan(x):
-            return "NaN"
-        if math.isinf(x):
-            return "inf" if x > 0 else "-inf"
-        import numpy as np
-
-        s = np.format_float_scientific(x, unique=True, trim="-")
-        mantissa, exp = s.split("e")
-        return f"{mantissa}e{int(exp)}"
-    return str(x)
+def chunks_of(n: int, size: int) -> list[tuple[int, int]]:
+    return [(a, min(a + size, n)) for a in range(0, n, size)]
 
 
-def distinct_points(values: list[float], tol: float) -> int:
-    """Clusters no wider than tol in the sorted values (gearpair's rule)."""
-    count, start = 0, None
-    for x in sorted(v for v in values if math.isfinite(v)):
-        if start is None or x - start > tol:
-            count, start = count + 1, x
-    return count
+def summary_path(out: Path, summary: str | None) -> Path:
+    # The CLI's default: <out stem>_summary.csv beside the CSV.
+    return Path(summary) if summary else out.with_name(f"{out.stem or 'bifurcation'}_summary.csv")
 
 
-def sequence_period(x: list[float], tol: float, max_period: int = 16) -> int | None:
-    """The smallest n <= max_period for which every residue class x[r], x[r+n], ... spans at
-    most `tol` (the rule of `gearpair bifurcation`, src/analysis/cluster.rs): comparing whole
-    classes, not neighbours, so a slow drift is not taken for a periodic orbit."""
-    if any(not math.isfinite(v) for v in x):
-        return None
-    for n in range(1, max_period + 1):
-        if len(x) >= 2 * n and all(max(x[r::n]) - min(x[r::n]) <= tol for r in range(n)):
-            return n
-    return None
+class Outputs:
+    """The output files: a temporary file beside each target, created before any work (that is
+    the check that the target can be written), renamed over the target at the end."""
 
-
-def parse_value(text: str, kind: str):
-    if kind == "Integer":
-        return int(text)
-    if kind == "Boolean":
-        if text.lower() not in ("true", "false", "1", "0"):
-            raise ValueError(f"{text!r} is not a Boolean")
-        return text.lower() in ("true", "1")
-    return float(text)
-
-
-def build_grid(args, variables) -> tuple[list[dict], list[str]]:
-    if args.speeds < 1:
-        raise SystemExit("--speeds must be at least 1")
-    if not (0 < args.rpm_min <= args.rpm_max):
-        raise SystemExit("--rpm-min must be > 0 and <= --rpm-max")
-    n = args.speeds
-    speeds = [args.rpm_min] if n == 1 else [args.rpm_min + (args.rpm_max - args.rpm_min) * i / (n - 1) for i in range(n)]
-    models: list[str] = []
-    for item in args.backlash.split(","):
-        if item not in MODEL_ALIASES:
-            raise SystemExit(f"--backlash: unknown model {item!r} (known: {', '.join(MODEL_ALIASES)})")
-        models += [m for m in MODEL_ALIASES[item] if m not in models]
-    swept: dict[str, list] = {}
-    for spec in args.param:
-        name, sep, values = spec.partition("=")
-        if not sep or not values:
-            raise SystemExit(f"--param {spec!r}: write NAME=V1,V2,...")
-        v = variables.get(name)
-        if v is None or not (v.causality == "parameter" or name in SWEEPABLE_INPUTS):
-            raise SystemExit(f"--param: {name!r} is not a parameter of the FMU (nor torque_in/torque_load)")
-        if name == "backlash_model":
-            raise SystemExit("--param: sweep backlash models with --backlash")
+    def __init__(self, targets: list[tuple[Path, str]]):
+        self.temps: dict[Path, str] = {}
         try:
-            swept[name] = [parse_value(x, v.type) for x in values.split(",")]
-        except ValueError as e:
-            raise SystemExit(f"--param {name}: {e}") from None
-    names = list(swept)
-    grid = []
-    for model in models:
-        for combo in itertools.product(*(swept[k] for k in names)):
-            for s in speeds:
-                grid.append({"index": len(grid), "backlash_model": model, "speed_rpm": s,
-                             "params": dict(zip(names, combo))})
-    return grid, names
+            for path, what in targets:
+                self._reserve(path, what)
+        except BaseException:
+            self.discard()
+            raise
+
+    def _reserve(self, path: Path, what: str) -> None:
+        if path in self.temps:  # --summary = --out: the CLI too leaves the summary there
+            return
+        parent = path.parent
+        if not parent.is_dir():
+            raise Failure(EXIT_USAGE, f"cannot write the {what} {path}: directory {parent} does not exist")
+        if path.is_dir():
+            raise Failure(EXIT_USAGE, f"cannot create {path}: it is a directory")
+        if path.exists() and not os.access(path, os.W_OK):
+            raise Failure(EXIT_USAGE, f"cannot create {path}: permission denied")
+        try:
+            fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".part")
+        except OSError as e:
+            raise Failure(EXIT_USAGE, f"cannot create {path}: {e.strerror or e}") from None
+        os.close(fd)
+        # The mode the CLI's file would have: the existing file's, else 0666 less the umask.
+        if path.exists():
+            mode = stat.S_IMODE(path.stat().st_mode)
+        else:
+            umask = os.umask(0)
+            os.umask(umask)
+            mode = 0o666 & ~umask
+        os.chmod(tmp, mode)
+        self.temps[path] = tmp
+
+    def commit(self, contents: dict[Path, str]) -> None:
+        for path, text in contents.items():
+            tmp = self.temps[path]
+            try:
+                with open(tmp, "w", encoding="utf-8", newline="") as f:
+                    f.write(text)
+            except OSError as e:
+                raise Failure(EXIT_FAILED, f"cannot write {path}: {e.strerror or e}") from None
+        for path in contents:
+            os.replace(self.temps.pop(path), path)
+
+    def discard(self) -> None:
+        for tmp in self.temps.values():
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+        self.temps.clear()
 
 
-def describe(point: dict) -> str:
-    extra = "".join(f", {k} = {v}" for k, v in point["params"].items())
-    return f"{point['backlash_model']}, {point['speed_rpm']} rpm{extra}"
+def records(text: str) -> list[tuple[list[str], str]]:
+    """CSV records with their exact text (a quoted field may hold a line break)."""
+    lines = [line + "\n" for line in text.split("\n")[:-1]]
+    consumed: list[str] = []
+
+    def feed():
+        for line in lines:
+            consumed.append(line)
+            yield line
+
+    out = []
+    for row in csv.reader(feed()):
+        out.append((row, "".join(consumed)))
+        consumed.clear()
+    return out
 
 
-def run_sweep(args) -> int:
-    from dask.distributed import Client, LocalCluster, as_completed
-    from fmpy import read_model_description
+def assemble(chunks: list[dict]) -> tuple[str, str]:
+    """The CSV and the summary of one run over the whole grid from the chunks' files, which
+    hold, like it, the rows of each backlash model in turn: for each model, the chunks' rows of
+    that model in grid order. The rows are the CLI's text; nothing is recomputed."""
+    long_header = summary_header = None
+    parts = []  # per chunk: per model, (summary records, long lines)
+    models = None
+    for c in chunks:
+        n = c["end"] - c["start"]
+        summ = records(c["summary"])
+        lines = c["long"].split("\n")
+        if lines[-1] != "":
+            raise Failure(EXIT_FAILED, f"the CSV of speeds {c['start']}:{c['end']} does not end with a line break")
+        if not summ or len(lines) < 2:
+            raise Failure(EXIT_FAILED, f"the files of speeds {c['start']}:{c['end']} have no header")
+        (header, header_text), rows = summ[0], summ[1:]
+        if summary_header is None:
+            long_header, summary_header = lines[0], header_text
+            col = {name: i for i, name in enumerate(header)}
+            missing = {"backlash_model", "direction", "speed_rpm", "maxima", "poincare_points"} - set(col)
+            if missing:
+                raise Failure(EXIT_FAILED, f"the summary has no column {', '.join(sorted(missing))}")
+        elif (lines[0], header_text) != (long_header, summary_header):
+            raise Failure(EXIT_FAILED, f"the chunks' headers differ (speeds {c['start']}:{c['end']})")
+        if len(rows) % n or (models is not None and len(rows) // n != models):
+            raise Failure(EXIT_FAILED, f"speeds {c['start']}:{c['end']}: {len(rows)} summary rows are not "
+                                       f"{models or 'a whole number of'} models x {n} speeds")
+        models = len(rows) // n
+        # The CSV has, per summary row in the same order, its maxima and then its Poincare points.
+        long_lines, at = lines[1:-1], 0
+        per_row = []
+        for row, _ in rows:
+            k = int(row[col["maxima"]]) + int(row[col["poincare_points"]])
+            key = f"{row[col['backlash_model']]},{row[col['direction']]},{row[col['speed_rpm']]},"
+            mine = long_lines[at:at + k]
+            if len(mine) < k or not all(line.startswith(key) for line in mine):
+                raise Failure(EXIT_FAILED, f"speeds {c['start']}:{c['end']}: the CSV rows do not match the summary's "
+                                           f"counts at {key.rstrip(',')}")
+            per_row.append(mine)
+            at += k
+        if at != len(long_lines):
+            raise Failure(EXIT_FAILED, f"speeds {c['start']}:{c['end']}: the CSV has rows the summary does not count")
+        parts.append([(rows[m * n:(m + 1) * n], per_row[m * n:(m + 1) * n]) for m in range(models)])
+    long_out = [long_header + "\n"]
+    summary_out = [summary_header]
+    for m in range(models or 0):
+        for chunk in parts:
+            rows, per_row = chunk[m]
+            summary_out += [text for _, text in rows]
+            long_out += [line + "\n" for mine in per_row for line in mine]
+    return "".join(long_out), "".join(summary_out)
 
-    fmu_path = Path(args.fmu)
-    if not fmu_path.is_file():
-        raise SystemExit(f"{fmu_path} does not exist: build it with `cargo run --release -p fmu-build`")
-    variables = {v.name: v for v in read_model_description(str(fmu_path)).modelVariables}
-    var = variables.get(args.variable)
-    if var is None or var.causality != "output" or var.type != "Real":
-        raise SystemExit(f"--variable {args.variable!r} is not a Real output of the FMU")
-    is_length = (getattr(var, "unit", None) or getattr(getattr(var, "declaredType", None), "unit", None)) == "m"
-    if args.tolerance is None and not is_length:
-        raise SystemExit(f"--tolerance is needed for {args.variable} (not a length)")
-    if args.transient < 1 or args.record < 2:
-        raise SystemExit("--transient must be >= 1 and --record >= 2")
-    grid, names = build_grid(args, variables)
-    settings = {"variable": args.variable, "transient": args.transient, "record": args.record,
-                "max_sample_step": args.max_sample_step, "min_samples": 32, "maxima": not args.poincare_only}
 
-    import cloudpickle
+def failed_speeds(summary: str) -> int:
+    rows = records(summary)
+    col = rows[0][0].index("error") if rows and "error" in rows[0][0] else None
+    return 0 if col is None else sum(1 for row, _ in rows[1:] if row[col])
 
-    # Tasks are shipped by value, so workers need fmpy and NumPy but not this file.
-    cloudpickle.register_pickle_by_value(sys.modules[simulate_point.__module__])
 
-    t0 = time.perf_counter()
-    cluster = None
-    t_submit = t0
-    if args.scheduler:
-        client = Client(args.scheduler)
-    else:
-        cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
-        client = Client(cluster)
-    results: dict[int, dict] = {}
+def cli_message(stderr: str) -> str:
+    """The CLI's own message (clap's too): from its `error:` line on, without the prefix."""
+    text = stderr.strip()
+    at = text.find("error:")
+    if at >= 0:
+        text = text[at + len("error:"):].strip()
+    return text.replace("\n\nFor more information, try '--help'.", "") or "no message"
+
+
+def passthrough(args) -> list[str]:
+    out = []
+    for name in PASSED:
+        value = getattr(args, name)
+        if value is not None:
+            out += ["--" + name.replace("_", "-"), value]
+    if args.lyapunov:
+        out.append("--lyapunov")
+    return out
+
+
+class Progress:
+    def __init__(self, total: int, chunks: int, quiet: bool):
+        self.total, self.chunks, self.quiet = total, chunks, quiet
+        self.tty = sys.stderr.isatty()
+        self.speeds = self.done = 0
+
+    def update(self, speeds: int) -> None:
+        self.speeds += speeds
+        self.done += 1
+        if self.quiet:
+            return
+        text = f"{self.speeds} of {self.total} speeds ({self.done} of {self.chunks} chunks)"
+        if self.tty:
+            print(f"\r{text}", end="", file=sys.stderr, flush=True)
+        else:
+            print(text, file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        """Ends the progress line on a terminal (once)."""
+        if self.tty and self.done and not self.quiet:
+            print(file=sys.stderr, flush=True)
+        self.tty = False
+
+
+def check_usage(args) -> tuple[int, Path, Path]:
     try:
-        workers = len(client.scheduler_info()["workers"])
-        # The FMU's bytes go to every worker once; no shared file system is needed.
-        fmu_future = client.scatter(fmu_path.read_bytes(), broadcast=True)
+        speeds = int(args.speeds)
+    except ValueError:
+        raise Failure(EXIT_USAGE, f"--speeds = {args.speeds} is not a whole number") from None
+    if speeds < 1:
+        raise Failure(EXIT_USAGE, f"--speeds = {speeds}: at least one speed is needed")
+    if args.chunk_size is not None and args.chunk_size < 1:
+        raise Failure(EXIT_USAGE, f"--chunk-size = {args.chunk_size}: at least one speed per chunk")
+    if args.mode is not None and args.mode.strip().lower() == "continuation":
+        raise Failure(EXIT_USAGE, "--mode continuation is one sequential sweep per model and direction: "
+                                  "run it with `gearpair bifurcation`; the Dask sweep splits independent speeds")
+    if args.workers < 1:
+        raise Failure(EXIT_USAGE, f"--workers = {args.workers}: at least one worker")
+    binary = Path(args.gearpair)
+    if not (binary.is_file() and os.access(binary, os.X_OK)):
+        raise Failure(EXIT_USAGE, f"the gearpair CLI {binary} does not exist or is not executable: build it with "
+                                  "`cargo build --release --bin gearpair`, or pass --gearpair PATH")
+    return speeds, binary, Path(args.params) if args.params else None
+
+
+def run(args) -> int:
+    speeds, binary, params_path = check_usage(args)
+    params = None
+    if params_path is not None:
+        try:
+            params = (params_path.name, params_path.read_bytes(), str(params_path))
+        except OSError as e:
+            raise Failure(EXIT_USAGE, f"cannot read the parameter file {params_path}: {e.strerror or e}") from None
+    out = Path(args.out)
+    summary = summary_path(out, args.summary)
+    # Before any work: the outputs can be created (their temporary files are).
+    outputs = Outputs([(out, "CSV"), (summary, "summary")])
+    cluster = client = None
+    futures: list = []
+    token = uuid.uuid4().hex
+    progress = None
+    try:
+        try:
+            import cloudpickle
+            from dask.distributed import Client, LocalCluster, as_completed
+        except ImportError as e:
+            raise Failure(EXIT_USAGE, f"{e}: install dask/distributed (requirements-test.txt)") from None
+
+        cloudpickle.register_pickle_by_value(sys.modules[run_chunk.__module__])
+        t0 = time.perf_counter()
+        if args.scheduler:
+            try:
+                client = Client(args.scheduler, timeout=args.connect_timeout)
+            except (OSError, TimeoutError) as e:
+                raise Failure(EXIT_USAGE, f"cannot connect to the scheduler {args.scheduler}: {e}") from None
+        else:
+            # The workers ignore SIGINT (they inherit it): a Ctrl-C on the terminal reaches the
+            # whole process group, and this process stops the sweep in order.
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)
+            finally:
+                signal.signal(signal.SIGINT, previous)
+            client = Client(cluster)
+        info = client.scheduler_info()["workers"]
+        workers = len(info)
+        threads = sum(w.get("nthreads", 1) for w in info.values()) or 1
+        size = args.chunk_size or max(1, math.ceil(speeds / (4 * threads)))
+        grid = chunks_of(speeds, size)
+        blob = binary.read_bytes()
+        digest = hashlib.sha256(blob).hexdigest()[:20]
+        blob_future = client.scatter(blob, broadcast=True)
+        cli_args = passthrough(args)
         t_submit = time.perf_counter()
-        futures = {client.submit(simulate_point, fmu_future, p, settings, pure=False): p for p in grid}
+        futures = [client.submit(run_chunk, blob_future, digest, cli_args, params, a, b, token, pure=False,
+                                 key=f"gearpair-chunk-{a}-{b}-{token}") for a, b in grid]
+        progress = Progress(speeds, len(grid), args.quiet)
+        done: dict[int, dict] = {}
         for future in as_completed(futures):
-            p = futures[future]
             try:
                 r = future.result()
-            except Exception as e:  # noqa: BLE001 - a lost worker, a killed task: report the point
-                r = {"point": p, "poincare": [], "maxima": [], "error": f"task failed: {type(e).__name__}: {e}"}
-            results[p["index"]] = r
-            if not args.quiet:
-                print(f"\r{len(results)} of {len(grid)} points", end="", file=sys.stderr, flush=True)
+            except Exception as e:  # noqa: BLE001 - a lost worker, a task that raised
+                raise Failure(EXIT_FAILED, f"a chunk of the sweep failed on the cluster: {type(e).__name__}: {e}") from None
+            if r["returncode"] != 0:
+                code = EXIT_USAGE if r["returncode"] == 2 else EXIT_FAILED
+                raise Failure(code, f"gearpair bifurcation (speeds {r['start']}:{r['end']}, exit code "
+                                    f"{r['returncode']}): {cli_message(r['stderr'])}")
+            done[r["start"]] = r
+            progress.update(r["end"] - r["start"])
+        progress.close()
+        t_done = time.perf_counter()
+        chunks = [done[a] for a, _ in grid]
+        long_text, summary_text = assemble(chunks)
+        outputs.commit({out: long_text, summary: summary_text})
+        busy = sum(c["seconds"] for c in chunks)
+        print(f"{speeds} speeds in {len(grid)} chunks of up to {size} on {workers} workers ({threads} threads) "
+              f"in {t_done - t0:.1f} s (cluster {t_submit - t0:.1f} s, chunks {t_done - t_submit:.1f} s, "
+              f"{busy:.1f} s of task time)")
+        print(f"wrote {out}\nwrote {summary}")
+        failed = failed_speeds(summary_text)
+        if failed:
+            print(f"{failed} speed runs failed (see the `error` column)")
+        return 0
+    except KeyboardInterrupt:
+        outputs.discard()
+        # A second Ctrl-C leaves at once (the outputs are already discarded).
+        signal.signal(signal.SIGINT, lambda *_: os._exit(EXIT_INTERRUPTED))
+        finished = progress.speeds if progress else 0
+        if progress:
+            progress.close()
+        print(f"interrupted: cancelling the sweep ({finished} of {speeds} speeds had finished); "
+              "nothing written", file=sys.stderr, flush=True)
+        stopped = stop(client, futures, token)
+        if stopped:
+            print(f"stopped {stopped} running gearpair processes", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BaseException:
+        outputs.discard()
+        if progress:
+            progress.close()
+        stop(client, futures, token)
+        raise
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-    t_done = time.perf_counter()
-    wall = t_done - t0
-    if not args.quiet:
-        print(file=sys.stderr)
-
-    ordered = [results[p["index"]] for p in grid]
-    write_outputs(args, ordered, names, variables, wall, workers)
-    missing = [r for r in ordered if r["error"]]
-    task_time = sum(r.get("task_seconds", 0.0) for r in ordered)
-    print(f"{len(grid) - len(missing)} of {len(grid)} points in {wall:.1f} s on {workers} workers "
-          f"(cluster start {t_submit - t0:.1f} s, tasks {t_done - t_submit:.1f} s wall for "
-          f"{task_time:.1f} s of task time)", file=sys.stderr)
-    if missing:
-        print(f"{len(missing)} points missing (no rows in {args.out}; `failed` in the summary):", file=sys.stderr)
-        for r in missing:
-            print(f"  {describe(r['point'])}: {r['error']}", file=sys.stderr)
-        return 1
-    return 0
+        outputs.discard()
+        for closing in (client, cluster):
+            if closing is not None:
+                try:
+                    closing.close()
+                except Exception as e:  # noqa: BLE001 - the results are written (or not) already
+                    print(f"warning: closing the {type(closing).__name__}: {type(e).__name__}: {e}", file=sys.stderr)
 
 
-def write_outputs(args, ordered, names, variables, wall, workers) -> None:
-    out = Path(args.out)
-    summary = Path(args.summary) if args.summary else out.with_name(out.stem + "_summary.csv")
-    for path in (out, summary):
-        path.parent.mkdir(parents=True, exist_ok=True)
-    with open(out, "w", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(LONG_COLUMNS + names)
-        for r in ordered:
-            p = r["point"]
-            extra = [fmt(p["params"][k]) for k in names]
-            for sample in ("maxima", "poincare"):
-                for v in r[sample]:
-                    w.writerow([p["backlash_model"], "independent", fmt(p["speed_rpm"]), sample, fmt(v)] + extra)
-    rows = []
-    with open(summary, "w", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(SUMMARY_COLUMNS + names)
-        for r in ordered:
-            p = r["point"]
-            b0 = float(p["params"].get("backlash_nominal", variables["backlash_nominal"].start))
-            tol = args.tolerance if args.tolerance is not None else max(1e-3 * b0, 1e-9)
-            allv = r["maxima"] + r["poincare"]
-            period = ("failed" if r["error"] else
-                      (lambda n: f"period-{n}" if n else "non-periodic")(sequence_period(r["poincare"], tol)))
-            row = {
-                "backlash_model": p["backlash_model"], "direction": "independent", "speed_rpm": p["speed_rpm"],
-                "poincare_points": len(r["poincare"]), "distinct_poincare": distinct_points(r["poincare"], tol),
-                "period": period, "maxima": len(r["maxima"]), "distinct_maxima": distinct_points(r["maxima"], tol),
-                "contact_losses_per_period": r.get("contact_losses_per_period", math.nan),
-                "back_flank_impacts": r.get("back_flank_impacts", 0),
-                "peak_mesh_force": r.get("peak_mesh_force", math.nan),
-                "value_min": min(allv, default=math.inf), "value_max": max(allv, default=-math.inf),
-                "samples_per_period": r.get("samples_per_period", 0), "lyapunov": None, "error": r["error"],
-            }
-            rows.append({**row, **{k: p["params"][k] for k in names}})
-            w.writerow([fmt(row[c]) for c in SUMMARY_COLUMNS] + [fmt(p["params"][k]) for k in names])
-    with open(summary.with_suffix(".json"), "w") as f:
-        json.dump({"variable": args.variable, "transient_periods": args.transient,
-                   "record_periods": args.record, "max_sample_step": args.max_sample_step,
-                   "workers": workers, "wall_time_s": wall, "swept_parameters": names,
-                   "missing": [{"index": r["point"]["index"], "backlash_model": r["point"]["backlash_model"],
-                                "speed_rpm": r["point"]["speed_rpm"], **r["point"]["params"],
-                                "error": r["error"]} for r in ordered if r["error"]],
-                   "points": rows}, f, indent=1, default=str)
-    print(f"wrote {out}, {summary} and {summary.with_suffix('.json')}", file=sys.stderr)
+def stop(client, futures, token) -> int:
+    """Cancels the chunks not started and stops the running ones on every worker; returns how
+    many gearpair processes were running."""
+    if client is None:
+        return 0
+    try:
+        if futures:
+            client.cancel(futures, force=True)
+        return sum(client.run(stop_sweep, token).values())
+    except Exception as e:  # noqa: BLE001 - the cluster may be gone already
+        print(f"warning: could not stop every chunk on the cluster: {type(e).__name__}: {e}", file=sys.stderr)
+        return 0
 
 
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
-    ap.add_argument("--fmu", default=str(DEFAULT_FMU), help="SpurGearPair.fmu (default target/fmu/)")
-    ap.add_argument("--rpm-min", type=float, default=100.0)
-    ap.add_argument("--rpm-max", type=float, default=6000.0)
-    ap.add_argument("--speeds", type=int, default=600, help="equally spaced speeds, ends included")
-    ap.add_argument("--backlash", default="both",
-                    help="fixed, time-varying, consistent, both, all, or a comma-separated list")
-    ap.add_argument("--param", action="append", default=[], metavar="NAME=V1,V2,...",
-                    help="sweep an FMU parameter (or torque_in, torque_load) over these values; repeatable")
-    ap.add_argument("--variable", default="dte", help="the FMU output sampled (default dte)")
-    ap.add_argument("--transient", type=int, default=300, help="mesh periods before recording")
-    ap.add_argument("--record", type=int, default=100, help="mesh periods recorded")
-    ap.add_argument("--max-sample-step", type=float, default=1e-5, help="s, spacing of the maxima samples")
-    ap.add_argument("--poincare-only", action="store_true",
-                    help="skip the maxima: one sample per mesh period (peak_mesh_force is then the largest "
-                         "force at the Poincare instants, samples_per_period 1)")
-    ap.add_argument("--tolerance", type=float, help="for distinct points (default 1e-3 backlash_nominal)")
-    ap.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes (default 2)")
-    ap.add_argument("--scheduler", help="address of a running dask scheduler, e.g. tcp://10.0.0.5:8786")
-    ap.add_argument("--out", default="sweep.csv")
-    ap.add_argument("--summary", help="default <out stem>_summary.csv (and .json next to it)")
-    ap.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    g = ap.add_argument_group("sweep (passed to gearpair bifurcation; see its --help and docs/cli.md)")
+    g.add_argument("--rpm-min", metavar="RPM")
+    g.add_argument("--rpm-max", metavar="RPM")
+    g.add_argument("--speeds", metavar="N", default="600", help="speeds of the grid (default 600)")
+    g.add_argument("--mode", metavar="MODE", help="independent (the default; continuation is sequential)")
+    g.add_argument("--backlash", metavar="MODELS")
+    g.add_argument("--stiffness", metavar="MODEL")
+    g.add_argument("--torque", metavar="NM")
+    g.add_argument("--params", metavar="FILE", help="parameter file (TOML or JSON), sent to the workers")
+    g.add_argument("--variable", metavar="NAME")
+    g.add_argument("--transient", metavar="PERIODS")
+    g.add_argument("--record", metavar="PERIODS")
+    g.add_argument("--tolerance", metavar="TOL")
+    g.add_argument("--max-sample-step", metavar="S")
+    g.add_argument("--lyapunov", action="store_true")
+    g.add_argument("--lyapunov-d0", metavar="M")
+    g.add_argument("--lyapunov-align", metavar="PERIODS")
+    g = ap.add_argument_group("distribution and output")
+    g.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes (default 2)")
+    g.add_argument("--scheduler", metavar="ADDRESS", help="a running dask scheduler, e.g. tcp://10.0.0.5:8786")
+    g.add_argument("--connect-timeout", type=float, default=30.0, metavar="S",
+                   help="for --scheduler (default 30 s)")
+    g.add_argument("--chunk-size", type=int, metavar="N",
+                   help="speeds per task (default: about 4 tasks per worker thread)")
+    g.add_argument("--gearpair", default=str(DEFAULT_GEARPAIR), metavar="PATH",
+                   help="the gearpair binary sent to the workers (default $GEARPAIR_CLI or target/release/gearpair)")
+    g.add_argument("--out", default="sweep.csv", help="the long CSV (default sweep.csv)")
+    g.add_argument("--summary", metavar="FILE", help="the summary CSV (default <out stem>_summary.csv)")
+    g.add_argument("--quiet", action="store_true", help="no progress on stderr")
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_sweep(parser().parse_args(argv))
+    args = parser().parse_args(argv)
+    try:
+        return run(args)
+    except Failure as e:
+        print(f"error: {e}", file=sys.stderr)
+        return e.code
+    except KeyboardInterrupt:  # before the sweep started or after it was cancelled
+        print("\ninterrupted: nothing written", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -1,167 +1,190 @@
-"""tools/dask_sweep.py: the distributed sweep gives what `gearpair bifurcation` gives, reports a
-failing grid point without losing the others, and runs on an existing scheduler."""
+"""tools/dask_sweep.py: the distributed sweep writes exactly what one `gearpair bifurcation` run
+writes, refuses outputs it cannot create before any work, and leaves existing files alone when
+it is interrupted."""
 
 from __future__ import annotations
 
-import csv
-import json
 import os
+import queue
+import re
+import signal
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 TOOL = REPO / "tools" / "dask_sweep.py"
-FMU = Path(os.environ.get("SPURGEAR_FMU", REPO / "target" / "fmu" / "SpurGearPair.fmu"))
-CLI = Path(os.environ.get("GEARPAIR_CLI", REPO / "target" / "release" / "gearpair"))
 
-# 10 speeds over a range with contact loss and back-flank impacts at its upper end, both
-# backlash models; short transient and record keep the test small (20 tasks, ~10 s on 2 cores).
-SWEEP = ["--rpm-min", "1500", "--rpm-max", "6000", "--speeds", "10", "--backlash", "both",
-         "--transient", "100", "--record", "30"]
-
-
-@pytest.fixture(scope="module")
-def fmu() -> Path:
-    if not FMU.is_file():
-        pytest.fail(f"{FMU} does not exist: build it with `cargo run --release -p fmu-build`", pytrace=False)
-    return FMU
+# 7 speeds over a range where the teeth separate at the upper end, both backlash models, the
+# Lyapunov exponent, a parameter file and a torque: every option kind is passed through.
+# Short transient and record keep it small (14 speed runs).
+GRID = ["--rpm-min", "1500", "--rpm-max", "6000", "--speeds", "7", "--backlash", "both",
+        "--transient", "100", "--record", "30", "--max-sample-step", "2e-5", "--lyapunov", "--torque", "12"]
 
 
-def sweep(args: list[str], fmu: Path, out: Path) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, str(TOOL), "--fmu", str(fmu), "--quiet", "--out", str(out), *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-
-
-def long_rows(path: Path) -> dict[tuple, list[float]]:
-    rows: dict[tuple, list[float]] = {}
-    with open(path, newline="") as f:
-        r = csv.reader(f)
-        header = next(r)
-        assert header[:5] == ["backlash_model", "direction", "speed_rpm", "sample", "value"]
-        for row in r:
-            key = (row[0], row[1], float(row[2]), row[3], *row[5:])
-            rows.setdefault(key, []).append(float(row[4]))
-    return rows
-
-
-def summary_rows(path: Path) -> list[dict[str, str]]:
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+def tool(args: list[str], gearpair: str, **kw) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, str(TOOL), "--gearpair", gearpair, *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=600, **kw)
 
 
 @pytest.fixture(scope="module")
-def native(tmp_path_factory) -> Path:
-    if not CLI.is_file():
-        pytest.fail(f"{CLI} does not exist: build it with `cargo build --release --bin gearpair`", pytrace=False)
+def params_file(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("params") / "damped.toml"
+    path.write_text("mesh_damping_ratio = 0.05\ntransmission_error_amplitude = 2e-5\n")
+    return path
+
+
+@pytest.fixture(scope="module")
+def native(gearpair_cli, params_file, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("native") / "native.csv"
-    p = subprocess.run([str(CLI), "bifurcation", *SWEEP, "--out", str(out), "--no-plot"],
-                       capture_output=True, text=True, timeout=600)
+    p = subprocess.run([gearpair_cli, "bifurcation", *GRID, "--params", str(params_file), "--out", str(out),
+                        "--no-plot"], capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr
+    summary = out.with_name("native_summary.csv").read_text().splitlines()
+    assert len(summary) == 1 + 2 * 7 and len(summary[0].split(",")) == 20
+    assert all(row.split(",")[14] != "" for row in summary[1:]), "every speed has a Lyapunov exponent"
+    assert len(out.read_text().splitlines()) > 2 * 7 * 30
     return out
 
 
-@pytest.fixture(scope="module")
-def distributed_2(fmu, tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
-    out = tmp_path_factory.mktemp("dask") / "sweep.csv"
-    p = sweep([*SWEEP, "--workers", "2"], fmu, out)
+def assert_same_files(native: Path, out: Path, summary: Path) -> None:
+    assert out.read_bytes() == native.read_bytes()
+    assert summary.read_bytes() == native.with_name("native_summary.csv").read_bytes()
+
+
+def test_chunks_on_a_local_cluster_give_the_cli_files_byte_for_byte(native, gearpair_cli, params_file, tmp_path):
+    out, summary = tmp_path / "sweep.csv", tmp_path / "sweep_summary.csv"
+    # 7 speeds in chunks of 3: 3 + 3 + 1.
+    p = tool([*GRID, "--params", str(params_file), "--workers", "2", "--chunk-size", "3", "--out", str(out)],
+             gearpair_cli)
     assert p.returncode == 0, p.stderr
-    return out, p
+    assert "7 speeds in 3 chunks of up to 3 on 2 workers" in p.stdout, p.stdout
+    assert "7 of 7 speeds (3 of 3 chunks)" in p.stderr, p.stderr
+    assert_same_files(native, out, summary)
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["sweep.csv", "sweep_summary.csv"]
 
 
-def test_two_worker_sweep_equals_native_bifurcation(native, distributed_2):
-    out, p = distributed_2
-    assert "on 2 workers" in p.stderr
-    a, b = long_rows(native), long_rows(out)
-    assert sorted(a) == sorted(b)  # same models, speeds and samples
-    poincare = 0
-    for key, values in a.items():
-        other = b[key]
-        # Same number of points, each within 1e-6 relative (the sample instants are the native
-        # ones, t_rec + (k + j/m) T, and the FMU is the native library).
-        assert len(other) == len(values), key
-        for x, y in zip(values, other):
-            assert abs(y - x) <= 1e-6 * abs(x), f"{key}: {y} vs native {x}"
-        poincare += len(values) if key[3] == "poincare" else 0
-    assert poincare == 2 * 10 * 30
-    # The per-speed summary agrees too (periods, distinct points, contact losses, ...).
-    na, da = summary_rows(native.with_name("native_summary.csv")), summary_rows(out.with_name("sweep_summary.csv"))
-    cols = ["backlash_model", "speed_rpm", "poincare_points", "distinct_poincare", "period", "maxima",
-            "distinct_maxima", "contact_losses_per_period", "back_flank_impacts", "samples_per_period"]
-    assert [[r[c] for c in cols] for r in na] == [[r[c] for c in cols] for r in da]
-    # The range is not trivial: some speeds lose contact.
-    assert any(float(r["contact_losses_per_period"]) > 0 for r in da)
-
-
-def test_one_worker_gives_the_same_file(fmu, distributed_2, tmp_path):
-    out2, _ = distributed_2
-    out1 = tmp_path / "one.csv"
-    p = sweep([*SWEEP, "--workers", "1"], fmu, out1)
-    assert p.returncode == 0, p.stderr
-    assert out1.read_bytes() == out2.read_bytes()
-
-
-def test_failing_point_is_reported_and_the_rest_completes(fmu, tmp_path):
-    out = tmp_path / "bad.csv"
-    args = ["--rpm-min", "2000", "--rpm-max", "4000", "--speeds", "3", "--backlash", "fixed",
-            "--param", "backlash_nominal=1e-4,-1e-6", "--transient", "20", "--record", "5",
-            "--poincare-only", "--workers", "2"]
-    p = sweep(args, fmu, out)
-    assert p.returncode == 1, p.stderr
-    assert "3 points missing" in p.stderr
-    # Every missing point is named with its grid values and the FMU's reason.
-    for rpm in ("2000.0", "3000.0", "4000.0"):
-        assert f"fixed, {rpm} rpm, backlash_nominal = -1e-06" in p.stderr
-    assert "backlash_nominal" in p.stderr.split("points missing")[1]
-    rows = long_rows(out)
-    assert {k[4] for k in rows} == {"1e-4"}  # only the valid points have rows
-    assert sum(len(v) for k, v in rows.items() if k[3] == "poincare") == 3 * 5
-    summary = summary_rows(out.with_name("bad_summary.csv"))
-    assert len(summary) == 6
-    failed = [r for r in summary if r["period"] == "failed"]
-    assert [r["backlash_nominal"] for r in failed] == ["-1e-6"] * 3
-    assert all("backlash_nominal" in r["error"] for r in failed)
-    assert all(r["error"] == "" for r in summary if r["period"] != "failed")
-    missing = json.loads(out.with_name("bad_summary.json").read_text())["missing"]
-    assert [(m["speed_rpm"], m["backlash_nominal"]) for m in missing] == [(2000.0, -1e-6), (3000.0, -1e-6), (4000.0, -1e-6)]
-
-
-def test_runs_on_an_existing_scheduler(fmu, tmp_path):
+def test_an_existing_scheduler_with_the_default_chunks_gives_the_same_files(native, gearpair_cli, params_file,
+                                                                             tmp_path):
     from dask.distributed import LocalCluster
 
+    out, summary = tmp_path / "remote.csv", tmp_path / "remote_summary.csv"
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        out = tmp_path / "remote.csv"
-        args = ["--rpm-min", "3000", "--rpm-max", "3000", "--speeds", "1", "--backlash", "fixed",
-                "--transient", "20", "--record", "4", "--poincare-only", "--scheduler", cluster.scheduler_address]
-        p = sweep(args, fmu, out)
-        assert p.returncode == 0, p.stderr
-        assert "on 1 workers" in p.stderr
-    rows = long_rows(out)
-    assert len(rows[("fixed", "independent", 3000.0, "poincare")]) == 4
+        # One worker thread: about 4 chunks of ceil(7 / 4) = 2 speeds, 2 + 2 + 2 + 1.
+        p = tool([*GRID, "--params", str(params_file), "--scheduler", cluster.scheduler_address,
+                  "--quiet", "--out", str(out)], gearpair_cli)
+    assert p.returncode == 0, p.stderr
+    assert "7 speeds in 4 chunks of up to 2 on 1 workers" in p.stdout, p.stdout
+    assert p.stderr == ""  # --quiet
+    assert_same_files(native, out, summary)
 
 
-def test_bad_options_are_named(fmu, tmp_path):
-    for args, word in ((["--param", "no_such_thing=1"], "no_such_thing"),
-                       (["--param", "teeth_pinion=27.5"], "teeth_pinion"),
-                       (["--backlash", "sideways"], "sideways"),
-                       (["--variable", "nothing"], "nothing"),
-                       (["--speeds", "0"], "--speeds")):
-        p = sweep(args, fmu, tmp_path / "x.csv")
-        assert p.returncode != 0 and word in p.stderr, (args, p.stderr)
+def cli_code(gearpair_cli: str, out: str) -> int:
+    """The CLI's exit code for an output it cannot create (a one-speed run)."""
+    p = subprocess.run([gearpair_cli, "bifurcation", "--speeds", "1", "--transient", "1", "--record", "2",
+                        "--no-plot", "--out", out], capture_output=True, text=True, timeout=600)
+    assert p.returncode != 0 and "error:" in p.stderr
+    return p.returncode
 
 
-def test_period_rule_compares_whole_residue_classes():
-    sys.path.insert(0, str(TOOL.parent))
+def test_outputs_that_cannot_be_created_are_refused_before_any_work(gearpair_cli, tmp_path):
+    # Nothing listens at this address: had the tool connected before checking the outputs, it
+    # would report the scheduler instead.
+    nowhere = ["--scheduler", "tcp://127.0.0.1:1", "--connect-timeout", "5", "--speeds", "3"]
+    missing = tmp_path / "no" / "such" / "dir" / "x.csv"
+    a_dir = tmp_path / "adir"
+    a_dir.mkdir()
+    kept = tmp_path / "kept.csv"
+    kept.write_text("an earlier run\n")
+    for out, extra, needle in ((missing, [], f"directory {missing.parent} does not exist"),
+                               (a_dir, [], f"cannot create {a_dir}: it is a directory"),
+                               (kept, ["--summary", str(missing)], f"directory {missing.parent} does not exist")):
+        p = tool([*nowhere, "--out", str(out), *extra], gearpair_cli)
+        assert needle in p.stderr, p.stderr
+        assert p.stderr.startswith("error:") and "scheduler" not in p.stderr and "Traceback" not in p.stderr
+        assert p.returncode == cli_code(gearpair_cli, str(missing if extra else out)) == 2
+    # The CSV's temporary file (created before the summary's failed) is gone; the file is intact.
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["adir", "kept.csv"]
+    assert kept.read_text() == "an earlier run\n"
+    assert list(a_dir.iterdir()) == []
+
+
+def test_bad_options_are_refused_with_the_cli_message(gearpair_cli, tmp_path):
+    out = tmp_path / "x.csv"
+    p = tool(["--mode", "continuation", "--out", str(out)], gearpair_cli)
+    assert p.returncode == 2 and "continuation" in p.stderr, p.stderr
+    p = tool(["--speeds", "0", "--out", str(out)], gearpair_cli)
+    assert p.returncode == 2 and "--speeds" in p.stderr, p.stderr
+    # The CLI's own validation, reported from the first chunk.
+    p = tool(["--speeds", "2", "--backlash", "sideways", "--workers", "1", "--quiet", "--out", str(out)],
+             gearpair_cli)
+    assert p.returncode == 2, p.stderr
+    assert "unknown backlash model `sideways`" in p.stderr and "Traceback" not in p.stderr, p.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+# Stands in for gearpair on the workers: the first chunk runs the real sweep; every other chunk
+# runs until it is stopped, as a long chunk would, so that stopping them is what ends the run.
+STANDIN = """#!{python}
+import os, signal, sys
+if sys.argv[sys.argv.index("--speed-indices") + 1] == "0:2":
+    os.execv({real!r}, [{real!r}, *sys.argv[1:]])
+signal.pause()
+"""
+
+
+def test_ctrl_c_stops_the_chunks_and_keeps_the_existing_file(gearpair_cli, tmp_path):
+    import psutil
+
+    standin = tmp_path / "gearpair-standin"
+    standin.write_text(STANDIN.format(python=sys.executable, real=gearpair_cli))
+    standin.chmod(0o755)
+    out = tmp_path / "out" / "sweep.csv"
+    out.parent.mkdir()
+    out.write_text("an earlier run\n")
+    scratch = tmp_path / "tmp"  # the workers' temporary directory: the chunks' files go here
+    scratch.mkdir()
+    args = ["--rpm-min", "3000", "--rpm-max", "6000", "--speeds", "8", "--chunk-size", "2", "--transient", "20",
+            "--record", "4", "--workers", "2", "--out", str(out)]
+    proc = subprocess.Popen([sys.executable, str(TOOL), "--gearpair", str(standin), *args], text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env={**os.environ, "TMPDIR": str(scratch)})
+    lines: queue.Queue = queue.Queue()
+    reader = threading.Thread(target=lambda: [lines.put(line) for line in proc.stderr] + [lines.put(None)])
+    reader.start()
     try:
-        import dask_sweep
+        seen = []
+        while True:
+            line = lines.get(timeout=300)
+            assert line is not None, f"the tool ended before reporting progress: {''.join(seen)}"
+            seen.append(line)
+            if line.startswith("2 of 8 speeds (1 of 4 chunks)"):
+                break
+        # The other worker is running a chunk (the second was submitted to an idle worker).
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=120) == 130
     finally:
-        sys.path.pop(0)
-    tol = 1e-3
-    assert dask_sweep.sequence_period([1.0, 2.0] * 10, tol) == 2
-    assert dask_sweep.sequence_period([5.0] * 12, tol) == 1
-    # A drift of 0.6 tol per period passes a neighbour test but is not periodic.
-    drift = [0.6 * tol * k for k in range(40)]
-    assert dask_sweep.sequence_period(drift, tol) is None
-    assert dask_sweep.sequence_period([1.0, float("nan")] * 4, tol) is None
+        if proc.poll() is None:
+            proc.kill()
+        reader.join(timeout=60)
+    # Any chunk process left behind (the stand-ins never end by themselves) is listed, then ended.
+    left = [p for p in psutil.process_iter(["cmdline"]) if any(str(scratch) in a for a in p.info["cmdline"] or [])]
+    running = [p.info["cmdline"] for p in left]
+    for p in left:
+        try:
+            p.kill()
+        except psutil.NoSuchProcess:
+            pass
+    err = "".join(seen) + "".join(iter(lines.get_nowait, None))
+    assert "interrupted: cancelling the sweep (2 of 8 speeds had finished); nothing written" in err, err
+    assert re.search(r"stopped [12] running gearpair processes", err), err
+    assert "Traceback" not in err, err
+    assert proc.stdout.read() == ""
+    # The existing file is untouched; no summary, no temporary file beside it.
+    assert out.read_text() == "an earlier run\n"
+    assert [f.name for f in out.parent.iterdir()] == ["sweep.csv"]
+    # No chunk is left running, nor its directory.
+    assert running == []
+    assert not list(scratch.glob("gearpair-chunk-*"))
