@@ -18,10 +18,13 @@
 //! here it is a clean error. The ABI is the same (C enums are `int`).
 #![allow(non_snake_case, clippy::missing_safety_doc)]
 
-use super::instance::{Callbacks, Failure, Instance, LoggerFn, Phase, Res, Sink, log_to_c, mask};
-use super::registry::Table;
+use super::instance::{
+    Callbacks, Failure, Instance, LoggerFn, Phase, Res, Sink, log_to_c, logger_depth, mask,
+};
+use super::registry::{ForkGuard, Table};
 use super::{uri, xml};
 use fmi_rs::fmi2::types::*;
+use std::cell::UnsafeCell;
 use std::ffi::{CStr, CString, c_int};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr;
@@ -136,7 +139,14 @@ fn with_instance(
         // cannot happen; should it, the instance is still consistent enough to report.
         Err(TryLockError::Poisoned(p)) => p.into_inner(),
         Err(TryLockError::WouldBlock) => {
-            if let Some((logger, env)) = entry.logger {
+            // A call from inside a logger callback (the outer call holds the lock and is
+            // logging) is reported through that same logger once: a logger that calls back
+            // on every message would otherwise be re-entered by the report of its own
+            // refused call, and again by the next report, until the stack overflows.
+            // Nested deeper, the refusal is only the fmi2Error the logger gets back.
+            if let Some((logger, env)) = entry.logger
+                && logger_depth() <= 1
+            {
                 // SAFETY: the master's logger from fmi2Instantiate.
                 unsafe {
                     log_to_c(
@@ -333,9 +343,71 @@ pub unsafe extern "C" fn fmi2Instantiate(
             loggingOn != fmi2False,
             resource_dir,
         );
+        install_fork_handlers();
         register(inst, Some((logger, env))) as fmi2Component
     }));
     r.unwrap_or(ptr::null_mut())
+}
+
+/// The registry's write lock while the process forks, between the `pthread_atfork`
+/// prepare handler and the parent or child handler.
+struct ForkSlot(UnsafeCell<Option<ForkGuard<Entry>>>);
+
+// SAFETY: only the fork handlers touch the slot, and glibc runs them under its own
+// fork lock: one fork's prepare … parent/child sequence at a time, all in the forking
+// thread (in the child, its copy).
+unsafe impl Sync for ForkSlot {}
+
+static FORK_SLOT: ForkSlot = ForkSlot(UnsafeCell::new(None));
+
+extern "C" fn before_fork() {
+    let guard = INSTANCES.lock_for_fork();
+    // SAFETY: see `ForkSlot`.
+    unsafe { *FORK_SLOT.0.get() = Some(guard) };
+}
+
+extern "C" fn after_fork() {
+    // SAFETY: see `ForkSlot`; dropping the guard releases the lock.
+    drop(unsafe { (*FORK_SLOT.0.get()).take() });
+}
+
+#[cfg(unix)]
+unsafe extern "C" {
+    fn pthread_atfork(
+        prepare: Option<extern "C" fn()>,
+        parent: Option<extern "C" fn()>,
+        child: Option<extern "C" fn()>,
+    ) -> c_int;
+}
+
+/// Makes fork() safe for a child that uses the FMU: a child forked while another thread
+/// was inside the registry (looking up its instance for a call) would find the lock held
+/// by a thread that does not exist in it and block in its first fmi2Instantiate forever
+/// (4 of 100 forks under a stepping thread). The prepare handler takes the registry's
+/// lock, so that the table is consistent and unlocked in both processes after the fork.
+///
+/// Why atfork handlers rather than a lock-free registry: the lock is held only for a
+/// hash-map operation, so waiting for it in the prepare handler costs nothing, and the
+/// table stays a plain map. An instance that another thread of the parent was calling at
+/// the time of the fork stays locked in the child; calls on it there are refused with
+/// fmi2Error ("called while another call … is running"), never blocked.
+///
+/// glibc's `pthread_atfork` (from libc_nonshared) registers the handlers for this shared
+/// object, and `dlclose` unregisters them with it.
+fn install_fork_handlers() {
+    static INSTALLED: std::sync::Once = std::sync::Once::new();
+    INSTALLED.call_once(|| {
+        // Initialised here rather than on first use in a child: a fork while another
+        // thread initialises them would leave the child waiting for the initialisation.
+        let _ = xml::guid_cached();
+        let _ = super::instance::interface_fingerprint();
+        #[cfg(unix)]
+        // SAFETY: the handlers are plain functions of this library; registering cannot
+        // fail except for lack of memory, in which case fork simply stays as it was.
+        unsafe {
+            pthread_atfork(Some(before_fork), Some(after_fork), Some(after_fork));
+        }
+    });
 }
 
 /// Registers an instance; returns its handle.

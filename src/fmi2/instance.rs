@@ -62,6 +62,19 @@ pub fn printf_escape(msg: &str) -> CString {
     CString::new(s).unwrap_or_default()
 }
 
+thread_local! {
+    /// How many calls into a master's logger are running on this thread: more than 0 while
+    /// a logger callback runs, 2 when that callback called back into the FMU and the FMU
+    /// logs again. Const-initialised and without a destructor, so that it registers no
+    /// thread-exit hook that would keep the library from being unloaded.
+    static LOGGER_DEPTH: std::cell::Cell<u32> = const { std::cell::Cell::new(0) };
+}
+
+/// The number of logger calls running on this thread (see `LOGGER_DEPTH`).
+pub fn logger_depth() -> u32 {
+    LOGGER_DEPTH.with(|d| d.get())
+}
+
 /// Calls a C logger.
 ///
 /// # Safety
@@ -76,6 +89,8 @@ pub unsafe fn log_to_c(
 ) {
     let category = printf_escape(category);
     let msg = printf_escape(msg);
+    // A C logger cannot unwind into Rust (extern "C"), so the count is always restored.
+    LOGGER_DEPTH.with(|d| d.set(d.get().saturating_add(1)));
     // SAFETY: the strings live until the call returns; the caller vouches for the logger.
     unsafe {
         logger(
@@ -86,6 +101,7 @@ pub unsafe fn log_to_c(
             msg.as_ptr(),
         )
     };
+    LOGGER_DEPTH.with(|d| d.set(d.get().saturating_sub(1)));
 }
 
 /// States of the FMI 2 Co-Simulation state machine, as bits for the masks below.
@@ -828,6 +844,14 @@ impl Instance {
             return Err(Failure::rejected(format!(
                 "{F}: t + h = {target} is beyond the stop time {stop} set in fmi2SetupExperiment"
             )));
+        }
+        if target <= now {
+            // t lies below the FMU's time by up to the tolerance and h is shorter than
+            // that (h = 1e-15 s at t = now − 5e-12 s): the step ends where the FMU already
+            // is. Nothing to integrate, and the time cannot go back (the simulator is at
+            // `now`), so it stays; the master's next communication point t + h is within
+            // the tolerance of it.
+            return Ok(fmi2Status::Ok);
         }
         let sim_target = target - self.core.start_time;
         let sim = self

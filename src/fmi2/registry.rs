@@ -7,7 +7,11 @@
 //! be overwritten by the allocator or by the next allocation of the same size. A handle
 //! is looked up in the table instead: a value that is not a live instance of this FMU is
 //! rejected without touching memory. Handles are never reused (a 64-bit counter), so a
-//! stale handle cannot alias a newer instance.
+//! stale handle cannot alias a newer instance. Every handle also carries a random key
+//! drawn once per load of the library: two copies of the library in one process (or one
+//! library unloaded and loaded again) have their own tables and counters that start at 0,
+//! and without the key their handles would coincide, so that one load would take the
+//! other's handles for its own.
 //!
 //! Each instance sits behind its own mutex. FMI 2.0 allows calls on one instance from
 //! several threads one at a time; two calls at the same time (or a logger callback that
@@ -17,10 +21,18 @@
 //!
 //! FMU states (`fmi2FMUstate`) are handles from the same counter, owned by their instance
 //! (see `Instance::states`), and freed with it.
+//!
+//! The table's lock is only ever held for a lookup, an insertion or a removal, never
+//! during a call into the model or the master. A process that forks while another thread
+//! holds it would still hand the child a lock that nobody releases (Python's
+//! multiprocessing forks on Linux while worker threads run): [`Table::lock_for_fork`]
+//! serves a `pthread_atfork` handler that holds the lock across fork() (see
+//! `exports::install_fork_handlers`).
 
 use std::collections::HashMap;
+use std::hash::{BuildHasher, Hasher};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, LazyLock, RwLock};
+use std::sync::{Arc, LazyLock, OnceLock, RwLock, RwLockWriteGuard};
 
 /// Handles lie in [BASE, BASE + 2^44): canonical user-space addresses that no allocator
 /// hands out in practice, so that a master that (wrongly) dereferences a handle faults at
@@ -32,19 +44,43 @@ const COUNTER_BITS: u32 = 40;
 
 static NEXT: AtomicU64 = AtomicU64::new(0);
 
-/// A fresh handle value, never handed out before in this process.
+/// The random key of this load of the library, drawn on first use.
 ///
-/// The counter is scrambled by a multiplication with an odd constant (a bijection on
-/// 40-bit numbers), so consecutive handles are far apart: a master's off-by-one or
-/// stale-plus-offset pointer does not land on a neighbouring live instance.
+/// std's `RandomState` is seeded from the operating system's random source by each copy
+/// of std, and every load of this library carries its own; the address of this static
+/// (which moves between loads under ASLR) and the time are mixed in too.
+fn load_key() -> u64 {
+    static KEY: OnceLock<u64> = OnceLock::new();
+    *KEY.get_or_init(|| {
+        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+        h.write_usize(&KEY as *const OnceLock<u64> as usize);
+        let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH);
+        h.write_u128(now.map_or(0, |d| d.as_nanos()));
+        h.finish()
+    })
+}
+
+/// A fresh handle value, never handed out before by this load of the library, and (with
+/// probability 1 − 2^-40 per live handle) none that another load hands out.
+///
+/// The counter is scrambled by a multiplication with an odd constant and offset by the
+/// load's key (a bijection on 40-bit numbers), so consecutive handles are far apart: a
+/// master's off-by-one or stale-plus-offset pointer does not land on a neighbouring live
+/// instance.
 pub fn new_handle() -> usize {
     let mask = (1u64 << COUNTER_BITS) - 1;
     // 2^40 handles before the counter would wrap: unreachable in practice; saturate
     // rather than wrap so that a value is never handed out twice.
     let n = NEXT.fetch_add(1, Ordering::Relaxed).min(mask);
-    let scrambled = n.wrapping_mul(0x9E37_79B9_7F4A_7C15) & mask;
+    let scrambled = n
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(load_key())
+        & mask;
     (BASE + (scrambled << SHIFT)) as usize
 }
+
+/// The write lock of a static [`Table`], as [`Table::lock_for_fork`] returns it.
+pub type ForkGuard<T> = RwLockWriteGuard<'static, HashMap<usize, Arc<T>>>;
 
 /// A table of live objects of type `T` by handle (`T` brings its own interior
 /// mutability, e.g. a `Mutex`).
@@ -83,6 +119,14 @@ impl<T> Table<T> {
             *m = HashMap::new();
         }
         v
+    }
+
+    /// Takes the table's write lock for a fork: while a `pthread_atfork` prepare handler
+    /// holds it, no other thread is inside the table when the process is copied; the
+    /// parent and child handlers release it by dropping the guard (in the child the
+    /// forking thread, the holder, is the only thread).
+    pub fn lock_for_fork(&'static self) -> ForkGuard<T> {
+        self.map.write().unwrap_or_else(|e| e.into_inner())
     }
 
     /// Number of live objects (tests: no instance is left behind).
