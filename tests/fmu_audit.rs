@@ -11,7 +11,7 @@ mod fmu_harness;
 use fmi_rs::fmi2::types::*;
 use fmu_common::{Api, Fmu, cdylib_path, collect_log, vr};
 use fmu_harness::{St, phase_of};
-use gearpair::fmi2::xml;
+use gearpair_fmu::xml;
 use std::ffi::{CStr, CString, c_void};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicUsize, Ordering};
