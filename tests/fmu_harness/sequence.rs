@@ -68,7 +68,14 @@ macro_rules! table {
             /// code as the cdylib; used where the process is instrumented as a whole:
             /// libFuzzer, valgrind).
             pub fn in_process() -> Fns {
-                Fns {$($name: gearpair_fmu::exports::$name,)*}
+                // SAFETY: the library declares its own FMI C types with the layout of
+                // fmi-rs's (its unit test `c_types_match_fmi_rs`), so each exported
+                // function has the ABI of the fmi-rs function type it is cast to.
+                Fns {$($name: unsafe {
+                    std::mem::transmute::<*const c_void, $ty>(
+                        gearpair_fmu::exports::$name as *const c_void,
+                    )
+                },)*}
             }
         }
     };

@@ -13,17 +13,17 @@
 //! arrays of at least `nvr` elements, NUL-terminated strings, writable out-pointers. NULL
 //! is detected and rejected there; a dangling or too short array is the master's bug.
 //!
-//! `fmuType` and the `fmi2StatusKind` arguments are taken as `c_int`, not as the fmi-rs
+//! `fmuType` and the `fmi2StatusKind` arguments are taken as `c_int`, not as Rust
 //! enums: an out-of-range value from C would be undefined behaviour in a Rust enum, and
 //! here it is a clean error. The ABI is the same (C enums are `int`).
 #![allow(non_snake_case, clippy::missing_safety_doc)]
 
+use super::fmi2_types::*;
 use super::instance::{
     Callbacks, Failure, Instance, LoggerFn, Phase, Res, Sink, log_to_c, logger_depth, mask,
 };
 use super::registry::{ForkGuard, Table};
 use super::{uri, xml};
-use fmi_rs::fmi2::types::*;
 use std::cell::UnsafeCell;
 use std::ffi::{CStr, CString, c_int};
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -266,9 +266,9 @@ pub unsafe extern "C" fn fmi2Instantiate(
         if functions.is_null() {
             return ptr::null_mut();
         }
-        // SAFETY: `fmi2CallbackFunctions` and `Callbacks` have the same layout (checked at
-        // compile time); `Callbacks` accepts a NULL logger.
-        let cb = unsafe { &*(functions as *const Callbacks) };
+        // SAFETY: the master passes a valid `fmi2CallbackFunctions` (NULL was checked);
+        // its logger field is nullable in our declaration.
+        let cb: &Callbacks = unsafe { &*functions };
         let Some(logger) = cb.logger else {
             return ptr::null_mut();
         };
@@ -298,7 +298,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
         if cname.as_bytes().is_empty() {
             return fail("fmi2Instantiate: instanceName must be a non-empty string");
         }
-        if fmuType != fmi2Type::CoSimulation as c_int {
+        if fmuType != fmi2_type::CO_SIMULATION {
             return fail(&format!(
                 "fmi2Instantiate: fmuType = {fmuType}: {} supports Co-Simulation (fmi2CoSimulation = 1) only",
                 xml::MODEL_IDENTIFIER
@@ -812,10 +812,10 @@ pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
     })
 }
 
-const DO_STEP_STATUS: c_int = fmi2StatusKind::DoStepStatus as c_int;
-const PENDING_STATUS: c_int = fmi2StatusKind::PendingStatus as c_int;
-const LAST_SUCCESSFUL_TIME: c_int = fmi2StatusKind::LastSuccessfulTime as c_int;
-const TERMINATED: c_int = fmi2StatusKind::Terminated as c_int;
+const DO_STEP_STATUS: c_int = fmi2_status_kind::DO_STEP_STATUS;
+const PENDING_STATUS: c_int = fmi2_status_kind::PENDING_STATUS;
+const LAST_SUCCESSFUL_TIME: c_int = fmi2_status_kind::LAST_SUCCESSFUL_TIME;
+const TERMINATED: c_int = fmi2_status_kind::TERMINATED;
 
 /// The status kinds this FMU cannot answer: they concern asynchronous steps and
 /// fmi2Discard, which it never returns.
@@ -913,39 +913,9 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
     })
 }
 
-// The signatures must match the standard's function types (as fmi-rs declares them); the
-// compiler checks it here. fmi2Instantiate and the status functions take `c_int` for the C
-// enums (see the module note), which is the same ABI.
-const _: () = {
-    let _: fmi2GetTypesPlatformTYPE = fmi2GetTypesPlatform;
-    let _: fmi2GetVersionTYPE = fmi2GetVersion;
-    let _: fmi2SetDebugLoggingTYPE = fmi2SetDebugLogging;
-    let _: fmi2FreeInstanceTYPE = fmi2FreeInstance;
-    let _: fmi2SetupExperimentTYPE = fmi2SetupExperiment;
-    let _: fmi2EnterInitializationModeTYPE = fmi2EnterInitializationMode;
-    let _: fmi2ExitInitializationModeTYPE = fmi2ExitInitializationMode;
-    let _: fmi2TerminateTYPE = fmi2Terminate;
-    let _: fmi2ResetTYPE = fmi2Reset;
-    let _: fmi2GetRealTYPE = fmi2GetReal;
-    let _: fmi2GetIntegerTYPE = fmi2GetInteger;
-    let _: fmi2GetBooleanTYPE = fmi2GetBoolean;
-    let _: fmi2GetStringTYPE = fmi2GetString;
-    let _: fmi2SetRealTYPE = fmi2SetReal;
-    let _: fmi2SetIntegerTYPE = fmi2SetInteger;
-    let _: fmi2SetBooleanTYPE = fmi2SetBoolean;
-    let _: fmi2SetStringTYPE = fmi2SetString;
-    let _: fmi2GetFMUstateTYPE = fmi2GetFMUstate;
-    let _: fmi2SetFMUstateTYPE = fmi2SetFMUstate;
-    let _: fmi2FreeFMUstateTYPE = fmi2FreeFMUstate;
-    let _: fmi2SerializedFMUstateSizeTYPE = fmi2SerializedFMUstateSize;
-    let _: fmi2SerializeFMUstateTYPE = fmi2SerializeFMUstate;
-    let _: fmi2DeSerializeFMUstateTYPE = fmi2DeSerializeFMUstate;
-    let _: fmi2GetDirectionalDerivativeTYPE = fmi2GetDirectionalDerivative;
-    let _: fmi2SetRealInputDerivativesTYPE = fmi2SetRealInputDerivatives;
-    let _: fmi2GetRealOutputDerivativesTYPE = fmi2GetRealOutputDerivatives;
-    let _: fmi2DoStepTYPE = fmi2DoStep;
-    let _: fmi2CancelStepTYPE = fmi2CancelStep;
-};
+// The signatures follow the standard's function types. They are checked against fmi-rs's
+// declarations where it matters, at the ABI: the integration tests (tests/fmu_*.rs) load
+// this library and call every function through fmi-rs's function-pointer types.
 
 #[cfg(test)]
 mod tests {

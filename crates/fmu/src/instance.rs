@@ -3,45 +3,17 @@
 //! and calls these methods inside `catch_unwind`.
 
 use super::codec::{self, Reader, Writer};
+use super::fmi2_types::{fmi2ComponentEnvironment, fmi2Status};
 use super::variables::{self, Binding, Input, VarType, Variable};
 use super::xml::LOG_CATEGORIES;
-use fmi_rs::fmi2::types::{fmi2ComponentEnvironment, fmi2Status, fmi2String};
 use gearpair_core::params::{ParamError, Params};
 use gearpair_core::simulator::{InputError, Outputs, Simulator};
 use std::collections::HashMap;
-use std::ffi::{CString, c_void};
+use std::ffi::CString;
 use std::path::PathBuf;
 
-/// The FMI logger. It is C-variadic in the standard; it is only ever called with a
-/// message that has no conversion specifiers left (every `%` escaped), so no variadic
-/// arguments are passed.
-pub type LoggerFn = unsafe extern "C" fn(
-    fmi2ComponentEnvironment,
-    fmi2String,
-    fmi2Status,
-    fmi2String,
-    fmi2String,
-    ...
-);
-
-/// Layout of `fmi2CallbackFunctions` with every function pointer nullable, so that a NULL
-/// logger can be detected before it is called (`fmi_rs` types the logger as a
-/// non-nullable fn pointer, and reading NULL into such a type is undefined behaviour).
-#[repr(C)]
-pub struct Callbacks {
-    pub logger: Option<LoggerFn>,
-    pub allocate_memory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
-    pub free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
-    pub step_finished: Option<unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2Status)>,
-    pub component_environment: fmi2ComponentEnvironment,
-}
-
-// The mirror must have exactly the layout of the fmi-rs struct it reinterprets.
-const _: () = {
-    use fmi_rs::fmi2::types::fmi2CallbackFunctions as F;
-    assert!(std::mem::size_of::<Callbacks>() == std::mem::size_of::<F>());
-    assert!(std::mem::align_of::<Callbacks>() == std::mem::align_of::<F>());
-};
+/// The FMI logger and the callbacks structure (see [`crate::fmi2_types`]).
+pub use super::fmi2_types::{fmi2CallbackFunctions as Callbacks, fmi2CallbackLogger as LoggerFn};
 
 /// Where log messages go.
 pub enum Sink {

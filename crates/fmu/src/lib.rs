@@ -12,6 +12,7 @@
 mod codec;
 pub mod docs;
 pub mod exports;
+pub mod fmi2_types;
 mod instance;
 mod registry;
 mod uri;
