@@ -570,7 +570,9 @@ fn outputs_time_and_fixed_parameters_cannot_be_set() {
             let settable = match v.causality() {
                 Causality::Input => true,
                 Causality::Parameter => st != St::StepComplete,
-                Causality::Output | Causality::Independent => false,
+                Causality::Output | Causality::Independent | Causality::CalculatedParameter => {
+                    false
+                }
             };
             if settable {
                 assert_eq!(s, fmi2Status::Ok, "{} in {st:?}: {msgs:?}", v.name);

@@ -1,92 +1,9 @@
-//! Byte encoding for serialised FMU states: a little-endian writer/reader and an exact,
-//! field-by-field encoding of [`Params`] (f64 as raw bits, so a restored state has
-//! bit-identical parameters; text formats such as JSON do not promise that).
+//! The exact, field-by-field encoding of [`Params`] in serialised FMU states (f64 as raw
+//! bits, so a restored state has bit-identical parameters; text formats such as JSON do not
+//! promise that), on the FMI layer's byte codec.
 
+use fmi_layer::codec::{CodecError, Reader, Writer};
 use gearpair_core::params::{BacklashModel, InitialState, Params, StiffnessModel};
-
-#[derive(Default)]
-pub struct Writer {
-    pub buf: Vec<u8>,
-}
-
-impl Writer {
-    pub fn u8(&mut self, v: u8) {
-        self.buf.push(v);
-    }
-    pub fn u32(&mut self, v: u32) {
-        self.buf.extend_from_slice(&v.to_le_bytes());
-    }
-    pub fn u64(&mut self, v: u64) {
-        self.buf.extend_from_slice(&v.to_le_bytes());
-    }
-    pub fn f64(&mut self, v: f64) {
-        self.u64(v.to_bits());
-    }
-    /// A length-prefixed byte block.
-    pub fn block(&mut self, b: &[u8]) {
-        self.u64(b.len() as u64);
-        self.buf.extend_from_slice(b);
-    }
-}
-
-/// Reads what [`Writer`] wrote; every read is bounds-checked.
-pub struct Reader<'a> {
-    buf: &'a [u8],
-    pos: usize,
-}
-
-pub type CodecError = String;
-
-impl<'a> Reader<'a> {
-    pub fn new(buf: &'a [u8]) -> Self {
-        Reader { buf, pos: 0 }
-    }
-    fn take(&mut self, n: usize) -> Result<&'a [u8], CodecError> {
-        let end = self
-            .pos
-            .checked_add(n)
-            .filter(|&e| e <= self.buf.len())
-            .ok_or_else(|| format!("truncated: needs {n} more bytes at offset {}", self.pos))?;
-        let s = &self.buf[self.pos..end];
-        self.pos = end;
-        Ok(s)
-    }
-    pub fn u8(&mut self) -> Result<u8, CodecError> {
-        Ok(self.take(1)?[0])
-    }
-    pub fn u32(&mut self) -> Result<u32, CodecError> {
-        let mut a = [0u8; 4];
-        a.copy_from_slice(self.take(4)?);
-        Ok(u32::from_le_bytes(a))
-    }
-    pub fn u64(&mut self) -> Result<u64, CodecError> {
-        let mut a = [0u8; 8];
-        a.copy_from_slice(self.take(8)?);
-        Ok(u64::from_le_bytes(a))
-    }
-    pub fn f64(&mut self) -> Result<f64, CodecError> {
-        Ok(f64::from_bits(self.u64()?))
-    }
-    pub fn bool(&mut self) -> Result<bool, CodecError> {
-        match self.u8()? {
-            0 => Ok(false),
-            1 => Ok(true),
-            b => Err(format!("invalid boolean byte {b}")),
-        }
-    }
-    pub fn block(&mut self) -> Result<&'a [u8], CodecError> {
-        let n = self.u64()?;
-        let n = usize::try_from(n).map_err(|_| format!("block length {n} too large"))?;
-        self.take(n)
-    }
-    pub fn finish(&self) -> Result<(), CodecError> {
-        if self.pos == self.buf.len() {
-            Ok(())
-        } else {
-            Err(format!("{} trailing bytes", self.buf.len() - self.pos))
-        }
-    }
-}
 
 /// Visits every field of [`Params`] by name; the one list used to encode, decode and (in
 /// the tests) to prove that no field is left out.

@@ -1,27 +1,10 @@
-//! The FMU's `documentation/index.html` and the interface table of `docs/fmu.md`, both
-//! written from the variable table so that they cannot disagree with the binary.
+//! The FMU's documentation page and the interface table of `docs/fmu.md`, written by the
+//! FMI layer from this model's description.
 
-use super::variables::{Start, VARIABLES, Variable};
-use super::xml::{self, escape};
+use fmi_layer::docs as layer;
 
-fn start_text(v: &Variable) -> String {
-    match v.start() {
-        None => String::new(),
-        Some(Start::Real(x)) => xml::real_text(x),
-        Some(Start::Integer(i)) => i.to_string(),
-        Some(Start::Boolean(b)) => b.to_string(),
-    }
-}
-
-fn unit_text(v: &Variable) -> String {
-    match (v.unit, v.display_unit) {
-        (Some(u), Some(d)) => format!("{u} (display {d})"),
-        (Some(u), None) => u.to_string(),
-        _ => String::new(),
-    }
-}
-
-const SUMMARY: &[&str] = &[
+/// The model's paragraphs on the documentation page.
+pub const SUMMARY: &[&str] = &[
     "SpurGearPair simulates a spur gear pair (pinion and gear) with six degrees of freedom: \
      the bending displacements x, y of both bodies on their bearings and their rotations. \
      The teeth mesh through a time-varying mesh stiffness k_m(t) (potential-energy curve by \
@@ -47,115 +30,19 @@ const SUMMARY: &[&str] = &[
      declared in the model description.",
 ];
 
+pub use fmi_layer::docs::{TABLE_BEGIN, TABLE_END};
+
 /// The FMU's `documentation/index.html`.
 pub fn index_html() -> String {
-    let mut h = String::with_capacity(48 * 1024);
-    h.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
-    h.push_str("<title>SpurGearPair FMU</title>\n<style>\n");
-    h.push_str(
-        "body{font-family:sans-serif;max-width:72em;margin:2em auto;padding:0 1em;line-height:1.4}\n\
-         table{border-collapse:collapse;width:100%}th,td{border:1px solid #bbb;padding:.25em .5em;text-align:left;vertical-align:top}\n\
-         th{background:#eee}code{font-family:monospace}\n",
-    );
-    h.push_str("</style>\n</head>\n<body>\n<h1>SpurGearPair</h1>\n");
-    h.push_str(&format!(
-        "<p>FMI 2.0 Co-Simulation FMU, version {}, GUID <code>{}</code>.</p>\n",
-        env!("CARGO_PKG_VERSION"),
-        escape(&xml::guid())
-    ));
-    h.push_str("<h2>Model</h2>\n");
-    for p in SUMMARY {
-        h.push_str(&format!("<p>{}</p>\n", escape(p)));
-    }
-    h.push_str(&format!(
-        "<p>Default experiment: start {} s, stop {} s, step {} s.</p>\n",
-        xml::DEFAULT_START_TIME,
-        xml::DEFAULT_STOP_TIME,
-        xml::DEFAULT_STEP_SIZE
-    ));
-    h.push_str("<h2>Variables</h2>\n<table>\n<tr><th>Name</th><th>Value reference</th><th>Causality</th><th>Type</th><th>Unit</th><th>Start</th><th>Description</th></tr>\n");
-    for v in VARIABLES {
-        h.push_str(&format!(
-            "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
-            escape(v.name),
-            v.vr,
-            v.causality().xml_name(),
-            v.var_type().xml_name(),
-            escape(&unit_text(v)),
-            escape(&start_text(v)),
-            escape(v.description)
-        ));
-    }
-    h.push_str("</table>\n");
-    h.push_str("<h2>Log categories</h2>\n<ul>\n");
-    for (name, d) in xml::LOG_CATEGORIES {
-        h.push_str(&format!("<li><code>{name}</code>: {}</li>\n", escape(d)));
-    }
-    h.push_str("</ul>\n</body>\n</html>\n");
-    h
+    layer::index_html(crate::variables::info())
 }
 
-/// Marker lines around the generated table in `docs/fmu.md`.
-pub const TABLE_BEGIN: &str = "<!-- BEGIN GENERATED VARIABLE TABLE -->";
-pub const TABLE_END: &str = "<!-- END GENERATED VARIABLE TABLE -->";
-
-/// The Markdown interface table (between [`TABLE_BEGIN`] and [`TABLE_END`] in docs/fmu.md).
+/// The Markdown interface table of `docs/fmu.md`.
 pub fn markdown_table() -> String {
-    let mut m = String::new();
-    m.push_str("| name | vr | causality | type | unit | start | description |\n");
-    m.push_str("| --- | --- | --- | --- | --- | --- | --- |\n");
-    for v in VARIABLES {
-        m.push_str(&format!(
-            "| `{}` | {} | {} | {} | {} | {} | {} |\n",
-            v.name,
-            v.vr,
-            v.causality().xml_name(),
-            v.var_type().xml_name(),
-            unit_text(v),
-            start_text(v),
-            v.description.replace('|', "\\|")
-        ));
-    }
-    m
+    layer::markdown_table(crate::variables::info())
 }
 
-/// `text` with the region between the markers replaced by the current table; `None` when
-/// the markers are missing.
+/// `text` with the generated table replaced by the current one; `None` without markers.
 pub fn with_current_table(text: &str) -> Option<String> {
-    let b = text.find(TABLE_BEGIN)? + TABLE_BEGIN.len();
-    let e = text[b..].find(TABLE_END)? + b;
-    Some(format!(
-        "{}\n{}{}",
-        &text[..b],
-        markdown_table(),
-        &text[e..]
-    ))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn html_lists_every_variable_with_unit_and_causality() {
-        let h = index_html();
-        for v in VARIABLES {
-            assert!(
-                h.contains(&format!("<code>{}</code>", v.name)),
-                "{}",
-                v.name
-            );
-        }
-        assert!(h.contains("rad/s (display rpm)"));
-        assert!(h.contains("<td>parameter</td>") && h.contains("<td>output</td>"));
-    }
-
-    #[test]
-    fn table_replacement_is_idempotent() {
-        let doc = format!("intro\n{TABLE_BEGIN}\nold\n{TABLE_END}\nrest\n");
-        let once = with_current_table(&doc).unwrap();
-        assert!(!once.contains("old") && once.contains("`speed_in`"));
-        assert_eq!(with_current_table(&once).unwrap(), once);
-        assert!(with_current_table("no markers").is_none());
-    }
+    layer::with_current_table(crate::variables::info(), text)
 }

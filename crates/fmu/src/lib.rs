@@ -1,64 +1,30 @@
-//! FMI 2.0 Co-Simulation interface (C ABI) of the `SpurGearPair` FMU.
+//! The `SpurGearPair` FMU: the gear pair's adapter on the model-agnostic FMI layer
+//! (`fmi-layer`), built as the cdylib that `fmu-build` packages.
 //!
 //! - [`variables`]: the variable table, single source of truth for value references,
 //!   get/set, the model description and the documentation;
-//! - [`xml`]: `modelDescription.xml` and the GUID derived from it;
-//! - [`docs`]: `documentation/index.html` and the table of `docs/fmu.md`;
-//! - `instance`: one FMU instance (state machine, stepping, FMU states) in safe Rust;
-//! - [`exports`]: the `fmi2*` functions exported from the cdylib.
+//! - [`model`]: the adapter — parameters and inputs, the simulator, the work limit of a
+//!   communication step, this model's part of the FMU state;
+//! - [`xml`], [`docs`]: `modelDescription.xml`, the GUID, `documentation/index.html` and the
+//!   table of `docs/fmu.md`, rendered by the layer from the table;
+//! - [`exports`]: the `fmi2*` functions exported from the cdylib (made by the layer).
 //!
 //! The FMU uses only the public [`gearpair_core::Simulator`] API. See `docs/fmu.md`.
 
 mod codec;
 pub mod docs;
-pub mod exports;
-pub mod fmi2_types;
-mod instance;
-mod registry;
-mod uri;
+pub mod model;
 pub mod variables;
 pub mod xml;
 
-pub use instance::{STATE_FILE_MAGIC, STATE_LAYOUT_VERSION};
+pub use variables::{STATE_FILE_MAGIC, STATE_LAYOUT_VERSION};
 
-/// Every function of FMI 2.0 common + Co-Simulation API; the cdylib exports all of them
-/// (`fmu-build` checks the ELF symbol table against this list).
-pub const FUNCTIONS: [&str; 34] = [
-    "fmi2GetTypesPlatform",
-    "fmi2GetVersion",
-    "fmi2SetDebugLogging",
-    "fmi2Instantiate",
-    "fmi2FreeInstance",
-    "fmi2SetupExperiment",
-    "fmi2EnterInitializationMode",
-    "fmi2ExitInitializationMode",
-    "fmi2Terminate",
-    "fmi2Reset",
-    "fmi2GetReal",
-    "fmi2GetInteger",
-    "fmi2GetBoolean",
-    "fmi2GetString",
-    "fmi2SetReal",
-    "fmi2SetInteger",
-    "fmi2SetBoolean",
-    "fmi2SetString",
-    "fmi2GetFMUstate",
-    "fmi2SetFMUstate",
-    "fmi2FreeFMUstate",
-    "fmi2SerializedFMUstateSize",
-    "fmi2SerializeFMUstate",
-    "fmi2DeSerializeFMUstate",
-    "fmi2GetDirectionalDerivative",
-    "fmi2SetRealInputDerivatives",
-    "fmi2GetRealOutputDerivatives",
-    "fmi2DoStep",
-    "fmi2CancelStep",
-    "fmi2GetStatus",
-    "fmi2GetRealStatus",
-    "fmi2GetIntegerStatus",
-    "fmi2GetBooleanStatus",
-    "fmi2GetStringStatus",
-];
+/// The exported FMI 2.0 functions (`fmi2GetReal` …) and the registry of live instances.
+pub mod exports {
+    fmi_layer::fmi2_export!(crate::model::GearPair);
+}
+
+pub use fmi_layer::FUNCTIONS;
 
 /// Generated files that are checked in, relative to the package root.
 pub const MODEL_DESCRIPTION_PATH: &str = "modelDescription/modelDescription.xml";

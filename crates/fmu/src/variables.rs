@@ -16,74 +16,8 @@ use gearpair_core::params::{BacklashModel, InitialState, Params, StiffnessModel}
 use gearpair_core::simulator::Outputs;
 use std::f64::consts::PI;
 
-/// FMI 2 base type of a variable.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum VarType {
-    Real,
-    Integer,
-    Boolean,
-}
-
-impl VarType {
-    pub fn xml_name(self) -> &'static str {
-        match self {
-            VarType::Real => "Real",
-            VarType::Integer => "Integer",
-            VarType::Boolean => "Boolean",
-        }
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Causality {
-    Independent,
-    Input,
-    Output,
-    Parameter,
-}
-
-impl Causality {
-    pub fn xml_name(self) -> &'static str {
-        match self {
-            Causality::Independent => "independent",
-            Causality::Input => "input",
-            Causality::Output => "output",
-            Causality::Parameter => "parameter",
-        }
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Variability {
-    Fixed,
-    Discrete,
-    Continuous,
-}
-
-impl Variability {
-    pub fn xml_name(self) -> &'static str {
-        match self {
-            Variability::Fixed => "fixed",
-            Variability::Discrete => "discrete",
-            Variability::Continuous => "continuous",
-        }
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Initial {
-    Exact,
-    Calculated,
-}
-
-impl Initial {
-    pub fn xml_name(self) -> &'static str {
-        match self {
-            Initial::Exact => "exact",
-            Initial::Calculated => "calculated",
-        }
-    }
-}
+pub use fmi_layer::{Causality, Initial, Start, UnitDef, VarType, Variability};
+use fmi_layer::{ModelInfo, StateFormat, VarInfo, exps};
 
 /// The three inputs, in the order of `Simulator::set_inputs`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -140,14 +74,6 @@ pub enum Binding {
     BoolParam(fn(&Params) -> bool, fn(&mut Params, bool)),
 }
 
-/// A start value as it appears in the XML.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Start {
-    Real(f64),
-    Integer(i32),
-    Boolean(bool),
-}
-
 /// One row of the table.
 #[derive(Clone, Copy)]
 pub struct Variable {
@@ -197,11 +123,7 @@ impl Variable {
 
     /// The `initial` attribute; `None` where the standard forbids it (inputs, independent).
     pub fn initial(&self) -> Option<Initial> {
-        match self.causality() {
-            Causality::Independent | Causality::Input => None,
-            Causality::Output => Some(Initial::Calculated),
-            Causality::Parameter => Some(Initial::Exact),
-        }
+        self.info().initial()
     }
 
     /// The start value (parameters: the core's defaults; inputs: [`default_inputs`]).
@@ -213,6 +135,22 @@ impl Variable {
             Binding::RealParam(get, _) => Some(Start::Real(get(&p))),
             Binding::IntParam(get, _) => Some(Start::Integer(get(&p))),
             Binding::BoolParam(get, _) => Some(Start::Boolean(get(&p))),
+        }
+    }
+
+    /// The row as the FMI layer describes it.
+    pub fn info(&self) -> VarInfo {
+        VarInfo {
+            name: self.name,
+            vr: self.vr,
+            var_type: self.var_type(),
+            causality: self.causality(),
+            variability: self.variability(),
+            start: self.start(),
+            unit: self.unit,
+            display_unit: self.display_unit,
+            range: self.range,
+            description: self.description,
         }
     }
 
@@ -879,29 +817,6 @@ pub fn by_name(name: &str) -> Option<&'static Variable> {
     VARIABLES.iter().find(|v| v.name == name)
 }
 
-/// A unit of the `UnitDefinitions`: name, SI base-unit exponents
-/// (kg, m, s, A, K, mol, cd, rad), factor, and display units (name, factor) with
-/// display value = factor · SI value.
-pub struct UnitDef {
-    pub name: &'static str,
-    pub exponents: [(&'static str, i32); 8],
-    pub factor: f64,
-    pub display: &'static [(&'static str, f64)],
-}
-
-const fn exps(kg: i32, m: i32, s: i32, rad: i32) -> [(&'static str, i32); 8] {
-    [
-        ("kg", kg),
-        ("m", m),
-        ("s", s),
-        ("A", 0),
-        ("K", 0),
-        ("mol", 0),
-        ("cd", 0),
-        ("rad", rad),
-    ]
-}
-
 /// Every unit that a variable may name. Only the ones in use are written to the XML.
 pub static UNITS: &[UnitDef] = &[
     UnitDef {
@@ -978,13 +893,38 @@ pub static UNITS: &[UnitDef] = &[
     },
 ];
 
-/// The units used by at least one variable, in [`UNITS`] order.
-pub fn used_units() -> Vec<&'static UnitDef> {
-    UNITS
-        .iter()
-        .filter(|u| VARIABLES.iter().any(|v| v.unit == Some(u.name)))
-        .collect()
+/// What the model tells the FMI layer: identity, variables, units, documentation text.
+pub fn info() -> &'static ModelInfo {
+    // Built on first use and kept for the life of the process (a few kilobytes; the start
+    // values come from the core's defaults, which are not const).
+    static INFO: std::sync::OnceLock<ModelInfo> = std::sync::OnceLock::new();
+    INFO.get_or_init(|| {
+        ModelInfo::new(
+            MODEL_IDENTIFIER,
+            "6-DOF bending-torsional spur gear pair with fixed or time-varying backlash, time-varying mesh stiffness and mesh damping",
+            env!("CARGO_PKG_VERSION"),
+            env!("CARGO_PKG_LICENSE"),
+            "crates/fmu/src/variables.rs",
+            (0.0, 0.1, 1e-4),
+            VARIABLES.iter().map(Variable::info).collect(),
+            UNITS,
+            crate::docs::SUMMARY,
+            "set the parameter rel_tol instead",
+            StateFormat {
+                magic: *STATE_FILE_MAGIC,
+                version: STATE_LAYOUT_VERSION,
+            },
+        )
+    })
 }
+
+/// `modelIdentifier`: the binary is `binaries/linux64/SpurGearPair.so`.
+pub const MODEL_IDENTIFIER: &str = "SpurGearPair";
+
+/// Magic number and layout version of this model's serialised FMU states (the envelope is
+/// the layer's, see `fmi_layer`'s state module). Version 1 had no interface fingerprint.
+pub const STATE_FILE_MAGIC: &[u8; 8] = b"SGPFMU2S";
+pub const STATE_LAYOUT_VERSION: u32 = 2;
 
 #[cfg(test)]
 mod tests {

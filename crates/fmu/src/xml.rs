@@ -1,261 +1,18 @@
-//! `modelDescription.xml`, written from the variable table, and the GUID derived from it.
-//!
-//! The GUID is a 128-bit FNV-1a hash of the XML text (rendered with a placeholder in place
-//! of the GUID), formatted as a UUID. Any change of the interface — a name, a unit, a start
-//! value, a capability flag — therefore changes the GUID, and the binary refuses a
-//! modelDescription from another build (`fmi2Instantiate` compares the GUID). The hash is
-//! written out here rather than taken from `std::hash` because std's hashers may change
-//! between Rust releases and the checked-in XML must not.
+//! `modelDescription.xml` and the GUID of this model, rendered by the FMI layer from the
+//! variable table.
 
-use super::variables::{Causality, Start, VARIABLES, Variable, used_units};
-use std::fmt::Write;
-
-/// `modelIdentifier`: the binary is `binaries/linux64/SpurGearPair.so`.
-pub const MODEL_IDENTIFIER: &str = "SpurGearPair";
-pub const MODEL_NAME: &str = "SpurGearPair";
-
-/// Log categories: name and description. `fmi2SetDebugLogging` accepts exactly these.
-pub const LOG_CATEGORIES: [(&str, &str); 4] = [
-    (
-        "logEvents",
-        "Lifecycle events: initialisation, reset, termination, FMU state restored",
-    ),
-    (
-        "logStatusWarning",
-        "Messages reported with status fmi2Warning",
-    ),
-    (
-        "logStatusError",
-        "Messages reported with status fmi2Error (on even when debug logging is off)",
-    ),
-    ("logCalls", "Every FMI function call and its status"),
-];
-
-/// Default experiment: 0.1 s with 1e-4 s communication steps.
-pub const DEFAULT_START_TIME: f64 = 0.0;
-pub const DEFAULT_STOP_TIME: f64 = 0.1;
-pub const DEFAULT_STEP_SIZE: f64 = 1e-4;
-
-const GUID_PLACEHOLDER: &str = "{00000000-0000-0000-0000-000000000000}";
-
-/// 128-bit FNV-1a.
-fn fnv1a_128(bytes: &[u8]) -> u128 {
-    const OFFSET: u128 = 0x6c62272e07bb014262b821756295c58d;
-    const PRIME: u128 = 0x0000000001000000000000000000013B;
-    bytes
-        .iter()
-        .fold(OFFSET, |h, &b| (h ^ b as u128).wrapping_mul(PRIME))
-}
-
-/// [`guid`], computed once per process: it renders the whole model description (≈ 1 ms
-/// in a debug build), and fmi2Instantiate checks it on every call.
-///
-/// Kept in a fixed array, not a `String`: the cdylib may be unloaded (dlclose) by a
-/// master, and a heap block owned by a static would then be lost (valgrind found it).
-pub fn guid_cached() -> &'static str {
-    static GUID: std::sync::OnceLock<([u8; 64], usize)> = std::sync::OnceLock::new();
-    let (buf, n) = GUID.get_or_init(|| {
-        let g = guid();
-        let mut buf = [0u8; 64];
-        let n = g.len().min(64); // 38 for a UUID in braces
-        buf[..n].copy_from_slice(&g.as_bytes()[..n]);
-        (buf, n)
-    });
-    std::str::from_utf8(&buf[..*n]).unwrap_or("")
-}
-
-/// The GUID of this build's interface, e.g. `{3f2a…}`.
-pub fn guid() -> String {
-    let h = fnv1a_128(render(GUID_PLACEHOLDER).as_bytes()).to_be_bytes();
-    // Mark it as an RFC 9562 version 8 ("custom") UUID so it parses as a UUID everywhere.
-    let mut b = h;
-    b[6] = (b[6] & 0x0f) | 0x80;
-    b[8] = (b[8] & 0x3f) | 0x80;
-    let hex: String = b.iter().map(|x| format!("{x:02x}")).collect();
-    format!(
-        "{{{}-{}-{}-{}-{}}}",
-        &hex[0..8],
-        &hex[8..12],
-        &hex[12..16],
-        &hex[16..20],
-        &hex[20..32]
-    )
-}
+pub use crate::variables::MODEL_IDENTIFIER;
+pub use fmi_layer::logging::LOG_CATEGORIES;
+pub use fmi_layer::xml::{escape, real_text};
 
 /// The complete `modelDescription.xml` text.
 pub fn model_description() -> String {
-    render(&guid())
+    fmi_layer::xml::model_description(crate::variables::info())
 }
 
-/// XML attribute escaping.
-pub fn escape(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            _ => out.push(c),
-        }
-    }
-    out
-}
-
-/// A Real as xs:double text that parses back to the same bits (Rust's shortest
-/// round-trip representation; `Debug` switches to exponent form for very small/large
-/// magnitudes, which xs:double accepts).
-pub fn real_text(x: f64) -> String {
-    format!("{x:?}")
-}
-
-fn start_attr(v: &Variable) -> String {
-    match v.start() {
-        None => String::new(),
-        Some(Start::Real(x)) => format!(" start=\"{}\"", real_text(x)),
-        Some(Start::Integer(i)) => format!(" start=\"{i}\""),
-        Some(Start::Boolean(b)) => format!(" start=\"{b}\""),
-    }
-}
-
-fn render(guid: &str) -> String {
-    let mut x = String::with_capacity(32 * 1024);
-    // `write!` into a String cannot fail.
-    let w = &mut x;
-    let _ = writeln!(w, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
-    let _ = writeln!(
-        w,
-        "<!-- Generated by gearpair_fmu::xml from the variable table in crates/fmu/src/variables.rs.\n     Do not edit; regenerate as docs/fmu.md describes. -->"
-    );
-    let _ = writeln!(
-        w,
-        r#"<fmiModelDescription
-  fmiVersion="2.0"
-  modelName="{MODEL_NAME}"
-  guid="{guid}"
-  description="{}"
-  version="{}"
-  license="{}"
-  generationTool="gearpair {} (fmi2::xml)"
-  variableNamingConvention="flat"
-  numberOfEventIndicators="0">"#,
-        escape(
-            "6-DOF bending-torsional spur gear pair with fixed or time-varying backlash, time-varying mesh stiffness and mesh damping"
-        ),
-        env!("CARGO_PKG_VERSION"),
-        escape(env!("CARGO_PKG_LICENSE")),
-        env!("CARGO_PKG_VERSION"),
-    );
-    let _ = writeln!(
-        w,
-        r#"  <CoSimulation
-    modelIdentifier="{MODEL_IDENTIFIER}"
-    canHandleVariableCommunicationStepSize="true"
-    canInterpolateInputs="false"
-    canBeInstantiatedOnlyOncePerProcess="false"
-    canNotUseMemoryManagementFunctions="true"
-    canGetAndSetFMUstate="true"
-    canSerializeFMUstate="true"
-    providesDirectionalDerivative="false"/>"#
-    );
-
-    let _ = writeln!(w, "  <UnitDefinitions>");
-    for u in used_units() {
-        let _ = writeln!(w, "    <Unit name=\"{}\">", escape(u.name));
-        let mut base = String::new();
-        for (name, e) in u.exponents {
-            if e != 0 {
-                let _ = write!(base, " {name}=\"{e}\"");
-            }
-        }
-        if u.factor != 1.0 {
-            let _ = write!(base, " factor=\"{}\"", real_text(u.factor));
-        }
-        let _ = writeln!(w, "      <BaseUnit{base}/>");
-        for (name, factor) in u.display {
-            let _ = writeln!(
-                w,
-                "      <DisplayUnit name=\"{}\" factor=\"{}\"/>",
-                escape(name),
-                real_text(*factor)
-            );
-        }
-        let _ = writeln!(w, "    </Unit>");
-    }
-    let _ = writeln!(w, "  </UnitDefinitions>");
-
-    let _ = writeln!(w, "  <LogCategories>");
-    for (name, description) in LOG_CATEGORIES {
-        let _ = writeln!(
-            w,
-            "    <Category name=\"{name}\" description=\"{}\"/>",
-            escape(description)
-        );
-    }
-    let _ = writeln!(w, "  </LogCategories>");
-    let _ = writeln!(
-        w,
-        "  <DefaultExperiment startTime=\"{}\" stopTime=\"{}\" stepSize=\"{}\"/>",
-        real_text(DEFAULT_START_TIME),
-        real_text(DEFAULT_STOP_TIME),
-        real_text(DEFAULT_STEP_SIZE)
-    );
-
-    let _ = writeln!(w, "  <ModelVariables>");
-    for (i, v) in VARIABLES.iter().enumerate() {
-        let _ = writeln!(w, "    <!-- index {} -->", i + 1);
-        let mut attrs = format!(
-            "name=\"{}\" valueReference=\"{}\" causality=\"{}\" variability=\"{}\"",
-            escape(v.name),
-            v.vr,
-            v.causality().xml_name(),
-            v.variability().xml_name()
-        );
-        if let Some(initial) = v.initial() {
-            let _ = write!(attrs, " initial=\"{}\"", initial.xml_name());
-        }
-        let _ = write!(attrs, " description=\"{}\"", escape(v.description));
-        let _ = writeln!(w, "    <ScalarVariable {attrs}>");
-        let mut type_attrs = String::new();
-        if let Some(u) = v.unit {
-            let _ = write!(type_attrs, " unit=\"{}\"", escape(u));
-        }
-        if let Some(d) = v.display_unit {
-            let _ = write!(type_attrs, " displayUnit=\"{}\"", escape(d));
-        }
-        if let Some((lo, hi)) = v.range {
-            let _ = write!(type_attrs, " min=\"{lo}\" max=\"{hi}\"");
-        }
-        type_attrs.push_str(&start_attr(v));
-        let _ = writeln!(w, "      <{}{type_attrs}/>", v.var_type().xml_name());
-        let _ = writeln!(w, "    </ScalarVariable>");
-    }
-    let _ = writeln!(w, "  </ModelVariables>");
-
-    // Outputs: exactly the variables with causality="output". InitialUnknowns: the outputs
-    // (all are initial="calculated"); no derivatives or calculated parameters exist.
-    // Dependencies are omitted, which the standard reads as "may depend on everything".
-    let outputs: Vec<usize> = VARIABLES
-        .iter()
-        .enumerate()
-        .filter(|(_, v)| v.causality() == Causality::Output)
-        .map(|(i, _)| i + 1)
-        .collect();
-    let _ = writeln!(w, "  <ModelStructure>");
-    let _ = writeln!(w, "    <Outputs>");
-    for i in &outputs {
-        let _ = writeln!(w, "      <Unknown index=\"{i}\"/>");
-    }
-    let _ = writeln!(w, "    </Outputs>");
-    let _ = writeln!(w, "    <InitialUnknowns>");
-    for i in &outputs {
-        let _ = writeln!(w, "      <Unknown index=\"{i}\"/>");
-    }
-    let _ = writeln!(w, "    </InitialUnknowns>");
-    let _ = writeln!(w, "  </ModelStructure>");
-    let _ = writeln!(w, "</fmiModelDescription>");
-    x
+/// The GUID of this build's interface (a hash of the model description).
+pub fn guid() -> String {
+    crate::variables::info().guid().to_owned()
 }
 
 #[cfg(test)]
@@ -265,7 +22,7 @@ mod tests {
     #[test]
     fn guid_is_deterministic_and_uuid_shaped() {
         let g = guid();
-        assert_eq!(g, guid());
+        assert_eq!(g, fmi_layer::xml::guid(crate::variables::info()));
         assert_eq!(g.len(), 38);
         assert!(g.starts_with('{') && g.ends_with('}'));
         let parts: Vec<&str> = g[1..37].split('-').collect();
@@ -277,21 +34,26 @@ mod tests {
     }
 
     #[test]
-    fn fnv_reference_values() {
-        // Published FNV-1a 128 test vectors: "" and "a".
-        assert_eq!(fnv1a_128(b""), 0x6c62272e07bb014262b821756295c58d);
-        assert_eq!(fnv1a_128(b"a"), 0xd228cb696f1a8caf78912b704e4a8964);
-    }
-
-    #[test]
-    fn reals_round_trip_through_the_text() {
-        for x in [157.07963267948966, 1e-11, 207e9, 0.1, 1.0 / 3.0, -2.5e-300] {
-            assert_eq!(real_text(x).parse::<f64>().unwrap().to_bits(), x.to_bits());
+    fn html_lists_every_variable_with_unit_and_causality() {
+        let h = crate::docs::index_html();
+        for v in crate::variables::VARIABLES {
+            assert!(
+                h.contains(&format!("<code>{}</code>", v.name)),
+                "{}",
+                v.name
+            );
         }
+        assert!(h.contains("rad/s (display rpm)"));
+        assert!(h.contains("<td>parameter</td>") && h.contains("<td>output</td>"));
     }
 
     #[test]
-    fn escaping() {
-        assert_eq!(escape(r#"a<b & "c"'"#), "a&lt;b &amp; &quot;c&quot;&apos;");
+    fn table_replacement_is_idempotent() {
+        use crate::docs::{TABLE_BEGIN, TABLE_END, with_current_table};
+        let doc = format!("intro\n{TABLE_BEGIN}\nold\n{TABLE_END}\nrest\n");
+        let once = with_current_table(&doc).unwrap();
+        assert!(!once.contains("old") && once.contains("`speed_in`"));
+        assert_eq!(with_current_table(&once).unwrap(), once);
+        assert!(with_current_table("no markers").is_none());
     }
 }

@@ -1,4 +1,6 @@
-//! The exported FMI 2.0 functions (common + Co-Simulation).
+//! The FMI 2.0 functions (common + Co-Simulation), generic over the model: each is
+//! `fmi2X::<M>`, and [`crate::fmi2_export!`] exports them from a model's cdylib under the
+//! standard's names.
 //!
 //! Each function checks its pointers, runs its body inside `catch_unwind` (a panic becomes
 //! fmi2Error and the Error state, never an unwind into C), checks the state machine mask
@@ -18,12 +20,13 @@
 //! here it is a clean error. The ABI is the same (C enums are `int`).
 #![allow(non_snake_case, clippy::missing_safety_doc)]
 
-use super::fmi2_types::*;
-use super::instance::{
-    Callbacks, Failure, Instance, LoggerFn, Phase, Res, Sink, log_to_c, logger_depth, mask,
-};
-use super::registry::{ForkGuard, Table};
-use super::{uri, xml};
+use crate::Model;
+use crate::instance::Instance;
+use crate::logging::{Callbacks, LoggerFn, Sink, log_to_c, logger_depth};
+use crate::machine::{Failure, Phase, Res, mask};
+use crate::registry::{ForkGuard, Table};
+use crate::types::*;
+use crate::uri;
 use std::cell::UnsafeCell;
 use std::ffi::{CStr, CString, c_int};
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -33,24 +36,52 @@ use std::sync::{Mutex, TryLockError};
 /// A live instance as the registry holds it: the instance behind its mutex, and a copy of
 /// what is needed to report a call that cannot get the mutex (a concurrent or re-entrant
 /// call, which FMI 2.0 does not allow).
-pub(crate) struct Entry {
+pub struct Entry<M> {
     name: CString,
     logger: Option<(LoggerFn, fmi2ComponentEnvironment)>,
-    inst: Mutex<Instance>,
+    inst: Mutex<Instance<M>>,
 }
 
 // SAFETY: `logger` holds the master's componentEnvironment, which the FMU never
 // dereferences (see the `Send` note on `Sink`); the instance is behind a mutex.
-unsafe impl Send for Entry {}
+unsafe impl<M: Send> Send for Entry<M> {}
 // SAFETY: as above; shared access only reads `name` and `logger` and locks `inst`.
-unsafe impl Sync for Entry {}
+unsafe impl<M: Send> Sync for Entry<M> {}
 
-/// Every live instance of this FMU in the process, by handle (see `registry`).
-static INSTANCES: Table<Entry> = Table::new();
+/// Every live instance of one model in the process, by handle (see `registry`), and the
+/// bookkeeping of its fork handlers. One static per exported model, made by
+/// [`crate::fmi2_export!`] (Rust has no generic statics).
+pub struct Registry<M: 'static> {
+    instances: Table<Entry<M>>,
+    fork_slot: ForkSlot<M>,
+    fork_handlers: std::sync::Once,
+}
+
+impl<M: 'static> Registry<M> {
+    pub const fn new() -> Registry<M> {
+        Registry {
+            instances: Table::new(),
+            fork_slot: ForkSlot(UnsafeCell::new(None)),
+            fork_handlers: std::sync::Once::new(),
+        }
+    }
+}
+
+impl<M: 'static> Default for Registry<M> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// A model exported from a cdylib: [`crate::fmi2_export!`] implements this with the
+/// model's static registry.
+pub trait Exported: Model {
+    fn registry() -> &'static Registry<Self>;
+}
 
 /// Number of live instances (tests: every free releases its instance).
-pub fn live_instances() -> usize {
-    INSTANCES.len()
+pub fn live_instances<M: Exported>() -> usize {
+    M::registry().instances.len()
 }
 
 /// Refuses a count no array can have (`n` elements of `T` beyond `isize::MAX` bytes):
@@ -124,13 +155,13 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 /// Runs `body` on the instance behind `c` with the state-machine check, panic guard and
 /// error logging. `c` is a handle: anything that is not a live instance of this FMU
 /// (NULL, freed, foreign, garbage) is rejected without being dereferenced.
-fn with_instance(
+fn with_instance<M: Exported>(
     c: fmi2Component,
     func: &'static str,
     allowed: u16,
-    body: impl FnOnce(&mut Instance) -> Res,
+    body: impl FnOnce(&mut Instance<M>) -> Res,
 ) -> fmi2Status {
-    let Some(entry) = INSTANCES.get(c as usize) else {
+    let Some(entry) = M::registry().instances.get(c as usize) else {
         return fmi2Status::Error;
     };
     let mut guard = match entry.inst.try_lock() {
@@ -164,21 +195,21 @@ fn with_instance(
             return fmi2Status::Error;
         }
     };
-    let inst: &mut Instance = &mut guard;
+    let inst: &mut Instance<M> = &mut guard;
     let result = catch_unwind(AssertUnwindSafe(|| {
-        let res = if inst.phase.allowed(allowed) {
+        let res = if inst.phase().allowed(allowed) {
             body(inst)
         } else {
             Err(Failure::rejected(format!(
                 "{func}: Illegal call sequence (the instance is in state {:?})",
-                inst.phase
+                inst.phase()
             )))
         };
         let status = match res {
             Ok(s) => s,
             Err(f) => {
                 if f.enter_error_state {
-                    inst.phase = Phase::Error;
+                    inst.set_phase(Phase::Error);
                 }
                 inst.log_error(&f.msg);
                 fmi2Status::Error
@@ -194,7 +225,7 @@ fn with_instance(
         Err(payload) => {
             let msg = panic_message(payload.as_ref());
             let _ = catch_unwind(AssertUnwindSafe(|| {
-                inst.phase = Phase::Error;
+                inst.set_phase(Phase::Error);
                 inst.log_error(&format!(
                     "{func}: internal error ({msg}); the instance is in the Error state: call fmi2Reset or fmi2FreeInstance"
                 ));
@@ -208,25 +239,22 @@ fn with_instance(
 // Inquire version numbers and platform
 // ---------------------------------------------------------------------------------------
 
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2GetTypesPlatform() -> fmi2String {
+pub fn fmi2GetTypesPlatform() -> fmi2String {
     c"default".as_ptr()
 }
 
-#[unsafe(no_mangle)]
-pub extern "C" fn fmi2GetVersion() -> fmi2String {
+pub fn fmi2GetVersion() -> fmi2String {
     c"2.0".as_ptr()
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetDebugLogging(
+pub unsafe fn fmi2SetDebugLogging<M: Exported>(
     c: fmi2Component,
     loggingOn: fmi2Boolean,
     nCategories: usize,
     categories: *const fmi2String,
 ) -> fmi2Status {
     const F: &str = "fmi2SetDebugLogging";
-    with_instance(c, F, mask::SET_DEBUG_LOGGING, |i| {
+    with_instance::<M>(c, F, mask::SET_DEBUG_LOGGING, |i| {
         // SAFETY: FMI calling convention.
         let cats = unsafe { slice(categories, nCategories, "categories[]", F) }?;
         let mut names = Vec::with_capacity(cats.len());
@@ -252,8 +280,7 @@ unsafe fn opt_str(p: fmi2String) -> Option<String> {
     (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2Instantiate(
+pub unsafe fn fmi2Instantiate<M: Exported>(
     instanceName: fmi2String,
     fmuType: c_int,
     fmuGUID: fmi2String,
@@ -301,10 +328,10 @@ pub unsafe extern "C" fn fmi2Instantiate(
         if fmuType != fmi2_type::CO_SIMULATION {
             return fail(&format!(
                 "fmi2Instantiate: fmuType = {fmuType}: {} supports Co-Simulation (fmi2CoSimulation = 1) only",
-                xml::MODEL_IDENTIFIER
+                M::info().identifier
             ));
         }
-        let expected = xml::guid_cached();
+        let expected = M::info().guid();
         // SAFETY: FMI string.
         match unsafe { opt_str(fmuGUID) } {
             Some(g) if g == expected => {}
@@ -337,13 +364,13 @@ pub unsafe extern "C" fn fmi2Instantiate(
                 }
             },
         };
-        let inst = Instance::new(
+        let inst = Instance::<M>::new(
             cname.clone(),
             Sink::C { logger, env },
             loggingOn != fmi2False,
             resource_dir,
         );
-        install_fork_handlers();
+        install_fork_handlers::<M>();
         register(inst, Some((logger, env))) as fmi2Component
     }));
     r.unwrap_or(ptr::null_mut())
@@ -351,24 +378,23 @@ pub unsafe extern "C" fn fmi2Instantiate(
 
 /// The registry's write lock while the process forks, between the `pthread_atfork`
 /// prepare handler and the parent or child handler.
-struct ForkSlot(UnsafeCell<Option<ForkGuard<Entry>>>);
+struct ForkSlot<M: 'static>(UnsafeCell<Option<ForkGuard<Entry<M>>>>);
 
 // SAFETY: only the fork handlers touch the slot, and glibc runs them under its own
 // fork lock: one fork's prepare … parent/child sequence at a time, all in the forking
 // thread (in the child, its copy).
-unsafe impl Sync for ForkSlot {}
+unsafe impl<M: 'static> Sync for ForkSlot<M> {}
 
-static FORK_SLOT: ForkSlot = ForkSlot(UnsafeCell::new(None));
-
-extern "C" fn before_fork() {
-    let guard = INSTANCES.lock_for_fork();
+extern "C" fn before_fork<M: Exported>() {
+    let r = M::registry();
+    let guard = r.instances.lock_for_fork();
     // SAFETY: see `ForkSlot`.
-    unsafe { *FORK_SLOT.0.get() = Some(guard) };
+    unsafe { *r.fork_slot.0.get() = Some(guard) };
 }
 
-extern "C" fn after_fork() {
+extern "C" fn after_fork<M: Exported>() {
     // SAFETY: see `ForkSlot`; dropping the guard releases the lock.
-    drop(unsafe { (*FORK_SLOT.0.get()).take() });
+    drop(unsafe { (*M::registry().fork_slot.0.get()).take() });
 }
 
 #[cfg(unix)]
@@ -394,25 +420,30 @@ unsafe extern "C" {
 ///
 /// glibc's `pthread_atfork` (from libc_nonshared) registers the handlers for this shared
 /// object, and `dlclose` unregisters them with it.
-fn install_fork_handlers() {
-    static INSTALLED: std::sync::Once = std::sync::Once::new();
-    INSTALLED.call_once(|| {
+fn install_fork_handlers<M: Exported>() {
+    M::registry().fork_handlers.call_once(|| {
         // Initialised here rather than on first use in a child: a fork while another
         // thread initialises them would leave the child waiting for the initialisation.
-        let _ = xml::guid_cached();
-        let _ = super::instance::interface_fingerprint();
+        let _ = M::info().guid();
         #[cfg(unix)]
         // SAFETY: the handlers are plain functions of this library; registering cannot
         // fail except for lack of memory, in which case fork simply stays as it was.
         unsafe {
-            pthread_atfork(Some(before_fork), Some(after_fork), Some(after_fork));
+            pthread_atfork(
+                Some(before_fork::<M>),
+                Some(after_fork::<M>),
+                Some(after_fork::<M>),
+            );
         }
     });
 }
 
 /// Registers an instance; returns its handle.
-fn register(inst: Instance, logger: Option<(LoggerFn, fmi2ComponentEnvironment)>) -> usize {
-    INSTANCES.insert(Entry {
+fn register<M: Exported>(
+    inst: Instance<M>,
+    logger: Option<(LoggerFn, fmi2ComponentEnvironment)>,
+) -> usize {
+    M::registry().instances.insert(Entry {
         name: inst.name.clone(),
         logger,
         inst: Mutex::new(inst),
@@ -422,10 +453,9 @@ fn register(inst: Instance, logger: Option<(LoggerFn, fmi2ComponentEnvironment)>
 /// Frees the instance and every FMU state it still owns. A handle that is not a live
 /// instance (NULL, freed already, foreign) is ignored: the function returns nothing, and
 /// FMI 2.0 leaves a double free to the FMU.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
+pub unsafe fn fmi2FreeInstance<M: Exported>(c: fmi2Component) {
     let _ = catch_unwind(AssertUnwindSafe(|| {
-        let Some(entry) = INSTANCES.remove(c as usize) else {
+        let Some(entry) = M::registry().instances.remove(c as usize) else {
             return;
         };
         // Not locked if another call is running on it (a master error): the instance is
@@ -444,8 +474,7 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
 // Initialisation, termination, reset
 // ---------------------------------------------------------------------------------------
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetupExperiment(
+pub unsafe fn fmi2SetupExperiment<M: Exported>(
     c: fmi2Component,
     toleranceDefined: fmi2Boolean,
     tolerance: fmi2Real,
@@ -453,7 +482,7 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
     stopTimeDefined: fmi2Boolean,
     stopTime: fmi2Real,
 ) -> fmi2Status {
-    with_instance(c, "fmi2SetupExperiment", mask::SETUP_EXPERIMENT, |i| {
+    with_instance::<M>(c, "fmi2SetupExperiment", mask::SETUP_EXPERIMENT, |i| {
         i.setup_experiment(
             (toleranceDefined != fmi2False).then_some(tolerance),
             startTime,
@@ -462,34 +491,35 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
     })
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
-    with_instance(
+pub unsafe fn fmi2EnterInitializationMode<M: Exported>(c: fmi2Component) -> fmi2Status {
+    with_instance::<M>(
         c,
         "fmi2EnterInitializationMode",
         mask::ENTER_INITIALIZATION_MODE,
-        Instance::enter_initialization_mode,
+        Instance::<M>::enter_initialization_mode,
     )
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
-    with_instance(
+pub unsafe fn fmi2ExitInitializationMode<M: Exported>(c: fmi2Component) -> fmi2Status {
+    with_instance::<M>(
         c,
         "fmi2ExitInitializationMode",
         mask::EXIT_INITIALIZATION_MODE,
-        Instance::exit_initialization_mode,
+        Instance::<M>::exit_initialization_mode,
     )
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
-    with_instance(c, "fmi2Terminate", mask::TERMINATE, Instance::terminate)
+pub unsafe fn fmi2Terminate<M: Exported>(c: fmi2Component) -> fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2Terminate",
+        mask::TERMINATE,
+        Instance::<M>::terminate,
+    )
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
-    with_instance(c, "fmi2Reset", mask::NOT_IN_PROGRESS, Instance::reset)
+pub unsafe fn fmi2Reset<M: Exported>(c: fmi2Component) -> fmi2Status {
+    with_instance::<M>(c, "fmi2Reset", mask::NOT_IN_PROGRESS, Instance::<M>::reset)
 }
 
 // ---------------------------------------------------------------------------------------
@@ -498,15 +528,14 @@ pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
 
 macro_rules! getter {
     ($fname:ident, $t:ty, $method:ident) => {
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn $fname(
+        pub unsafe fn $fname<M: Exported>(
             c: fmi2Component,
             vr: *const fmi2ValueReference,
             nvr: usize,
             value: *mut $t,
         ) -> fmi2Status {
             const F: &str = stringify!($fname);
-            with_instance(c, F, mask::GET, |i| {
+            with_instance::<M>(c, F, mask::GET, |i| {
                 check_arrays(vr, value, nvr, F)?;
                 // SAFETY: FMI calling convention.
                 let vrs = unsafe { slice(vr, nvr, "vr[]", F) }?;
@@ -520,15 +549,14 @@ macro_rules! getter {
 
 macro_rules! setter {
     ($fname:ident, $t:ty, $method:ident) => {
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn $fname(
+        pub unsafe fn $fname<M: Exported>(
             c: fmi2Component,
             vr: *const fmi2ValueReference,
             nvr: usize,
             value: *const $t,
         ) -> fmi2Status {
             const F: &str = stringify!($fname);
-            with_instance(c, F, mask::SET, |i| {
+            with_instance::<M>(c, F, mask::SET, |i| {
                 check_arrays(vr, value, nvr, F)?;
                 // SAFETY: FMI calling convention.
                 let vrs = unsafe { slice(vr, nvr, "vr[]", F) }?;
@@ -559,26 +587,24 @@ fn no_strings<U>(nvr: usize, vr: *const fmi2ValueReference, value: *const U, fun
     )))
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetString(
+pub unsafe fn fmi2GetString<M: Exported>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
     nvr: usize,
     value: *mut fmi2String,
 ) -> fmi2Status {
-    with_instance(c, "fmi2GetString", mask::GET, |_| {
+    with_instance::<M>(c, "fmi2GetString", mask::GET, |_| {
         no_strings(nvr, vr, value, "fmi2GetString")
     })
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetString(
+pub unsafe fn fmi2SetString<M: Exported>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
     nvr: usize,
     value: *const fmi2String,
 ) -> fmi2Status {
-    with_instance(c, "fmi2SetString", mask::SET, |_| {
+    with_instance::<M>(c, "fmi2SetString", mask::SET, |_| {
         no_strings(nvr, vr, value, "fmi2SetString")
     })
 }
@@ -601,13 +627,12 @@ unsafe fn read_slot(slot: *mut fmi2FMUstate) -> Option<usize> {
     (!h.is_null()).then_some(h as usize)
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetFMUstate(
+pub unsafe fn fmi2GetFMUstate<M: Exported>(
     c: fmi2Component,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
     const F: &str = "fmi2GetFMUstate";
-    with_instance(c, F, mask::NOT_IN_PROGRESS, |i| {
+    with_instance::<M>(c, F, mask::NOT_IN_PROGRESS, |i| {
         if FMUstate.is_null() {
             return Err(Failure::rejected(format!("{F}: FMUstate is NULL")));
         }
@@ -620,10 +645,9 @@ pub unsafe extern "C" fn fmi2GetFMUstate(
     })
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
+pub unsafe fn fmi2SetFMUstate<M: Exported>(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
     const F: &str = "fmi2SetFMUstate";
-    with_instance(c, F, mask::NOT_IN_PROGRESS, |i| {
+    with_instance::<M>(c, F, mask::NOT_IN_PROGRESS, |i| {
         if FMUstate.is_null() {
             return Err(Failure::rejected(format!("{F}: FMUstate is NULL")));
         }
@@ -631,13 +655,12 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstat
     })
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2FreeFMUstate(
+pub unsafe fn fmi2FreeFMUstate<M: Exported>(
     c: fmi2Component,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
     const F: &str = "fmi2FreeFMUstate";
-    with_instance(c, F, mask::NOT_IN_PROGRESS, |i| {
+    with_instance::<M>(c, F, mask::NOT_IN_PROGRESS, |i| {
         if FMUstate.is_null() {
             return Err(Failure::rejected(format!("{F}: FMUstate is NULL")));
         }
@@ -653,14 +676,13 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(
     })
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+pub unsafe fn fmi2SerializedFMUstateSize<M: Exported>(
     c: fmi2Component,
     FMUstate: fmi2FMUstate,
     size: *mut usize,
 ) -> fmi2Status {
     const F: &str = "fmi2SerializedFMUstateSize";
-    with_instance(c, F, mask::NOT_IN_PROGRESS, |i| {
+    with_instance::<M>(c, F, mask::NOT_IN_PROGRESS, |i| {
         if size.is_null() {
             return Err(Failure::rejected(format!("{F}: size is NULL")));
         }
@@ -671,15 +693,14 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     })
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SerializeFMUstate(
+pub unsafe fn fmi2SerializeFMUstate<M: Exported>(
     c: fmi2Component,
     FMUstate: fmi2FMUstate,
     serializedState: *mut fmi2Byte,
     size: usize,
 ) -> fmi2Status {
     const F: &str = "fmi2SerializeFMUstate";
-    with_instance(c, F, mask::NOT_IN_PROGRESS, |i| {
+    with_instance::<M>(c, F, mask::NOT_IN_PROGRESS, |i| {
         let bytes = i.serialized_state(FMUstate as usize, F)?;
         if size < bytes.len() {
             return Err(Failure::rejected(format!(
@@ -694,15 +715,14 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
     })
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+pub unsafe fn fmi2DeSerializeFMUstate<M: Exported>(
     c: fmi2Component,
     serializedState: *const fmi2Byte,
     size: usize,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
     const F: &str = "fmi2DeSerializeFMUstate";
-    with_instance(c, F, mask::NOT_IN_PROGRESS, |i| {
+    with_instance::<M>(c, F, mask::NOT_IN_PROGRESS, |i| {
         if FMUstate.is_null() {
             return Err(Failure::rejected(format!("{F}: FMUstate is NULL")));
         }
@@ -726,8 +746,7 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 // Not supported: directional derivatives, input/output derivatives, asynchronous steps
 // ---------------------------------------------------------------------------------------
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+pub unsafe fn fmi2GetDirectionalDerivative<M: Exported>(
     c: fmi2Component,
     _vUnknown_ref: *const fmi2ValueReference,
     _nUnknown: usize,
@@ -738,22 +757,21 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
 ) -> fmi2Status {
     // The standard allows the call where fmi2GetReal is allowed (not in the instantiated
     // state): outside those states it is an illegal call sequence like any other.
-    with_instance(c, "fmi2GetDirectionalDerivative", mask::GET, |_| {
+    with_instance::<M>(c, "fmi2GetDirectionalDerivative", mask::GET, |_| {
         Err(Failure::rejected(
             "fmi2GetDirectionalDerivative: not supported (providesDirectionalDerivative=\"false\")",
         ))
     })
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+pub unsafe fn fmi2SetRealInputDerivatives<M: Exported>(
     c: fmi2Component,
     _vr: *const fmi2ValueReference,
     _nvr: usize,
     _order: *const fmi2Integer,
     _value: *const fmi2Real,
 ) -> fmi2Status {
-    with_instance(
+    with_instance::<M>(
         c,
         "fmi2SetRealInputDerivatives",
         mask::SET_REAL_INPUT_DERIVATIVES,
@@ -765,15 +783,14 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     )
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+pub unsafe fn fmi2GetRealOutputDerivatives<M: Exported>(
     c: fmi2Component,
     _vr: *const fmi2ValueReference,
     _nvr: usize,
     _order: *const fmi2Integer,
     _value: *mut fmi2Real,
 ) -> fmi2Status {
-    with_instance(
+    with_instance::<M>(
         c,
         "fmi2GetRealOutputDerivatives",
         mask::GET_REAL_OUTPUT_DERIVATIVES,
@@ -789,23 +806,21 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
 // Stepping and status
 // ---------------------------------------------------------------------------------------
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2DoStep(
+pub unsafe fn fmi2DoStep<M: Exported>(
     c: fmi2Component,
     currentCommunicationPoint: fmi2Real,
     communicationStepSize: fmi2Real,
     _noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
 ) -> fmi2Status {
-    with_instance(c, "fmi2DoStep", mask::DO_STEP, |i| {
+    with_instance::<M>(c, "fmi2DoStep", mask::DO_STEP, |i| {
         i.do_step(currentCommunicationPoint, communicationStepSize)
     })
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
+pub unsafe fn fmi2CancelStep<M: Exported>(c: fmi2Component) -> fmi2Status {
     // fmi2DoStep never returns fmi2Pending, so the state StepInProgress never occurs and
     // the mask rejects every call.
-    with_instance(c, "fmi2CancelStep", mask::CANCEL_STEP, |_| {
+    with_instance::<M>(c, "fmi2CancelStep", mask::CANCEL_STEP, |_| {
         Err(Failure::rejected(
             "fmi2CancelStep: asynchronous steps are not supported",
         ))
@@ -845,25 +860,23 @@ fn out_ptr<'a, T>(p: *mut T, func: &str) -> Result<&'a mut T, Failure> {
     }
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetStatus(
+pub unsafe fn fmi2GetStatus<M: Exported>(
     c: fmi2Component,
     s: c_int,
     _value: *mut fmi2Status,
 ) -> fmi2Status {
-    with_instance(c, "fmi2GetStatus", mask::GET_STATUS, |_| {
+    with_instance::<M>(c, "fmi2GetStatus", mask::GET_STATUS, |_| {
         status_not_available("fmi2GetStatus", s)
     })
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetRealStatus(
+pub unsafe fn fmi2GetRealStatus<M: Exported>(
     c: fmi2Component,
     s: c_int,
     value: *mut fmi2Real,
 ) -> fmi2Status {
     const F: &str = "fmi2GetRealStatus";
-    with_instance(c, F, mask::GET_STATUS, |i| {
+    with_instance::<M>(c, F, mask::GET_STATUS, |i| {
         if s == LAST_SUCCESSFUL_TIME {
             *out_ptr(value, F)? = i.time();
             Ok(fmi2Status::Ok)
@@ -873,25 +886,23 @@ pub unsafe extern "C" fn fmi2GetRealStatus(
     })
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetIntegerStatus(
+pub unsafe fn fmi2GetIntegerStatus<M: Exported>(
     c: fmi2Component,
     s: c_int,
     _value: *mut fmi2Integer,
 ) -> fmi2Status {
-    with_instance(c, "fmi2GetIntegerStatus", mask::GET_STATUS, |_| {
+    with_instance::<M>(c, "fmi2GetIntegerStatus", mask::GET_STATUS, |_| {
         status_not_available("fmi2GetIntegerStatus", s)
     })
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetBooleanStatus(
+pub unsafe fn fmi2GetBooleanStatus<M: Exported>(
     c: fmi2Component,
     s: c_int,
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
     const F: &str = "fmi2GetBooleanStatus";
-    with_instance(c, F, mask::GET_STATUS, |_| {
+    with_instance::<M>(c, F, mask::GET_STATUS, |_| {
         if s == TERMINATED {
             // The FMU never asks the master to stop.
             *out_ptr(value, F)? = fmi2False;
@@ -902,13 +913,12 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
     })
 }
 
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetStringStatus(
+pub unsafe fn fmi2GetStringStatus<M: Exported>(
     c: fmi2Component,
     s: c_int,
     _value: *mut fmi2String,
 ) -> fmi2Status {
-    with_instance(c, "fmi2GetStringStatus", mask::GET_STATUS, |_| {
+    with_instance::<M>(c, "fmi2GetStringStatus", mask::GET_STATUS, |_| {
         status_not_available("fmi2GetStringStatus", s)
     })
 }
@@ -916,79 +926,3 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
 // The signatures follow the standard's function types. They are checked against fmi-rs's
 // declarations where it matters, at the ABI: the integration tests (tests/fmu_*.rs) load
 // this library and call every function through fmi-rs's function-pointer types.
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn registered() -> fmi2Component {
-        register(
-            Instance::new(c"t".into(), Sink::Memory(vec![]), false, None),
-            None,
-        ) as fmi2Component
-    }
-
-    fn phase_and_messages(c: fmi2Component) -> (Phase, Vec<String>) {
-        let e = INSTANCES.get(c as usize).unwrap();
-        let i = e.inst.lock().unwrap();
-        (i.phase, i.messages())
-    }
-
-    #[test]
-    fn a_panic_becomes_an_error_and_the_error_state() {
-        let c = registered();
-        let s = with_instance(c, "fmi2Test", mask::ANY, |_| panic!("boom"));
-        assert_eq!(s, fmi2Status::Error);
-        let (phase, msgs) = phase_and_messages(c);
-        assert_eq!(phase, Phase::Error);
-        assert!(
-            msgs.iter()
-                .any(|m| m.contains("fmi2Test: internal error (boom)")),
-            "{msgs:?}"
-        );
-        // In the Error state only reset/free/get/state functions are allowed.
-        assert_eq!(
-            with_instance(c, "fmi2DoStep", mask::DO_STEP, |_| Ok(fmi2Status::Ok)),
-            fmi2Status::Error
-        );
-        assert_eq!(
-            with_instance(c, "fmi2Reset", mask::NOT_IN_PROGRESS, Instance::reset),
-            fmi2Status::Ok
-        );
-        // SAFETY: the instance made above.
-        unsafe { fmi2FreeInstance(c) };
-    }
-
-    #[test]
-    fn foreign_freed_and_reentrant_handles_are_rejected() {
-        let mut junk = [0u64; 64];
-        let c = junk.as_mut_ptr() as fmi2Component;
-        assert_eq!(
-            with_instance(c, "fmi2Test", mask::ANY, |_| Ok(fmi2Status::Ok)),
-            fmi2Status::Error
-        );
-        assert!(
-            junk.iter().all(|&w| w == 0),
-            "foreign memory is not touched"
-        );
-        let c = registered();
-        // SAFETY: handles only.
-        unsafe {
-            fmi2FreeInstance(c);
-            // Use after free and double free: unknown handle.
-            assert_eq!(fmi2EnterInitializationMode(c), fmi2Status::Error);
-            fmi2FreeInstance(c);
-        }
-        // A call from inside another call on the same instance (e.g. from the logger)
-        // gets fmi2Error instead of a second &mut to the instance.
-        let c = registered();
-        let inner = with_instance(c, "fmi2Outer", mask::ANY, |_| {
-            let s = with_instance(c, "fmi2Inner", mask::ANY, |_| Ok(fmi2Status::Ok));
-            assert_eq!(s, fmi2Status::Error);
-            Ok(fmi2Status::Ok)
-        });
-        assert_eq!(inner, fmi2Status::Ok);
-        // SAFETY: the instance made above.
-        unsafe { fmi2FreeInstance(c) };
-    }
-}

@@ -1,0 +1,261 @@
+//! What a model tells the layer about itself: its variables (the rows of
+//! `modelDescription.xml`), its units and its identity. The layer generates the model
+//! description, the documentation and the get/set checks from this and nothing else.
+
+use std::sync::OnceLock;
+
+/// FMI 2 base type of a variable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VarType {
+    Real,
+    Integer,
+    Boolean,
+}
+
+impl VarType {
+    pub fn xml_name(self) -> &'static str {
+        match self {
+            VarType::Real => "Real",
+            VarType::Integer => "Integer",
+            VarType::Boolean => "Boolean",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Causality {
+    Independent,
+    Input,
+    Output,
+    Parameter,
+    /// Computed by the model from the parameters; readable, never set.
+    CalculatedParameter,
+}
+
+impl Causality {
+    pub fn xml_name(self) -> &'static str {
+        match self {
+            Causality::Independent => "independent",
+            Causality::Input => "input",
+            Causality::Output => "output",
+            Causality::Parameter => "parameter",
+            Causality::CalculatedParameter => "calculatedParameter",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Variability {
+    Fixed,
+    /// A parameter that may change between communication steps.
+    Tunable,
+    Discrete,
+    Continuous,
+}
+
+impl Variability {
+    pub fn xml_name(self) -> &'static str {
+        match self {
+            Variability::Fixed => "fixed",
+            Variability::Tunable => "tunable",
+            Variability::Discrete => "discrete",
+            Variability::Continuous => "continuous",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Initial {
+    Exact,
+    Calculated,
+}
+
+impl Initial {
+    pub fn xml_name(self) -> &'static str {
+        match self {
+            Initial::Exact => "exact",
+            Initial::Calculated => "calculated",
+        }
+    }
+}
+
+/// A start value as it appears in the XML.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Start {
+    Real(f64),
+    Integer(i32),
+    Boolean(bool),
+}
+
+/// One variable of the model description. The value reference is the index in
+/// [`ModelInfo::variables`] (checked by [`ModelInfo::new`]), so a lookup is an index:
+/// libcosim reads every Real variable after every step.
+#[derive(Debug, Clone)]
+pub struct VarInfo {
+    pub name: &'static str,
+    pub vr: u32,
+    pub var_type: VarType,
+    pub causality: Causality,
+    pub variability: Variability,
+    pub start: Option<Start>,
+    /// Unit name (defined in [`ModelInfo::units`]); `None` for dimensionless quantities and
+    /// Integer/Boolean variables.
+    pub unit: Option<&'static str>,
+    pub display_unit: Option<&'static str>,
+    /// Smallest and largest value (Integer switches).
+    pub range: Option<(i32, i32)>,
+    pub description: &'static str,
+}
+
+impl VarInfo {
+    /// The `initial` attribute; `None` where the standard forbids it (inputs, independent).
+    pub fn initial(&self) -> Option<Initial> {
+        match self.causality {
+            Causality::Independent | Causality::Input => None,
+            Causality::Output | Causality::CalculatedParameter => Some(Initial::Calculated),
+            Causality::Parameter => Some(Initial::Exact),
+        }
+    }
+}
+
+/// A unit of the `UnitDefinitions`: name, SI base-unit exponents
+/// (kg, m, s, A, K, mol, cd, rad), factor, and display units (name, factor) with
+/// display value = factor · SI value.
+#[derive(Debug)]
+pub struct UnitDef {
+    pub name: &'static str,
+    pub exponents: [(&'static str, i32); 8],
+    pub factor: f64,
+    pub display: &'static [(&'static str, f64)],
+}
+
+/// Exponents of kg, m, s and rad (the other base units are 0 for mechanics).
+pub const fn exps(kg: i32, m: i32, s: i32, rad: i32) -> [(&'static str, i32); 8] {
+    [
+        ("kg", kg),
+        ("m", m),
+        ("s", s),
+        ("A", 0),
+        ("K", 0),
+        ("mol", 0),
+        ("cd", 0),
+        ("rad", rad),
+    ]
+}
+
+/// Layout of a model's serialised FMU states: an 8-byte magic number and a version that the
+/// model bumps whenever its part of the layout changes.
+#[derive(Debug, Clone, Copy)]
+pub struct StateFormat {
+    pub magic: [u8; 8],
+    pub version: u32,
+}
+
+/// Everything the layer needs to know about a model besides its behaviour.
+#[derive(Debug)]
+pub struct ModelInfo {
+    /// `modelName` and `modelIdentifier` (the binary is `binaries/<platform>/<id>.so`).
+    pub identifier: &'static str,
+    pub description: &'static str,
+    pub version: &'static str,
+    pub license: &'static str,
+    /// Name of the file that holds the variable table, quoted in the generated XML.
+    pub source: &'static str,
+    /// Default experiment: start time, stop time and step size (s).
+    pub default_experiment: (f64, f64, f64),
+    pub variables: Vec<VarInfo>,
+    /// Every unit a variable may name; only those in use are written.
+    pub units: &'static [UnitDef],
+    /// Paragraphs of plain text for the documentation page.
+    pub summary: &'static [&'static str],
+    /// What `fmi2SetupExperiment` logs when a master passes a tolerance (the layer ignores
+    /// it: the model's own accuracy settings are parameters).
+    pub tolerance_note: &'static str,
+    pub state_format: StateFormat,
+    guid: OnceLock<([u8; 64], usize)>,
+}
+
+impl ModelInfo {
+    /// Checks that value references are the indices of the variables and names are unique
+    /// (a model whose table breaks either is a programming error, found by its first test).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        identifier: &'static str,
+        description: &'static str,
+        version: &'static str,
+        license: &'static str,
+        source: &'static str,
+        default_experiment: (f64, f64, f64),
+        variables: Vec<VarInfo>,
+        units: &'static [UnitDef],
+        summary: &'static [&'static str],
+        tolerance_note: &'static str,
+        state_format: StateFormat,
+    ) -> ModelInfo {
+        for (i, v) in variables.iter().enumerate() {
+            assert_eq!(
+                v.vr as usize, i,
+                "value reference of `{}` must be its index",
+                v.name
+            );
+            assert!(
+                variables[..i].iter().all(|w| w.name != v.name),
+                "duplicate variable name `{}`",
+                v.name
+            );
+            if let Some(u) = v.unit {
+                assert!(
+                    units.iter().any(|d| d.name == u),
+                    "unit `{u}` of `{}` is not defined",
+                    v.name
+                );
+            }
+        }
+        ModelInfo {
+            identifier,
+            description,
+            version,
+            license,
+            source,
+            default_experiment,
+            variables,
+            units,
+            summary,
+            tolerance_note,
+            state_format,
+            guid: OnceLock::new(),
+        }
+    }
+
+    pub fn by_vr(&self, vr: u32) -> Option<&VarInfo> {
+        self.variables.get(vr as usize)
+    }
+
+    pub fn by_name(&self, name: &str) -> Option<&VarInfo> {
+        self.variables.iter().find(|v| v.name == name)
+    }
+
+    /// The units used by at least one variable, in [`ModelInfo::units`] order.
+    pub fn used_units(&self) -> Vec<&'static UnitDef> {
+        self.units
+            .iter()
+            .filter(|u| self.variables.iter().any(|v| v.unit == Some(u.name)))
+            .collect()
+    }
+
+    /// The GUID of this interface (see [`crate::xml::guid`]), computed once per process: it
+    /// renders the whole model description, and fmi2Instantiate checks it on every call.
+    ///
+    /// Kept in a fixed array, not a `String`: the cdylib may be unloaded (dlclose) by a
+    /// master, and a heap block owned by a static would then be lost (valgrind found it).
+    pub fn guid(&self) -> &str {
+        let (buf, n) = self.guid.get_or_init(|| {
+            let g = crate::xml::guid(self);
+            let mut buf = [0u8; 64];
+            let n = g.len().min(64); // 38 for a UUID in braces
+            buf[..n].copy_from_slice(&g.as_bytes()[..n]);
+            (buf, n)
+        });
+        std::str::from_utf8(&buf[..*n]).unwrap_or("")
+    }
+}

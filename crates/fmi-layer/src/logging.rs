@@ -1,0 +1,126 @@
+//! Logging: the master's logger callback, the log categories and their flags.
+
+use crate::types::{fmi2ComponentEnvironment, fmi2Status};
+use std::ffi::CString;
+
+/// The FMI logger and the callbacks structure (see [`crate::types`]).
+pub use crate::types::{fmi2CallbackFunctions as Callbacks, fmi2CallbackLogger as LoggerFn};
+
+/// Log categories: name and description. `fmi2SetDebugLogging` accepts exactly these.
+pub const LOG_CATEGORIES: [(&str, &str); 4] = [
+    (
+        "logEvents",
+        "Lifecycle events: initialisation, reset, termination, FMU state restored",
+    ),
+    (
+        "logStatusWarning",
+        "Messages reported with status fmi2Warning",
+    ),
+    (
+        "logStatusError",
+        "Messages reported with status fmi2Error (on even when debug logging is off)",
+    ),
+    ("logCalls", "Every FMI function call and its status"),
+];
+
+/// Where log messages go.
+pub enum Sink {
+    C {
+        logger: LoggerFn,
+        env: fmi2ComponentEnvironment,
+    },
+    /// Collected in memory (unit tests of models and of the state machine, no C involved).
+    Memory(Vec<(fmi2Status, String, String)>),
+}
+
+/// Turns a message into a printf format string that prints it literally, without
+/// interior NULs (which would cut it short).
+pub fn printf_escape(msg: &str) -> CString {
+    let s = msg.replace('%', "%%").replace('\0', "\\0");
+    // Cannot fail: NULs were replaced.
+    CString::new(s).unwrap_or_default()
+}
+
+thread_local! {
+    /// How many calls into a master's logger are running on this thread: more than 0 while
+    /// a logger callback runs, 2 when that callback called back into the FMU and the FMU
+    /// logs again. Const-initialised and without a destructor, so that it registers no
+    /// thread-exit hook that would keep the library from being unloaded.
+    static LOGGER_DEPTH: std::cell::Cell<u32> = const { std::cell::Cell::new(0) };
+}
+
+/// The number of logger calls running on this thread (see `LOGGER_DEPTH`).
+pub fn logger_depth() -> u32 {
+    LOGGER_DEPTH.with(|d| d.get())
+}
+
+/// Calls a C logger.
+///
+/// # Safety
+/// `logger` must be a valid FMI logger for `env`.
+pub unsafe fn log_to_c(
+    logger: LoggerFn,
+    env: fmi2ComponentEnvironment,
+    instance_name: &CString,
+    status: fmi2Status,
+    category: &str,
+    msg: &str,
+) {
+    let category = printf_escape(category);
+    let msg = printf_escape(msg);
+    // A C logger cannot unwind into Rust (extern "C"), so the count is always restored.
+    LOGGER_DEPTH.with(|d| d.set(d.get().saturating_add(1)));
+    // SAFETY: the strings live until the call returns; the caller vouches for the logger.
+    unsafe {
+        logger(
+            env,
+            instance_name.as_ptr(),
+            status,
+            category.as_ptr(),
+            msg.as_ptr(),
+        )
+    };
+    LOGGER_DEPTH.with(|d| d.set(d.get().saturating_sub(1)));
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct LogFlags {
+    pub events: bool,
+    pub warning: bool,
+    pub error: bool,
+    pub calls: bool,
+}
+
+impl LogFlags {
+    /// Errors and warnings are reported even with debug logging off: a master that gets
+    /// fmi2Error needs the reason. `fmi2SetDebugLogging` can still switch them off.
+    /// `logCalls` stays off until asked for by name (or by nCategories = 0): libcosim
+    /// instantiates with loggingOn = true and reads every variable every step, which would
+    /// otherwise log several lines per step.
+    pub fn new(logging_on: bool) -> LogFlags {
+        LogFlags {
+            events: logging_on,
+            warning: true,
+            error: true,
+            calls: false,
+        }
+    }
+    pub fn get_mut(&mut self, category: &str) -> Option<&mut bool> {
+        match category {
+            "logEvents" => Some(&mut self.events),
+            "logStatusWarning" => Some(&mut self.warning),
+            "logStatusError" => Some(&mut self.error),
+            "logCalls" => Some(&mut self.calls),
+            _ => None,
+        }
+    }
+    pub fn enabled(&self, category: &str) -> bool {
+        match category {
+            "logEvents" => self.events,
+            "logStatusWarning" => self.warning,
+            "logStatusError" => self.error,
+            "logCalls" => self.calls,
+            _ => true,
+        }
+    }
+}

@@ -1,0 +1,396 @@
+//! [`fmi2_export!`]: the exported C symbols of a model's cdylib.
+
+/// Exports the FMI 2.0 Co-Simulation functions for a model type from the crate that
+/// invokes it (a `cdylib`), under the names the standard gives them, and the static
+/// registry of its instances. Invoke it once, in a module of its own, with the model's
+/// full path:
+///
+/// ```ignore
+/// pub mod exports {
+///     fmi_layer::fmi2_export!(crate::model::MyModel);
+/// }
+/// ```
+#[macro_export]
+macro_rules! fmi2_export {
+    ($model:ty) => {
+        static REGISTRY: $crate::Registry<$model> = $crate::Registry::new();
+
+        impl $crate::exports::Exported for $model {
+            fn registry() -> &'static $crate::Registry<Self> {
+                &REGISTRY
+            }
+        }
+
+        /// Number of live instances of this model (tests).
+        pub fn live_instances() -> usize {
+            $crate::exports::live_instances::<$model>()
+        }
+
+        #[unsafe(no_mangle)]
+        pub extern "C" fn fmi2GetTypesPlatform() -> $crate::types::fmi2String {
+            $crate::exports::fmi2GetTypesPlatform()
+        }
+
+        #[unsafe(no_mangle)]
+        pub extern "C" fn fmi2GetVersion() -> $crate::types::fmi2String {
+            $crate::exports::fmi2GetVersion()
+        }
+
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2SetDebugLogging(
+            c: $crate::types::fmi2Component,
+            loggingOn: $crate::types::fmi2Boolean,
+            nCategories: usize,
+            categories: *const $crate::types::fmi2String,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2SetDebugLogging::<$model>(
+                    c,
+                    loggingOn,
+                    nCategories,
+                    categories,
+                )
+            }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2Instantiate(
+            instanceName: $crate::types::fmi2String,
+            fmuType: ::std::ffi::c_int,
+            fmuGUID: $crate::types::fmi2String,
+            fmuResourceLocation: $crate::types::fmi2String,
+            functions: *const $crate::types::fmi2CallbackFunctions,
+            _visible: $crate::types::fmi2Boolean,
+            loggingOn: $crate::types::fmi2Boolean,
+        ) -> $crate::types::fmi2Component {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2Instantiate::<$model>(
+                    instanceName,
+                    fmuType,
+                    fmuGUID,
+                    fmuResourceLocation,
+                    functions,
+                    _visible,
+                    loggingOn,
+                )
+            }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2FreeInstance(c: $crate::types::fmi2Component) {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2FreeInstance::<$model>(c) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2SetupExperiment(
+            c: $crate::types::fmi2Component,
+            toleranceDefined: $crate::types::fmi2Boolean,
+            tolerance: $crate::types::fmi2Real,
+            startTime: $crate::types::fmi2Real,
+            stopTimeDefined: $crate::types::fmi2Boolean,
+            stopTime: $crate::types::fmi2Real,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2SetupExperiment::<$model>(
+                    c,
+                    toleranceDefined,
+                    tolerance,
+                    startTime,
+                    stopTimeDefined,
+                    stopTime,
+                )
+            }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2EnterInitializationMode(
+            c: $crate::types::fmi2Component,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2EnterInitializationMode::<$model>(c) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2ExitInitializationMode(
+            c: $crate::types::fmi2Component,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2ExitInitializationMode::<$model>(c) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2Terminate(
+            c: $crate::types::fmi2Component,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2Terminate::<$model>(c) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2Reset(
+            c: $crate::types::fmi2Component,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2Reset::<$model>(c) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2GetString(
+            c: $crate::types::fmi2Component,
+            vr: *const $crate::types::fmi2ValueReference,
+            nvr: usize,
+            value: *mut $crate::types::fmi2String,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetString::<$model>(c, vr, nvr, value) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2SetString(
+            c: $crate::types::fmi2Component,
+            vr: *const $crate::types::fmi2ValueReference,
+            nvr: usize,
+            value: *const $crate::types::fmi2String,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2SetString::<$model>(c, vr, nvr, value) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2GetFMUstate(
+            c: $crate::types::fmi2Component,
+            FMUstate: *mut $crate::types::fmi2FMUstate,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetFMUstate::<$model>(c, FMUstate) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2SetFMUstate(
+            c: $crate::types::fmi2Component,
+            FMUstate: $crate::types::fmi2FMUstate,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2SetFMUstate::<$model>(c, FMUstate) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2FreeFMUstate(
+            c: $crate::types::fmi2Component,
+            FMUstate: *mut $crate::types::fmi2FMUstate,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2FreeFMUstate::<$model>(c, FMUstate) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+            c: $crate::types::fmi2Component,
+            FMUstate: $crate::types::fmi2FMUstate,
+            size: *mut usize,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2SerializedFMUstateSize::<$model>(c, FMUstate, size) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2SerializeFMUstate(
+            c: $crate::types::fmi2Component,
+            FMUstate: $crate::types::fmi2FMUstate,
+            serializedState: *mut $crate::types::fmi2Byte,
+            size: usize,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2SerializeFMUstate::<$model>(c, FMUstate, serializedState, size)
+            }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+            c: $crate::types::fmi2Component,
+            serializedState: *const $crate::types::fmi2Byte,
+            size: usize,
+            FMUstate: *mut $crate::types::fmi2FMUstate,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2DeSerializeFMUstate::<$model>(
+                    c,
+                    serializedState,
+                    size,
+                    FMUstate,
+                )
+            }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+            c: $crate::types::fmi2Component,
+            _vUnknown_ref: *const $crate::types::fmi2ValueReference,
+            _nUnknown: usize,
+            _vKnown_ref: *const $crate::types::fmi2ValueReference,
+            _nKnown: usize,
+            _dvKnown: *const $crate::types::fmi2Real,
+            _dvUnknown: *mut $crate::types::fmi2Real,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2GetDirectionalDerivative::<$model>(
+                    c,
+                    _vUnknown_ref,
+                    _nUnknown,
+                    _vKnown_ref,
+                    _nKnown,
+                    _dvKnown,
+                    _dvUnknown,
+                )
+            }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+            c: $crate::types::fmi2Component,
+            _vr: *const $crate::types::fmi2ValueReference,
+            _nvr: usize,
+            _order: *const $crate::types::fmi2Integer,
+            _value: *const $crate::types::fmi2Real,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2SetRealInputDerivatives::<$model>(c, _vr, _nvr, _order, _value)
+            }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+            c: $crate::types::fmi2Component,
+            _vr: *const $crate::types::fmi2ValueReference,
+            _nvr: usize,
+            _order: *const $crate::types::fmi2Integer,
+            _value: *mut $crate::types::fmi2Real,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2GetRealOutputDerivatives::<$model>(
+                    c, _vr, _nvr, _order, _value,
+                )
+            }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2DoStep(
+            c: $crate::types::fmi2Component,
+            currentCommunicationPoint: $crate::types::fmi2Real,
+            communicationStepSize: $crate::types::fmi2Real,
+            _noSetFMUStatePriorToCurrentPoint: $crate::types::fmi2Boolean,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2DoStep::<$model>(
+                    c,
+                    currentCommunicationPoint,
+                    communicationStepSize,
+                    _noSetFMUStatePriorToCurrentPoint,
+                )
+            }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2CancelStep(
+            c: $crate::types::fmi2Component,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2CancelStep::<$model>(c) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2GetStatus(
+            c: $crate::types::fmi2Component,
+            s: ::std::ffi::c_int,
+            _value: *mut $crate::types::fmi2Status,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetStatus::<$model>(c, s, _value) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2GetRealStatus(
+            c: $crate::types::fmi2Component,
+            s: ::std::ffi::c_int,
+            value: *mut $crate::types::fmi2Real,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetRealStatus::<$model>(c, s, value) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2GetIntegerStatus(
+            c: $crate::types::fmi2Component,
+            s: ::std::ffi::c_int,
+            _value: *mut $crate::types::fmi2Integer,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetIntegerStatus::<$model>(c, s, _value) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2GetBooleanStatus(
+            c: $crate::types::fmi2Component,
+            s: ::std::ffi::c_int,
+            value: *mut $crate::types::fmi2Boolean,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetBooleanStatus::<$model>(c, s, value) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2GetStringStatus(
+            c: $crate::types::fmi2Component,
+            s: ::std::ffi::c_int,
+            _value: *mut $crate::types::fmi2String,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetStringStatus::<$model>(c, s, _value) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2GetReal(
+            c: $crate::types::fmi2Component,
+            vr: *const $crate::types::fmi2ValueReference,
+            nvr: usize,
+            value: *mut $crate::types::fmi2Real,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetReal::<$model>(c, vr, nvr, value) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2GetInteger(
+            c: $crate::types::fmi2Component,
+            vr: *const $crate::types::fmi2ValueReference,
+            nvr: usize,
+            value: *mut $crate::types::fmi2Integer,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetInteger::<$model>(c, vr, nvr, value) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2GetBoolean(
+            c: $crate::types::fmi2Component,
+            vr: *const $crate::types::fmi2ValueReference,
+            nvr: usize,
+            value: *mut $crate::types::fmi2Boolean,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetBoolean::<$model>(c, vr, nvr, value) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2SetReal(
+            c: $crate::types::fmi2Component,
+            vr: *const $crate::types::fmi2ValueReference,
+            nvr: usize,
+            value: *const $crate::types::fmi2Real,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2SetReal::<$model>(c, vr, nvr, value) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2SetInteger(
+            c: $crate::types::fmi2Component,
+            vr: *const $crate::types::fmi2ValueReference,
+            nvr: usize,
+            value: *const $crate::types::fmi2Integer,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2SetInteger::<$model>(c, vr, nvr, value) }
+        }
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn fmi2SetBoolean(
+            c: $crate::types::fmi2Component,
+            vr: *const $crate::types::fmi2ValueReference,
+            nvr: usize,
+            value: *const $crate::types::fmi2Boolean,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2SetBoolean::<$model>(c, vr, nvr, value) }
+        }
+    };
+}

@@ -1,0 +1,775 @@
+//! The gear pair on the FMI layer: its parameters and inputs, the simulator built from
+//! them at the end of initialisation, the work limit of a communication step, and its part
+//! of the serialised FMU state. Everything FMI-generic (handles, state machine, logging,
+//! argument checks, the state envelope) is in `fmi-layer`.
+
+use crate::codec;
+use crate::variables::{self, Binding, Input};
+use fmi_layer::codec::{Reader, Writer, fnv1a_64};
+use fmi_layer::{Context, Failure, ModelInfo, Phase};
+use gearpair_core::params::{ParamError, Params};
+use gearpair_core::simulator::{InputError, Outputs, Simulator};
+
+/// One instance's model: what `fmi2Reset` puts back and an FMU state holds, besides the
+/// layer's phase and times.
+#[derive(Clone)]
+pub struct GearPair {
+    params: Params,
+    /// speed_in, torque_in, torque_load.
+    inputs: [f64; 3],
+    /// Built when initialisation mode needs outputs or ends; fixed afterwards.
+    sim: Option<Simulator>,
+    /// Parameters or inputs changed since `sim` was built (initialisation only).
+    sim_stale: bool,
+    /// Outputs at the current time, computed on the first get after a change.
+    outputs: Option<Outputs>,
+    /// Average integrator step of the last fmi2DoStep (s; 0 = unknown): decides whether
+    /// a step is integrated in one go or in chunks with a work limit. A heuristic only:
+    /// chunking does not change the trajectory, so it is not part of the FMU state.
+    step_estimate: f64,
+}
+
+// Masters call one instance from several threads (one at a time): everything it owns must
+// be Send.
+const _: fn() = || {
+    fn is_send<T: Send>() {}
+    is_send::<Simulator>();
+    is_send::<Params>();
+    is_send::<GearPair>();
+};
+
+/// Message for a parameter error, in FMU names (the core names its own fields).
+pub fn describe_param_error(e: &ParamError) -> String {
+    match e {
+        ParamError::OutOfRange {
+            field,
+            value,
+            allowed,
+        } => {
+            let name = variables::fmu_name_of_field(field);
+            if name == *field {
+                e.to_string()
+            } else {
+                format!("`{name}` is invalid: the core's `{field}` = {value} must be {allowed}")
+            }
+        }
+        _ => e.to_string(),
+    }
+}
+
+/// Message for an input the core rejects, in FMU names.
+pub fn describe_input_error(e: &InputError) -> String {
+    let name = match e.name {
+        "speed" => "speed_in",
+        "drive_torque" => "torque_in",
+        "load_torque" => "torque_load",
+        other => other,
+    };
+    format!("input `{name}` = {} is invalid: {}", e.value, e.reason)
+}
+
+/// " (parameters set away from their start values: `a`, `b`)", or "" if none.
+fn changed_parameters(params: &Params) -> String {
+    let changed: Vec<String> = codec::differences(&Params::default(), params)
+        .into_iter()
+        .filter(|f| !variables::INPUT_FIELDS.iter().any(|(i, _)| i == f))
+        .map(|f| format!("`{}`", variables::fmu_name_of_field(f)))
+        .collect();
+    if changed.is_empty() {
+        String::new()
+    } else {
+        format!(
+            " (parameters set away from their start values: {})",
+            changed.join(", ")
+        )
+    }
+}
+
+/// The first Real output that is NaN or infinite, by FMU name.
+fn first_non_finite(o: &Outputs) -> Option<(&'static str, f64)> {
+    variables::VARIABLES.iter().find_map(|v| match v.binding {
+        Binding::RealOut(get) if !get(o).is_finite() => Some((v.name, get(o))),
+        _ => None,
+    })
+}
+
+/// Builds the simulator from the parameters and the inputs (the inputs set the operating
+/// point that the initial equilibrium is computed for).
+fn build_simulator(params: &Params, inputs: &[f64; 3]) -> Result<Simulator, String> {
+    let mut p = params.clone();
+    p.speed_rpm = variables::rad_s_to_rpm(inputs[Input::Speed as usize]);
+    p.drive_torque = inputs[Input::DriveTorque as usize];
+    p.load_torque = Some(inputs[Input::LoadTorque as usize]);
+    let mut sim = Simulator::new(p).map_err(|e| {
+        let mut msg = describe_param_error(&e);
+        if let ParamError::Inconsistent(_) = e {
+            // The core's consistency checks name derived quantities (contact ratio, tooth
+            // thickness …), not the parameter that caused them: name the candidates.
+            msg.push_str(&changed_parameters(params));
+        }
+        msg
+    })?;
+    sim.set_inputs(inputs[0], inputs[1], inputs[2])
+        .map_err(|e| describe_input_error(&e))?;
+    Ok(sim)
+}
+
+fn unreachable_type<T>(v: &variables::Variable) -> Result<T, Failure> {
+    Err(Failure::rejected(format!(
+        "internal: `{}` has no getter of its type",
+        v.name
+    )))
+}
+
+/// The row of a value reference the layer has already checked.
+fn row(vr: u32) -> Result<&'static variables::Variable, Failure> {
+    variables::by_vr(vr)
+        .ok_or_else(|| Failure::rejected(format!("no variable has value reference {vr}")))
+}
+
+impl GearPair {
+    /// Builds the simulator if parameters or inputs changed since it was last built.
+    fn ensure_sim(&mut self, func: &str, cx: &Context) -> Result<(), Failure> {
+        if self.sim.is_some() && !self.sim_stale {
+            return Ok(());
+        }
+        if cx.phase != Phase::InitializationMode {
+            return Err(Failure::rejected(format!(
+                "{func}: outputs are available from fmi2EnterInitializationMode on"
+            )));
+        }
+        let sim = build_simulator(&self.params, &self.inputs)
+            .map_err(|m| Failure::rejected(format!("{func}: {m}")))?;
+        self.sim = Some(sim);
+        self.sim_stale = false;
+        self.outputs = None;
+        Ok(())
+    }
+
+    fn outputs(&mut self, func: &str, cx: &Context) -> Result<Outputs, Failure> {
+        if let Some(o) = self.outputs
+            && !self.sim_stale
+        {
+            return Ok(o);
+        }
+        self.ensure_sim(func, cx)?;
+        let sim = self
+            .sim
+            .as_ref()
+            .ok_or_else(|| Failure::rejected(format!("{func}: no simulator")))?;
+        let o = sim.outputs();
+        // The FMU never answers fmi2OK with a NaN or an infinity: parameters the core
+        // accepts can still give a non-finite initial state (e.g. a bearing stiffness of
+        // 5e-324 N/m puts the static equilibrium at infinity).
+        if let Some((name, x)) = first_non_finite(&o) {
+            let msg = format!(
+                "{func}: output `{name}` = {x} is not finite at t = {}: the parameters give no finite state{}",
+                cx.time,
+                changed_parameters(&self.params)
+            );
+            // Before initialisation ends the master can still change the parameters;
+            // after it, the model cannot go on.
+            return Err(if cx.before_init() {
+                Failure::rejected(msg)
+            } else {
+                Failure::model(msg)
+            });
+        }
+        self.outputs = Some(o);
+        Ok(o)
+    }
+
+    /// Applies new parameters and inputs atomically: either all values of the call are
+    /// taken or none.
+    fn commit(
+        &mut self,
+        params: Option<Params>,
+        inputs: Option<[f64; 3]>,
+        func: &str,
+        cx: &Context,
+    ) -> Result<(), Failure> {
+        if let Some(new) = inputs
+            && !cx.before_init()
+        {
+            let sim = self
+                .sim
+                .as_mut()
+                .ok_or_else(|| Failure::rejected(format!("{func}: no simulator")))?;
+            sim.set_inputs(new[0], new[1], new[2])
+                .map_err(|e| Failure::rejected(format!("{func}: {}", describe_input_error(&e))))?;
+            self.outputs = None;
+        }
+        let changed = params.is_some() || inputs.is_some();
+        if let Some(p) = params {
+            self.params = p;
+        }
+        if let Some(i) = inputs {
+            self.inputs = i;
+        }
+        if changed && cx.before_init() {
+            self.sim_stale = true;
+        }
+        Ok(())
+    }
+
+    /// The parameters (tests).
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The inputs: speed_in, torque_in, torque_load (tests).
+    pub fn inputs(&self) -> [f64; 3] {
+        self.inputs
+    }
+}
+
+impl fmi_layer::Model for GearPair {
+    fn info() -> &'static ModelInfo {
+        variables::info()
+    }
+
+    fn new() -> GearPair {
+        GearPair {
+            params: Params::default(),
+            inputs: variables::default_inputs(),
+            sim: None,
+            sim_stale: true,
+            outputs: None,
+            step_estimate: 0.0,
+        }
+    }
+
+    fn get_real(&mut self, vr: u32, cx: &Context) -> Result<f64, Failure> {
+        let v = row(vr)?;
+        Ok(match v.binding {
+            Binding::Time => cx.time,
+            Binding::Input(i) => self.inputs[i as usize],
+            Binding::RealParam(get, _) => get(&self.params),
+            Binding::RealOut(get) => get(&self.outputs("fmi2GetReal", cx)?),
+            _ => unreachable_type(v)?,
+        })
+    }
+
+    fn get_integer(&mut self, vr: u32, cx: &Context) -> Result<i32, Failure> {
+        let v = row(vr)?;
+        Ok(match v.binding {
+            Binding::IntParam(get, _) => get(&self.params),
+            Binding::IntOut(get) => get(&self.outputs("fmi2GetInteger", cx)?),
+            _ => unreachable_type(v)?,
+        })
+    }
+
+    fn get_boolean(&mut self, vr: u32, _cx: &Context) -> Result<bool, Failure> {
+        let v = row(vr)?;
+        match v.binding {
+            Binding::BoolParam(get, _) => Ok(get(&self.params)),
+            _ => unreachable_type(v),
+        }
+    }
+
+    fn set_real(&mut self, values: &[(u32, f64)], cx: &Context) -> Result<(), Failure> {
+        const F: &str = "fmi2SetReal";
+        let mut params: Option<Params> = None;
+        let mut inputs: Option<[f64; 3]> = None;
+        for &(vr, x) in values {
+            let v = row(vr)?;
+            match v.binding {
+                Binding::Input(i) => inputs.get_or_insert(self.inputs)[i as usize] = x,
+                Binding::RealParam(_, set) => {
+                    set(params.get_or_insert_with(|| self.params.clone()), x)
+                }
+                _ => unreachable_type(v)?,
+            }
+        }
+        self.commit(params, inputs, F, cx)
+    }
+
+    fn set_integer(&mut self, values: &[(u32, i32)], cx: &Context) -> Result<(), Failure> {
+        const F: &str = "fmi2SetInteger";
+        let mut params: Option<Params> = None;
+        for &(vr, x) in values {
+            let v = row(vr)?;
+            match v.binding {
+                Binding::IntParam(_, set) => {
+                    set(params.get_or_insert_with(|| self.params.clone()), x)
+                        .map_err(|m| Failure::rejected(format!("{F}: parameter {m}")))?
+                }
+                _ => unreachable_type(v)?,
+            }
+        }
+        self.commit(params, None, F, cx)
+    }
+
+    fn set_boolean(&mut self, values: &[(u32, bool)], cx: &Context) -> Result<(), Failure> {
+        const F: &str = "fmi2SetBoolean";
+        let mut params: Option<Params> = None;
+        for &(vr, x) in values {
+            let v = row(vr)?;
+            match v.binding {
+                Binding::BoolParam(_, set) => {
+                    set(params.get_or_insert_with(|| self.params.clone()), x)
+                }
+                _ => unreachable_type(v)?,
+            }
+        }
+        self.commit(params, None, F, cx)
+    }
+
+    fn exit_initialization_mode(&mut self, cx: &Context) -> Result<(), Failure> {
+        // On failure (a bad parameter) the instance stays in initialisation mode, so the
+        // master can correct the value and call again.
+        self.ensure_sim("fmi2ExitInitializationMode", cx)?;
+        // A start from a non-finite state is refused here, not at the first step.
+        self.outputs("fmi2ExitInitializationMode", cx)?;
+        Ok(())
+    }
+
+    fn do_step(&mut self, target: f64, cx: &Context) -> Result<(), Failure> {
+        const F: &str = "fmi2DoStep";
+        let now = cx.time;
+        let h = target - now;
+        let sim_target = target - cx.start_time;
+        let sim = self
+            .sim
+            .as_mut()
+            .ok_or_else(|| Failure::model(format!("{F}: no simulator")))?;
+        let needed = min_integrator_steps(sim, h);
+        if needed > MAX_STEPS_PER_CALL {
+            return Err(Failure::rejected(format!(
+                "{F}: communicationStepSize = {h} s needs at least {needed:.3e} integrator steps (largest step {:.3e} s, {:.3e} mesh periods); this FMU takes at most {MAX_STEPS_PER_CALL:.0e} per call, so that one call cannot block the master for minutes: use a smaller communication step (if the largest step is absurdly small, check the parameters)",
+                step_bound(sim),
+                h / sim.mesh_period()
+            )));
+        }
+        let estimate = self.step_estimate;
+        self.step_estimate = advance_with_limit(sim, sim_target, estimate).map_err(|e| {
+            match e {
+                Advance::Failed(e) => Failure::model(format!(
+                    "{F}: integration from t = {now} to {target} failed: {e}"
+                )),
+                Advance::TooMuchWork { steps, avg, reached } => Failure::rejected(format!(
+                    "{F}: refused after {steps} integrator steps of {avg:.2e} s on average up to t = {reached}: reaching t + h = {target} would take more than {MAX_STEPS_PER_CALL:.0e}; the parameters make the model very stiff (masses, inertias or densities far below physical values?); nothing changed: use a smaller communication step or other parameters",
+                    reached = reached + cx.start_time
+                )),
+            }
+        })?;
+        // Outputs stay lazy (computing them here cost ~7 % of a step for masters that do
+        // not read every step): the core keeps the state finite (a non-finite state is a
+        // failed step), and `outputs` checks what is derived from it on the first get.
+        self.outputs = None;
+        Ok(())
+    }
+
+    fn encode(&self, body: &mut Writer) -> u64 {
+        let mut params = Writer::default();
+        codec::encode_params(&self.params, &mut params);
+        for x in self.inputs {
+            body.f64(x);
+        }
+        body.u8(self.sim_stale as u8);
+        body.block(&params.buf);
+        match &self.sim {
+            None => body.u8(0),
+            Some(sim) => {
+                body.u8(1);
+                let mut sp = Writer::default();
+                codec::encode_params(sim.params(), &mut sp);
+                body.block(&sp.buf);
+                body.block(&sim.serialize_state());
+            }
+        }
+        fnv1a_64(&params.buf)
+    }
+
+    /// `self.sim` is reused when the state's simulator has the same parameters (cloned
+    /// instead of rebuilt: building evaluates the stiffness curve).
+    fn decode(&self, r: &mut Reader, fingerprint: u64, _cx: &Context) -> Result<GearPair, String> {
+        let mut inputs = [0.0; 3];
+        for x in &mut inputs {
+            *x = r.f64()?;
+        }
+        let sim_stale = r.bool()?;
+        let params_block = r.block()?;
+        if fnv1a_64(params_block) != fingerprint {
+            return Err("serialised state: parameter fingerprint mismatch".into());
+        }
+        let mut pr = Reader::new(params_block);
+        let params = codec::decode_params(&mut pr)?;
+        pr.finish()?;
+        let sim = if r.bool()? {
+            let mut spr = Reader::new(r.block()?);
+            let sim_params = codec::decode_params(&mut spr)?;
+            spr.finish()?;
+            let state = r.block()?;
+            let mut sim = match &self.sim {
+                Some(s) if s.params() == &sim_params => s.clone(),
+                _ => Simulator::new(sim_params)
+                    .map_err(|e| format!("serialised state holds invalid parameters: {e}"))?,
+            };
+            sim.restore_state(state)
+                .map_err(|e| format!("cannot restore the simulator: {e}"))?;
+            Some(sim)
+        } else {
+            None
+        };
+        Ok(GearPair {
+            params,
+            inputs,
+            sim,
+            sim_stale,
+            outputs: None,
+            step_estimate: 0.0,
+        })
+    }
+
+    fn check_restored(
+        &self,
+        restored: &GearPair,
+        cx: &Context,
+        params_fixed: bool,
+    ) -> Result<(), String> {
+        check_consistency(cx, restored)?;
+        // Once the instance is initialised its parameters are fixed: a state with others
+        // would silently turn it into another gear pair, so it is refused.
+        if params_fixed && restored.params != self.params {
+            let what = codec::first_difference(&self.params, &restored.params)
+                .map_or(String::new(), |f| {
+                    format!(" (`{}` differs)", variables::fmu_name_of_field(f))
+                });
+            return Err(format!(
+                "serialised state was made with other parameters{what}; this instance's parameters are fixed since fmi2ExitInitializationMode: call fmi2Reset first, or deserialise into an instance with the same parameters"
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// At most this many integrator steps in one fmi2DoStep: ≈ 0.5 s in a release build on
+/// the project machine (a debug build is ~10 times slower). At the default parameters the
+/// integrator's largest step is ≈ 6.1e-5 s (the single-contact zone's cap), so communication
+/// steps up to ≈ 56 s pass (with the two zone-end steps per mesh period at 1500 rpm).
+const MAX_STEPS_PER_CALL: f64 = 1e6;
+
+/// The integrator's largest step: `fixed_step`, or `max_step` (given, or derived by the
+/// core from the highest natural frequency).
+fn step_bound(sim: &Simulator) -> f64 {
+    let o = sim.solver_options();
+    if o.fixed_step > 0.0 {
+        o.fixed_step
+    } else {
+        o.max_step
+    }
+}
+
+/// A lower bound on the integrator steps over `h`: steps of at most [`step_bound`], plus
+/// a step ending at each of the two contact-zone changes per mesh period.
+fn min_integrator_steps(sim: &Simulator, h: f64) -> f64 {
+    let zones = 2.0 * h / sim.mesh_period(); // 0 at standstill (infinite period)
+    let n = h / step_bound(sim) + if zones.is_finite() { zones } else { 0.0 };
+    if n.is_nan() { f64::INFINITY } else { n }
+}
+
+/// Integration steps per chunk when a communication step is integrated in chunks.
+const STEPS_PER_CHUNK: f64 = 100.0;
+
+enum Advance {
+    Failed(gearpair_core::simulator::SimError),
+    /// The work limit would be exceeded; the simulator is back where it started.
+    TooMuchWork {
+        steps: u64,
+        avg: f64,
+        reached: f64,
+    },
+}
+
+/// `sim.advance_to(target)` with at most [`MAX_STEPS_PER_CALL`] integrator steps.
+/// Returns the average step size taken (the next call's `estimate`).
+///
+/// The core's `advance_to` has no work limit, and some accepted parameters (e.g. a mass of
+/// 1e-9 kg) make its adaptive step collapse to ~1e-12 s without reaching its underflow
+/// threshold: one call would run for minutes. A step that fits in [`STEPS_PER_CHUNK`]
+/// steps of the estimated size is integrated in one call, as before. A longer one is
+/// integrated in chunks of that many estimated steps; after each chunk the work for the
+/// rest is predicted from the measured step size, and when the limit would be exceeded
+/// the simulator is restored to its state before the call (chunking leaves the trajectory
+/// unchanged, so results are the same bits either way).
+fn advance_with_limit(sim: &mut Simulator, target: f64, estimate: f64) -> Result<f64, Advance> {
+    let start = sim.time();
+    let steps0 = sim.counters().steps;
+    let mut est = if estimate > 0.0 {
+        estimate
+    } else {
+        step_bound(sim)
+    };
+    let average = |sim: &Simulator, from: f64, steps_from: u64| {
+        let n = sim.counters().steps.saturating_sub(steps_from);
+        if n > 0 {
+            (sim.time() - from) / n as f64
+        } else {
+            f64::NAN
+        }
+    };
+    if target - start <= STEPS_PER_CHUNK * est {
+        sim.advance_to(target).map_err(Advance::Failed)?;
+        let avg = average(sim, start, steps0);
+        return Ok(if avg > 0.0 { avg } else { est });
+    }
+    let before = sim.clone();
+    loop {
+        let t = sim.time();
+        let end = if target - t <= STEPS_PER_CHUNK * est {
+            target
+        } else {
+            t + STEPS_PER_CHUNK * est
+        };
+        let steps_before = sim.counters().steps;
+        if let Err(e) = sim.advance_to(end) {
+            *sim = before;
+            return Err(Advance::Failed(e));
+        }
+        let avg = average(sim, t, steps_before);
+        if avg > 0.0 {
+            est = avg;
+        } else {
+            // The chunk ended inside one step: the steps are longer than estimated.
+            est *= 2.0;
+        }
+        if end >= target {
+            return Ok(est);
+        }
+        let done = sim.counters().steps.saturating_sub(steps0);
+        let predicted = done as f64 + (target - end) / est;
+        if predicted > MAX_STEPS_PER_CALL {
+            let reached = sim.time();
+            let avg = (reached - start) / done.max(1) as f64;
+            *sim = before;
+            return Err(Advance::TooMuchWork {
+                steps: done,
+                avg,
+                reached,
+            });
+        }
+    }
+}
+
+/// What the model itself never writes, checked after decoding (the layer has checked the
+/// times and the phase): a buffer with a valid checksum can still be hand-made or come from
+/// a buggy writer, and must not leave the instance in a state that no call sequence can
+/// produce.
+fn check_consistency(cx: &Context, restored: &GearPair) -> Result<(), String> {
+    let (phase, time, start_time) = (cx.phase, cx.time, cx.start_time);
+    let GearPair {
+        params,
+        inputs,
+        sim,
+        sim_stale,
+        ..
+    } = restored;
+    let (sim, sim_stale) = (sim.as_ref(), *sim_stale);
+    if !inputs.iter().all(|x| x.is_finite()) {
+        return Err("serialised state holds non-finite times or inputs".into());
+    }
+    use Phase::*;
+    match phase {
+        StepComplete | StepFailed | Terminated if sim.is_none() => {
+            return Err(format!(
+                "serialised state is in state {phase:?} but holds no simulator"
+            ));
+        }
+        // After initialisation the simulator is never rebuilt: a stale one would leave
+        // the outputs unreadable.
+        StepComplete | StepFailed | Terminated if sim_stale => {
+            return Err(format!(
+                "serialised state is in state {phase:?} but marks its simulator as out of date"
+            ));
+        }
+        _ => {}
+    }
+    if let Some(sim) = sim {
+        // The simulator runs on its own clock from 0 at the start time.
+        if sim.time() != time - start_time {
+            return Err(format!(
+                "serialised state: simulator time {} does not match time {time} - start time {start_time}",
+                sim.time()
+            ));
+        }
+        if !sim_stale {
+            let i = sim.inputs();
+            if [i.speed, i.drive_torque, i.load_torque] != *inputs {
+                return Err(
+                    "serialised state: the simulator's inputs differ from the FMU's".into(),
+                );
+            }
+            // The simulator was built from these parameters; the operating point fields
+            // come from the inputs at that time and may have changed since.
+            let mut built = sim.params().clone();
+            built.speed_rpm = params.speed_rpm;
+            built.drive_torque = params.drive_torque;
+            built.load_torque = params.load_torque;
+            if built != *params {
+                return Err(
+                    "serialised state: the simulator's parameters differ from the FMU's".into(),
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fmi_layer::instance::Instance;
+    use fmi_layer::logging::{Sink, printf_escape};
+    use fmi_layer::machine::mask;
+
+    fn instance() -> Instance<GearPair> {
+        Instance::new(c"test".into(), Sink::Memory(vec![]), false, None)
+    }
+
+    fn vr(name: &str) -> u32 {
+        variables::by_name(name).unwrap().vr
+    }
+
+    #[test]
+    fn setters_are_atomic_and_check_values() {
+        let mut i = instance();
+        let before = i.model().params().clone();
+        // A valid parameter together with a NaN input: nothing changes.
+        let err = i
+            .set_real(&[vr("module"), vr("torque_in")], &[3e-3, f64::NAN])
+            .unwrap_err();
+        assert!(err.msg.contains("torque_in"), "{}", err.msg);
+        assert_eq!(i.model().params(), &before);
+        assert_eq!(i.model().inputs(), variables::default_inputs());
+
+        i.set_real(&[vr("module"), vr("torque_in")], &[3e-3, 12.0])
+            .unwrap();
+        assert_eq!(i.model().params().module, 3e-3);
+        assert_eq!(i.model().inputs()[1], 12.0);
+
+        let err = i.set_real(&[vr("mesh_force")], &[1.0]).unwrap_err();
+        assert!(err.msg.contains("mesh_force"));
+        let err = i.set_real(&[9999], &[1.0]).unwrap_err();
+        assert!(err.msg.contains("9999"));
+        let err = i.set_integer(&[vr("module")], &[1]).unwrap_err();
+        assert!(err.msg.contains("not Integer"), "{}", err.msg);
+        let err = i.set_integer(&[vr("backlash_model")], &[7]).unwrap_err();
+        assert!(err.msg.contains("backlash_model"), "{}", err.msg);
+        i.set_boolean(&[vr("bearings_locked")], &[1]).unwrap();
+        assert!(i.model().params().bearings_locked);
+    }
+
+    #[test]
+    fn pressure_angle_is_exposed_in_radians() {
+        let mut i = instance();
+        i.set_real(&[vr("pressure_angle_nominal")], &[25f64.to_radians()])
+            .unwrap();
+        assert!((i.model().params().pressure_angle_deg - 25.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn logging_categories() {
+        let on: Instance<GearPair> = Instance::new(c"on".into(), Sink::Memory(vec![]), true, None);
+        assert!(on.log.events && on.log.error && on.log.warning && !on.log.calls);
+        let mut i = instance();
+        assert!(!i.log.events && i.log.error);
+        i.set_debug_logging(true, &["logEvents".into()]).unwrap();
+        assert!(i.log.events && !i.log.calls);
+        let err = i
+            .set_debug_logging(false, &["logEvents".into(), "nope".into()])
+            .unwrap_err();
+        assert!(err.msg.contains("nope"));
+        assert!(i.log.events, "a rejected call changes nothing");
+        i.set_debug_logging(false, &[]).unwrap();
+        assert!(!i.log.events && !i.log.error && !i.log.warning && !i.log.calls);
+        i.log_error("x");
+        assert!(i.messages().is_empty(), "all categories off");
+    }
+
+    #[test]
+    fn printf_escaping() {
+        assert_eq!(
+            printf_escape("100% of %s").to_str().unwrap(),
+            "100%% of %%s"
+        );
+        assert_eq!(printf_escape("a\0b").to_str().unwrap(), "a\\0b");
+    }
+
+    #[test]
+    fn setup_experiment_checks_times() {
+        let mut i = instance();
+        assert!(i.setup_experiment(None, f64::NAN, None).is_err());
+        assert!(i.setup_experiment(None, 1.0, Some(0.5)).is_err());
+        i.setup_experiment(Some(1e-6), 0.5, Some(1.0)).unwrap();
+        assert_eq!(i.time(), 0.5);
+    }
+
+    #[test]
+    fn exit_initialization_names_the_bad_parameter() {
+        let mut i = instance();
+        i.set_real(&[vr("backlash_nominal")], &[-1e-6]).unwrap();
+        i.enter_initialization_mode().unwrap();
+        let err = i.exit_initialization_mode().unwrap_err();
+        assert!(err.msg.contains("backlash_nominal"), "{}", err.msg);
+        assert!(!err.enter_error_state);
+        assert_eq!(i.phase(), Phase::InitializationMode);
+
+        let mut i = instance();
+        i.set_real(&[vr("pressure_angle_nominal")], &[1.0]).unwrap();
+        i.enter_initialization_mode().unwrap();
+        let err = i.exit_initialization_mode().unwrap_err();
+        assert!(err.msg.contains("pressure_angle_nominal"), "{}", err.msg);
+    }
+
+    #[test]
+    fn truncated_or_corrupted_states_are_errors() {
+        // A state taken before initialisation has no simulator part, so this runs without
+        // the dynamics core.
+        let mut i = instance();
+        i.set_real(&[vr("module"), vr("speed_in")], &[3e-3, 200.0])
+            .unwrap();
+        let h = i.get_fmu_state(None, "test").unwrap();
+        let bytes = i.serialized_state(h, "test").unwrap().to_vec();
+        let back = i.deserialize(&bytes).unwrap();
+        assert_eq!(back.core.model.params(), i.model().params());
+        assert_eq!(back.core.model.inputs(), i.model().inputs());
+        assert_eq!(back.core.phase, Phase::Instantiated);
+        for n in 0..bytes.len() {
+            assert!(i.deserialize(&bytes[..n]).is_err(), "truncated to {n}");
+        }
+        for k in 0..bytes.len() {
+            let mut bad = bytes.clone();
+            bad[k] ^= 0x10;
+            assert!(i.deserialize(&bad).is_err(), "byte {k} flipped");
+        }
+        // A larger buffer than needed is fine: the header gives the length.
+        let mut longer = bytes.clone();
+        longer.extend_from_slice(&[0xAA; 7]);
+        assert!(i.deserialize(&longer).is_ok());
+    }
+
+    #[test]
+    fn reset_restores_start_values() {
+        let mut i = instance();
+        i.set_real(&[vr("module"), vr("speed_in")], &[3e-3, 200.0])
+            .unwrap();
+        i.setup_experiment(None, 2.0, None).unwrap();
+        i.reset().unwrap();
+        assert_eq!(i.model().params(), &Params::default());
+        assert_eq!(i.model().inputs(), variables::default_inputs());
+        assert_eq!(i.time(), 0.0);
+        assert_eq!(i.phase(), Phase::Instantiated);
+    }
+
+    #[test]
+    fn masks_follow_the_standard() {
+        assert!(!Phase::Instantiated.allowed(mask::DO_STEP));
+        assert!(Phase::StepComplete.allowed(mask::DO_STEP));
+        assert!(!Phase::Instantiated.allowed(mask::GET));
+        assert!(Phase::Error.allowed(mask::GET));
+        assert!(!Phase::Terminated.allowed(mask::SET));
+        assert!(!Phase::Fatal.allowed(mask::NOT_IN_PROGRESS));
+        assert!(Phase::Error.allowed(mask::NOT_IN_PROGRESS));
+    }
+}
