@@ -20,7 +20,7 @@ use std::time::Instant;
 
 #[derive(Debug, Args)]
 pub struct BifurcationArgs {
-    /// Lowest pinion speed [rpm].
+    /// Lowest pinion speed (rpm).
     #[arg(
         long,
         value_name = "RPM",
@@ -28,7 +28,7 @@ pub struct BifurcationArgs {
         allow_hyphen_values = true
     )]
     pub rpm_min: f64,
-    /// Highest pinion speed [rpm].
+    /// Highest pinion speed (rpm).
     #[arg(
         long,
         value_name = "RPM",
@@ -51,7 +51,7 @@ pub struct BifurcationArgs {
     /// Mesh stiffness model (default: the parameters').
     #[arg(long, value_name = "MODEL")]
     pub stiffness: Option<String>,
-    /// Drive torque on the pinion [N·m] (default: the parameters', 10).
+    /// Drive torque on the pinion (N·m; default: the parameters', 10).
     #[arg(long, value_name = "NM", allow_hyphen_values = true)]
     pub torque: Option<f64>,
     /// Parameter file (TOML or JSON).
@@ -79,7 +79,7 @@ pub struct BifurcationArgs {
     /// the variable (default 1e-3 b0 for length variables; required for the others).
     #[arg(long, value_name = "TOL", allow_hyphen_values = true)]
     pub tolerance: Option<f64>,
-    /// Largest spacing of the samples searched for maxima [s].
+    /// Largest spacing of the samples searched for maxima (s).
     #[arg(
         long,
         value_name = "S",
@@ -92,7 +92,7 @@ pub struct BifurcationArgs {
     #[arg(long)]
     pub lyapunov: bool,
     /// Separation d0 of the perturbed trajectory after each renormalisation, in the
-    /// scaled norm [m] (velocities divided by 2π f1).
+    /// scaled norm (m; velocities divided by 2π f1).
     #[arg(
         long,
         value_name = "M",
@@ -110,10 +110,10 @@ pub struct BifurcationArgs {
     #[arg(long, value_name = "FILE", default_value = "bifurcation.csv")]
     pub out: PathBuf,
     /// Per-speed summary CSV (a JSON with the same content and the jumps is written next
-    /// to it, extension .json). Default: <out stem>_summary.csv.
+    /// to it, extension .json). Default: `<out stem>_summary.csv`.
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
-    /// PNG figure. Default: <out stem>.png.
+    /// PNG figure. Default: `<out stem>.png`.
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
     /// Do not draw the figure.
@@ -424,7 +424,7 @@ pub fn run(args: &BifurcationArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// CPU time of this process (all threads, user + system) [s], from /proc/self/stat (Linux;
+/// CPU time of this process (s; all threads, user + system), from /proc/self/stat (Linux;
 /// None elsewhere). The kernel reports it in USER_HZ ticks, 100 per second on every
 /// architecture that matters here (it is part of the kernel ABI, not the configured HZ).
 fn process_cpu_seconds() -> Option<f64> {

@@ -612,7 +612,7 @@ pub struct SimulationSheet<'a> {
     pub poincare: &'a [(f64, f64)],
     /// Amplitude spectrum of the DTE: (frequency, amplitude).
     pub spectrum: &'a [(f64, f64)],
-    /// Mesh frequency (harmonics are marked on the spectrum) [Hz].
+    /// Mesh frequency (Hz; harmonics are marked on the spectrum).
     pub mesh_frequency: Option<f64>,
     /// Free text for the last panel (run settings and summary figures).
     pub info: Vec<String>,

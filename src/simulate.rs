@@ -20,10 +20,10 @@ use std::path::{Path, PathBuf};
 // Numbers may be negative (`--dt -1e-5`), so that the error is ours and names the
 // argument, rather than clap mistaking `-1e-5` for a flag.
 pub struct SimulateArgs {
-    /// Pinion speed [rpm] (default: `speed_rpm` of the parameters, 1500).
+    /// Pinion speed (rpm; default: `speed_rpm` of the parameters, 1500).
     #[arg(long, value_name = "RPM", allow_hyphen_values = true)]
     pub speed: Option<f64>,
-    /// Simulated time [s].
+    /// Simulated time (s).
     #[arg(
         long,
         value_name = "S",
@@ -37,17 +37,17 @@ pub struct SimulateArgs {
     /// Mesh stiffness model: potential-energy, rectangular, harmonic or constant.
     #[arg(long, value_name = "MODEL", value_parser = parse_stiffness)]
     pub stiffness: Option<StiffnessModel>,
-    /// Drive torque on the pinion [N·m]; the load torque stays balanced unless the
+    /// Drive torque on the pinion (N·m); the load torque stays balanced unless the
     /// parameter file sets `load_torque`.
     #[arg(long, value_name = "NM", allow_hyphen_values = true)]
     pub torque: Option<f64>,
     /// Parameter file (TOML, or JSON by the .json extension).
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
-    /// Output step [s] (default: min(1e-5 s, 1/(40 f_mesh))).
+    /// Output step (s; default: min(1e-5 s, 1/(40 f_mesh))).
     #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub dt: Option<f64>,
-    /// Start of the steady state [s] for the phase portrait, the Poincaré points, the
+    /// Start of the steady state (s) for the phase portrait, the Poincaré points, the
     /// spectrum and the printed summary (default: half the duration).
     #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub transient: Option<f64>,
@@ -99,14 +99,14 @@ const MAX_ROWS: f64 = 5e7;
 #[derive(Debug, Clone)]
 pub struct Run {
     pub params: Params,
-    /// Pinion speed [rad/s].
+    /// Pinion speed (rad/s).
     pub omega: f64,
     pub drive_torque: f64,
     pub load_torque: f64,
     pub duration: f64,
     pub dt: f64,
     pub transient: f64,
-    /// Mesh period [s] (None at zero speed).
+    /// Mesh period (s; None at zero speed).
     pub mesh_period: Option<f64>,
     pub geometry: Geometry,
 }

@@ -534,7 +534,7 @@ fn a_restart_within_rounding_of_a_zone_end_does_not_panic() {
     assert!(sim.outputs().mesh_force.is_finite());
 }
 
-/// How far [m] the reported contact state is from what δ and b_t imply (≤ 0 when they
+/// How far (m) the reported contact state is from what δ and b_t imply (≤ 0 when they
 /// agree): a missed or late switch shows as a positive value.
 fn contact_violation(o: &Outputs) -> f64 {
     match o.contact {

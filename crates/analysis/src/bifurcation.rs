@@ -99,10 +99,10 @@ pub enum SpeedError {
 /// How far the contact state may disagree with δ and b_t.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactCheck {
-    /// Disagreements above this are counted [m]: the solver's absolute tolerance (right at
+    /// Disagreements above this are counted (m): the solver's absolute tolerance (right at
     /// a located switch the two differ by a rounding-size amount, ~1e-12 s × |δ̇|).
     pub count_above: f64,
-    /// Disagreements above this fail the speed [m]: 1e-2 b0, ten times the default
+    /// Disagreements above this fail the speed (m): 1e-2 b0, ten times the default
     /// counting tolerance of the diagrams, where the trajectory is no longer the model's.
     pub fail_above: f64,
 }
@@ -150,14 +150,14 @@ pub struct SweepConfig {
     /// Base parameters; `backlash_model` and `speed_rpm` are set per task.
     pub params: Params,
     pub models: Vec<BacklashModel>,
-    /// Pinion speeds [rpm], > 0, in increasing order.
+    /// Pinion speeds (rpm), > 0, in increasing order.
     pub speeds_rpm: Vec<f64>,
     pub variable: Variable,
     /// Mesh periods run before recording at each speed.
     pub transient_periods: u32,
     /// Mesh periods recorded at each speed.
     pub record_periods: u32,
-    /// Largest spacing of the samples searched for maxima [s].
+    /// Largest spacing of the samples searched for maxima (s).
     pub max_sample_step: f64,
     /// Fewest samples per mesh period searched for maxima.
     pub min_samples_per_period: u32,
@@ -301,10 +301,10 @@ pub struct SpeedResult {
     pub distinct_maxima: usize,
     pub contact_losses_per_period: f64,
     pub back_flank_impacts: u64,
-    /// Largest sampled mesh force in the record [N].
+    /// Largest sampled mesh force in the record (N).
     pub peak_mesh_force: f64,
     pub samples_per_period: u32,
-    /// Largest Lyapunov exponent [1/s], when computed.
+    /// Largest Lyapunov exponent (1/s), when computed.
     pub lyapunov: Option<f64>,
     /// Accepted integration steps at this speed: the main trajectory, and the two extra
     /// trajectories of the Lyapunov exponent.
@@ -589,7 +589,7 @@ fn run_task(
 pub struct Jump {
     pub backlash_model: BacklashModel,
     pub direction: Direction,
-    /// The two neighbouring speeds, in sweep order [rpm].
+    /// The two neighbouring speeds, in sweep order (rpm).
     pub from_rpm: f64,
     pub to_rpm: f64,
     /// "amplitude" or "period".

@@ -57,11 +57,11 @@ pub fn distinct_points(values: &[f64], tol: f64) -> usize {
 }
 
 /// The smallest n ≤ `max_period` such that, for each residue r mod n, all the points
-/// x[r], x[r+n], x[r+2n], … lie within `tol` of each other (max − min ≤ tol): the period of
+/// `x[r]`, `x[r+n]`, `x[r+2n]`, … lie within `tol` of each other (max − min ≤ tol): the period of
 /// a sequence of Poincaré points in mesh periods. `None` if there is none (non-periodic, or
 /// too few points to see two full periods). Unlike counting clusters, this uses the order
 /// of the points, so it also tells period-2 from two coexisting period-1 values. Comparing
-/// whole classes rather than neighbours (|x[k+n] − x[k]| ≤ tol) matters: a slow drift, or a
+/// whole classes rather than neighbours (`|x[k+n] − x[k]| ≤ tol`) matters: a slow drift, or a
 /// transient that has not died out, moves less than `tol` per period but more over the
 /// record, and is not periodic.
 pub fn sequence_period(x: &[f64], tol: f64, max_period: usize) -> Option<usize> {

@@ -50,7 +50,7 @@ pub struct TangentMetric {
     /// θ_p and −θ_g per unit torsion for a motion without rigid-body momentum.
     rot_p: f64,
     rot_g: f64,
-    /// Velocity scale ω_ref = 2π f₁ [rad/s].
+    /// Velocity scale ω_ref (rad/s) = 2π f₁.
     pub w_ref: f64,
 }
 
@@ -115,7 +115,7 @@ fn norm(z: &[f64; REDUCED]) -> f64 {
 /// Settings of the exponent.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LyapunovConfig {
-    /// Separation after each renormalisation, in the scaled reduced norm [m].
+    /// Separation after each renormalisation, in the scaled reduced norm (m).
     pub d0: f64,
     /// Mesh periods the perturbation runs before the record starts, not averaged, so that
     /// it turns into the most unstable direction first.
@@ -229,7 +229,7 @@ impl Lyapunov {
         Ok(())
     }
 
-    /// λ [1/s] over the averaged intervals (None before the first one).
+    /// λ (1/s) over the averaged intervals (None before the first one).
     pub fn exponent(&self) -> Option<f64> {
         (self.averaged_time > 0.0).then(|| self.sum_log / self.averaged_time)
     }

@@ -10,7 +10,7 @@ use super::{AnalysisError, check_series};
 use gearpair_core::simulator::{Outputs, SimError, Simulator};
 use std::f64::consts::PI;
 
-/// Mesh period 2π / (z_p Ω_p) [s] for a pinion with `teeth_pinion` teeth turning at
+/// Mesh period (s), 2π / (z_p Ω_p), for a pinion with `teeth_pinion` teeth turning at
 /// `speed` rad/s.
 pub fn mesh_period(teeth_pinion: u32, speed: f64) -> Result<f64, AnalysisError> {
     let t = 2.0 * PI / (teeth_pinion as f64 * speed);

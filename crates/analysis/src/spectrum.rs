@@ -15,14 +15,14 @@ use std::f64::consts::PI;
 pub struct Spectrum {
     pub frequencies: Vec<f64>,
     pub amplitudes: Vec<f64>,
-    /// Bin spacing 1 / (N dt) [Hz].
+    /// Bin spacing (Hz): 1 / (N dt).
     pub df: f64,
 }
 
 /// An interpolated spectral peak.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Peak {
-    /// Frequency [Hz].
+    /// Frequency (Hz).
     pub frequency: f64,
     /// Amplitude in the unit of the signal.
     pub amplitude: f64,

@@ -21,7 +21,7 @@ pub struct Geometry {
     pub z_g: f64,
     pub module: f64,
     pub face_width: f64,
-    /// Nominal pressure angle α0 [rad].
+    /// Nominal pressure angle α0 (rad).
     pub alpha0: f64,
     /// Pitch radii r = m z / 2.
     pub r_p: f64,
@@ -44,10 +44,10 @@ pub struct Geometry {
     pub base_pitch: f64,
     /// Transverse contact ratio ε.
     pub contact_ratio: f64,
-    /// Distance along the line of action from the pinion's tangent point T1 to the start of
-    /// active contact A (gear tip circle) [m].
+    /// Distance (m) along the line of action from the pinion's tangent point T1 to the start
+    /// of active contact A (gear tip circle).
     pub loa_start: f64,
-    /// Length of the path of contact A→E = ε p_b [m].
+    /// Length of the path of contact A→E (m) = ε p_b.
     pub loa_length: f64,
     /// L0 = r_bp + r_bg = a0 cos α0, the backlash lever of paper eq. 2.
     pub l0: f64,

@@ -66,7 +66,7 @@ fn active_dofs(model: &Model) -> Vec<usize> {
     }
 }
 
-/// Eigenvalues λ [1/s] of the linearised first-order system in permanent contact at mesh
+/// Eigenvalues λ (1/s) of the linearised first-order system in permanent contact at mesh
 /// stiffness `mesh_stiffness`, with the mesh and bearing damping: the rates the integrator
 /// meets (Re λ < 0 decay, Im λ oscillation). Includes the rigid-body pair at 0. With locked
 /// bearings only the torsional block. None when the iteration does not converge (for

@@ -74,9 +74,9 @@ pub struct Segment {
     pub phase0: f64,
     /// End of the current stiffness zone (phase, ≤ 1).
     pub zone_end: f64,
-    /// Mesh frequency z_p Ω_p / 2π [Hz].
+    /// Mesh frequency (Hz): z_p Ω_p / 2π.
     pub mesh_freq: f64,
-    /// Pinion speed Ω_p [rad/s].
+    /// Pinion speed Ω_p (rad/s).
     pub speed: f64,
     pub drive_torque: f64,
     pub load_torque: f64,
@@ -231,7 +231,7 @@ impl Model {
         Ok(model)
     }
 
-    /// Balanced load torque T_p r_bg / r_bp [N·m].
+    /// Balanced load torque (N·m): T_p r_bg / r_bp.
     pub fn balanced_load_torque(&self, drive_torque: f64) -> f64 {
         drive_torque * self.geom.r_bg / self.geom.r_bp
     }
@@ -535,7 +535,7 @@ impl Model {
         y
     }
 
-    /// Kinetic energy of the vibratory motion [J].
+    /// Kinetic energy of the vibratory motion (J).
     pub fn kinetic_energy(&self, y: &State) -> f64 {
         0.5 * (self.mass_p * (y[6] * y[6] + y[7] * y[7])
             + self.mass_g * (y[9] * y[9] + y[10] * y[10])
@@ -543,7 +543,7 @@ impl Model {
             + self.inertia_g * y[11] * y[11])
     }
 
-    /// Elastic energy of bearings and mesh, ½ Σ k x² + ½ k_m f² [J].
+    /// Elastic energy of bearings and mesh (J): ½ Σ k x² + ½ k_m f².
     pub fn elastic_energy(&self, y: &State, kin: &MeshKinematics, contact: Contact) -> f64 {
         let bearings = if self.params.bearings_locked {
             0.0

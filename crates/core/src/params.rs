@@ -162,46 +162,46 @@ pub struct Params {
     pub teeth_pinion: u32,
     /// Number of gear teeth z_g.
     pub teeth_gear: u32,
-    /// Module m [m].
+    /// Module m (m).
     pub module: f64,
-    /// Face width b [m].
+    /// Face width b (m).
     pub face_width: f64,
-    /// Nominal (generating) pressure angle α0 [deg].
+    /// Nominal (generating) pressure angle α0 (deg).
     pub pressure_angle_deg: f64,
-    /// Bore diameter of the pinion body [m] (assumption; used for inertia and the fillet
+    /// Bore diameter of the pinion body (m; assumption, used for inertia and the fillet
     /// foundation term of the potential-energy stiffness).
     pub bore_diameter_pinion: f64,
-    /// Bore diameter of the gear body [m] (assumption).
+    /// Bore diameter of the gear body (m; assumption).
     pub bore_diameter_gear: f64,
 
     // --- material (E from Table 1, the rest assumed: steel) ---
-    /// Young's modulus E [Pa].
+    /// Young's modulus E (Pa).
     pub youngs_modulus: f64,
-    /// Poisson ratio ν [-].
+    /// Poisson ratio ν (dimensionless).
     pub poisson_ratio: f64,
-    /// Density ρ [kg/m³].
+    /// Density ρ (kg/m³).
     pub density: f64,
 
     // --- bodies: 0 means "derive from the disc geometry" ---
-    /// Pinion mass [kg]; 0 = disc between bore and pitch radius.
+    /// Pinion mass (kg); 0 = disc between bore and pitch radius.
     pub mass_pinion: f64,
-    /// Gear mass [kg]; 0 = derived.
+    /// Gear mass (kg); 0 = derived.
     pub mass_gear: f64,
-    /// Pinion polar moment of inertia [kg·m²]; 0 = derived.
+    /// Pinion polar moment of inertia (kg·m²); 0 = derived.
     pub inertia_pinion: f64,
-    /// Gear polar moment of inertia [kg·m²]; 0 = derived.
+    /// Gear polar moment of inertia (kg·m²); 0 = derived.
     pub inertia_gear: f64,
 
     // --- bearings (assumed) ---
-    /// Pinion bearing stiffness in x [N/m].
+    /// Pinion bearing stiffness in x (N/m).
     pub bearing_stiffness_pinion_x: f64,
-    /// Pinion bearing stiffness in y [N/m].
+    /// Pinion bearing stiffness in y (N/m).
     pub bearing_stiffness_pinion_y: f64,
-    /// Gear bearing stiffness in x [N/m].
+    /// Gear bearing stiffness in x (N/m).
     pub bearing_stiffness_gear_x: f64,
-    /// Gear bearing stiffness in y [N/m].
+    /// Gear bearing stiffness in y (N/m).
     pub bearing_stiffness_gear_y: f64,
-    /// Bearing damping ratio ζ_b [-]: c = 2 ζ_b √(k m) per direction.
+    /// Bearing damping ratio ζ_b (dimensionless): c = 2 ζ_b √(k m) per direction.
     pub bearing_damping_ratio: f64,
     /// Lock the four bearing degrees of freedom (torsional-only model; centre distance fixed).
     pub bearings_locked: bool,
@@ -209,51 +209,51 @@ pub struct Params {
     // --- mesh ---
     /// Mesh stiffness model.
     pub stiffness_model: StiffnessModel,
-    /// Mean mesh stiffness k̄ [N/m] for the harmonic and constant models; 0 = mean of the
+    /// Mean mesh stiffness k̄ (N/m) for the harmonic and constant models; 0 = mean of the
     /// potential-energy curve.
     pub mesh_stiffness_mean: f64,
-    /// Relative amplitude κ of the harmonic model [-].
+    /// Relative amplitude κ of the harmonic model (dimensionless).
     pub mesh_stiffness_harmonic_ratio: f64,
-    /// Single-pair stiffness of the rectangular model [N/m]; 0 = zone mean of the
+    /// Single-pair stiffness of the rectangular model (N/m); 0 = zone mean of the
     /// potential-energy curve.
     pub mesh_stiffness_single: f64,
-    /// Double-pair stiffness of the rectangular model [N/m]; 0 = zone mean of the
+    /// Double-pair stiffness of the rectangular model (N/m); 0 = zone mean of the
     /// potential-energy curve.
     pub mesh_stiffness_double: f64,
-    /// Mesh damping ratio ξ_m [-] (Table 1): c_m = 2 ξ_m √(k̄ m_e).
+    /// Mesh damping ratio ξ_m (dimensionless; Table 1): c_m = 2 ξ_m √(k̄ m_e).
     pub mesh_damping_ratio: f64,
 
     // --- backlash ---
     /// Backlash model.
     pub backlash_model: BacklashModel,
-    /// Half backlash b0 along the line of action [m] (Table 1: 1e-4).
+    /// Half backlash b0 along the line of action (m; Table 1: 1e-4).
     pub backlash: f64,
 
     // --- excitation and operating point ---
-    /// Amplitude e_a of the static transmission error e(t) = e_a sin 2πφ [m].
+    /// Amplitude e_a (m) of the static transmission error e(t) = e_a sin 2πφ.
     pub transmission_error_amplitude: f64,
-    /// Drive torque on the pinion T_p [N·m].
+    /// Drive torque on the pinion T_p (N·m).
     pub drive_torque: f64,
-    /// Load torque on the gear T_g [N·m]; `None` = balanced, T_p r_bg / r_bp.
+    /// Load torque on the gear T_g (N·m); `None` = balanced, T_p r_bg / r_bp.
     pub load_torque: Option<f64>,
-    /// Pinion speed [rpm] (default operating point; the FMU input `speed_in` overrides it).
+    /// Pinion speed (rpm; default operating point, the FMU input `speed_in` overrides it).
     pub speed_rpm: f64,
     /// Where the simulation starts.
     pub initial_state: InitialState,
 
     // --- solver ---
-    /// Relative tolerance of the adaptive integrator [-].
+    /// Relative tolerance of the adaptive integrator (dimensionless).
     pub rel_tol: f64,
-    /// Absolute tolerance on displacements [m] (angles are scaled by the base radius,
+    /// Absolute tolerance on displacements (m; angles are scaled by the base radius,
     /// velocities by 2π times the lowest natural frequency).
     pub abs_tol: f64,
-    /// Largest step [s]; 0 = automatic, per stiffness zone (0.35–0.45 of the zone's shortest
+    /// Largest step (s); 0 = automatic, per stiffness zone (0.35–0.45 of the zone's shortest
     /// natural period, from the damping of its stiffest modes, see docs/model.md §8).
     pub max_step: f64,
-    /// Fixed step mode [s]: when > 0 every step has this length (tolerances ignored except
+    /// Fixed step mode (s): when > 0 every step has this length (tolerances ignored except
     /// for event location); for convergence studies.
     pub fixed_step: f64,
-    /// Tolerance on the time of a contact switch [s].
+    /// Tolerance on the time of a contact switch (s).
     pub event_tol: f64,
 }
 
@@ -362,7 +362,7 @@ impl Params {
         Ok(params)
     }
 
-    /// α0 [rad].
+    /// α0 (rad).
     pub fn pressure_angle(&self) -> f64 {
         self.pressure_angle_deg.to_radians()
     }

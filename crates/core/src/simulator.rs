@@ -12,36 +12,36 @@ use std::f64::consts::PI;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Outputs {
     pub time: f64,
-    /// Mesh force F_m along the line of action [N] (positive on the drive flank).
+    /// Mesh force F_m along the line of action (N; positive on the drive flank).
     pub mesh_force: f64,
-    /// Dynamic transmission error δ [m].
+    /// Dynamic transmission error δ (m).
     pub dte: f64,
-    /// dδ/dt [m/s].
+    /// dδ/dt (m/s).
     pub dte_rate: f64,
-    /// Displacements [m, m, rad, m, m, rad]: x_p, y_p, θ_p, x_g, y_g, θ_g.
+    /// Displacements (m, m, rad, m, m, rad): x_p, y_p, θ_p, x_g, y_g, θ_g.
     pub x_p: f64,
     pub y_p: f64,
     pub theta_p: f64,
     pub x_g: f64,
     pub y_g: f64,
     pub theta_g: f64,
-    /// Their velocities [m/s, rad/s].
+    /// Their velocities (m/s, rad/s).
     pub vx_p: f64,
     pub vy_p: f64,
     pub omega_p: f64,
     pub vx_g: f64,
     pub vy_g: f64,
     pub omega_g: f64,
-    /// Half backlash b_t [m] and its rate [m/s].
+    /// Half backlash b_t (m) and its rate (m/s).
     pub backlash: f64,
     pub backlash_rate: f64,
-    /// Operating pressure angle α(t) [rad].
+    /// Operating pressure angle α(t) (rad).
     pub pressure_angle: f64,
-    /// Line-of-action angle ψ used to project the mesh force [rad].
+    /// Line-of-action angle ψ used to project the mesh force (rad).
     pub line_of_action_angle: f64,
-    /// Operating centre distance a(t) [m].
+    /// Operating centre distance a(t) (m).
     pub center_distance: f64,
-    /// Mesh stiffness k_m(t) [N/m].
+    /// Mesh stiffness k_m(t) (N/m).
     pub mesh_stiffness: f64,
     /// Mesh phase φ ∈ [0, 1).
     pub mesh_phase: f64,
@@ -50,21 +50,21 @@ pub struct Outputs {
     pub contact_losses: u64,
     /// Number of transitions into back-flank contact since the start.
     pub back_flank_impacts: u64,
-    /// Pinion speed Ω_p + θ̇_p [rad/s].
+    /// Pinion speed (rad/s): Ω_p + θ̇_p.
     pub pinion_speed: f64,
-    /// Gear speed Ω_p z_p / z_g + θ̇_g [rad/s].
+    /// Gear speed (rad/s): Ω_p z_p / z_g + θ̇_g.
     pub gear_speed: f64,
-    /// Torque of the mesh on the pinion shaft, F_m r_bp [N·m] (resists the drive torque).
+    /// Torque of the mesh on the pinion shaft (N·m; resists the drive torque): F_m r_bp.
     pub torque_reaction: f64,
-    /// Bearing reaction forces (spring + damper) on the pinion and gear, components [N].
+    /// Bearing reaction forces (spring + damper) on the pinion and gear, components (N).
     pub bearing_force_px: f64,
     pub bearing_force_py: f64,
     pub bearing_force_gx: f64,
     pub bearing_force_gy: f64,
-    /// Magnitudes of the bearing reaction forces [N].
+    /// Magnitudes of the bearing reaction forces (N).
     pub bearing_force_p: f64,
     pub bearing_force_g: f64,
-    /// Energies of the vibratory motion [J]: kinetic, elastic (bearings + mesh), work of
+    /// Energies of the vibratory motion (J): kinetic, elastic (bearings + mesh), work of
     /// the external torques and energy dissipated by bearing and mesh damping since t = 0.
     pub energy_kinetic: f64,
     pub energy_elastic: f64,
@@ -124,7 +124,7 @@ struct Snapshot {
 /// The pinion speed, drive torque and load torque in force since the last change.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Inputs {
-    /// Pinion speed Ω_p [rad/s].
+    /// Pinion speed Ω_p (rad/s).
     pub speed: f64,
     pub drive_torque: f64,
     pub load_torque: f64,
@@ -330,13 +330,13 @@ impl Simulator {
         Ok(())
     }
 
-    /// Mesh period at the current speed [s] (∞ at standstill).
+    /// Mesh period at the current speed (s; ∞ at standstill).
     pub fn mesh_period(&self) -> f64 {
         1.0 / (self.model.geom.z_p * self.inputs.speed / (2.0 * PI))
     }
 
-    /// Sets pinion speed Ω_p [rad/s], drive torque on the pinion T_p [N·m] and load torque on
-    /// the gear T_g [N·m], in force from the current time. Unchanged values cost nothing;
+    /// Sets pinion speed Ω_p (rad/s), drive torque on the pinion T_p (N·m) and load torque on
+    /// the gear T_g (N·m), in force from the current time. Unchanged values cost nothing;
     /// changed values restart the integrator at the current time (the mesh phase stays
     /// continuous). Invalid values are rejected and change nothing.
     pub fn set_inputs(

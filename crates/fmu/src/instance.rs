@@ -272,7 +272,7 @@ pub struct Core {
     sim_stale: bool,
     /// Outputs at `time`, computed on the first get after a change.
     outputs: Option<Outputs>,
-    /// Average integrator step of the last fmi2DoStep [s] (0 = unknown): decides whether
+    /// Average integrator step of the last fmi2DoStep (s; 0 = unknown): decides whether
     /// a step is integrated in one go or in chunks with a work limit. A heuristic only:
     /// chunking does not change the trajectory, so it is not part of the FMU state.
     step_estimate: f64,

@@ -88,11 +88,11 @@ impl Initial {
 /// The three inputs, in the order of `Simulator::set_inputs`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Input {
-    /// Pinion speed Ω_p [rad/s].
+    /// Pinion speed Ω_p (rad/s).
     Speed = 0,
-    /// Drive torque on the pinion T_p [N·m].
+    /// Drive torque on the pinion T_p (N·m).
     DriveTorque = 1,
-    /// Load torque on the gear T_g [N·m].
+    /// Load torque on the gear T_g (N·m).
     LoadTorque = 2,
 }
 

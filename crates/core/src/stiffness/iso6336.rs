@@ -6,29 +6,29 @@
 use crate::geometry::Geometry;
 use crate::params::ParamError;
 
-/// Young's modulus of steel the ISO coefficients refer to [Pa].
+/// Young's modulus of steel the ISO coefficients refer to (Pa).
 pub const ISO_STEEL_MODULUS: f64 = 206e9;
 
 /// Result of ISO 6336-1 method B.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Iso6336Stiffness {
-    /// Theoretical single stiffness c′_th = 1/q′ [N/(mm·µm)].
+    /// Theoretical single stiffness c′_th (N/(mm·µm)) = 1/q′.
     pub c_th: f64,
-    /// Single stiffness c′ = c′_th C_M C_R C_B cos β · (E/E_st) · load factor [N/(mm·µm)]:
+    /// Single stiffness c′ (N/(mm·µm)) = c′_th C_M C_R C_B cos β · (E/E_st) · load factor:
     /// the maximum stiffness of one tooth pair per unit face width.
     pub c_prime: f64,
-    /// Mesh stiffness c_γα = c′ (0.75 ε_α + 0.25) [N/(mm·µm)]: mean over the mesh period.
+    /// Mesh stiffness c_γα (N/(mm·µm)) = c′ (0.75 ε_α + 0.25): mean over the mesh period.
     pub c_gamma_alpha: f64,
-    /// c′ b [N/m].
+    /// Single-pair stiffness (N/m): c′ b.
     pub single_pair: f64,
-    /// c_γα b [N/m].
+    /// Mean mesh stiffness (N/m): c_γα b.
     pub mean: f64,
 }
 
 /// ISO 6336-1 method B for the pair in `geom` (spur, no profile shift, solid discs:
 /// C_R = 1, basic rack dedendum h_fP = 1.25 m, C_M = 0.8).
 ///
-/// `line_load` is F_t K_A / b [N/mm]; ISO reduces c′ by (line_load/100)^¼ below 100 N/mm.
+/// `line_load` (N/mm) is F_t K_A / b; ISO reduces c′ by (line_load/100)^¼ below 100 N/mm.
 /// `None` means "at least 100 N/mm" (no reduction), the value usually quoted.
 pub fn iso6336_mesh_stiffness(
     geom: &Geometry,

@@ -31,7 +31,7 @@ pub const INTERVALS_PER_ZONE: usize = 64;
 /// The most stiffness zones a model has in one mesh period (double and single contact).
 pub const MAX_ZONES: usize = 2;
 
-/// Figures of the potential-energy curve of the pair [N/m].
+/// Figures of the potential-energy curve of the pair (N/m).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PotentialEnergySummary {
     /// Mean of k_m over one mesh period.
@@ -249,7 +249,7 @@ impl MeshStiffness {
         Ok(ms)
     }
 
-    /// k_m at mesh phase φ [N/m]. φ is meant to be in [0, 1); other values are wrapped.
+    /// k_m at mesh phase φ (N/m). φ is meant to be in [0, 1); other values are wrapped.
     /// O(1), no allocation; the tabulated curve costs one cubic evaluation.
     #[inline]
     pub fn at(&self, phase: f64) -> f64 {
@@ -311,22 +311,22 @@ impl MeshStiffness {
         &self.switches[..self.n_switches]
     }
 
-    /// Mean over one mesh period [N/m] (exact integral of the curve `at` evaluates).
+    /// Mean over one mesh period (N/m; exact integral of the curve `at` evaluates).
     pub fn mean(&self) -> f64 {
         self.mean
     }
 
-    /// Mean over the double zone [0, ε − 1) [N/m].
+    /// Mean over the double zone [0, ε − 1) (N/m).
     pub fn double_zone_mean(&self) -> f64 {
         self.double_mean
     }
 
-    /// Mean over the single zone [ε − 1, 1) [N/m].
+    /// Mean over the single zone [ε − 1, 1) (N/m).
     pub fn single_zone_mean(&self) -> f64 {
         self.single_mean
     }
 
-    /// Smallest and largest k_m over the period [N/m] (the tabulated curve is sampled at its
+    /// Smallest and largest k_m over the period (N/m; the tabulated curve is sampled at its
     /// nodes and interval midpoints).
     pub fn min(&self) -> f64 {
         self.min

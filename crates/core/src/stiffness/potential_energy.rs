@@ -24,9 +24,9 @@ use std::f64::consts::PI;
 /// Linear-elastic isotropic material of both gears.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Material {
-    /// Young's modulus E [Pa].
+    /// Young's modulus E (Pa).
     pub youngs_modulus: f64,
-    /// Poisson ratio ν [-].
+    /// Poisson ratio ν (dimensionless).
     pub poisson_ratio: f64,
 }
 
@@ -38,7 +38,7 @@ impl Material {
         }
     }
 
-    /// G = E / (2 (1 + ν)) [Pa].
+    /// Shear modulus G (Pa) = E / (2 (1 + ν)).
     pub fn shear_modulus(&self) -> f64 {
         self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
     }
@@ -69,7 +69,7 @@ pub(crate) fn positive(v: f64) -> bool {
     v.is_finite() && v > 0.0
 }
 
-/// Compliances of one tooth for a unit normal force at the contact point [m/N].
+/// Compliances of one tooth for a unit normal force at the contact point (m/N).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ToothCompliance {
     pub bending: f64,
@@ -85,7 +85,7 @@ impl ToothCompliance {
     }
 }
 
-/// Compliances of one tooth pair [m/N].
+/// Compliances of one tooth pair (m/N).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PairCompliance {
     /// Hertzian contact 1/k_h = 4(1 − ν²)/(π E b) (Yang & Lin), independent of position.
@@ -98,7 +98,7 @@ impl PairCompliance {
     pub fn total(&self) -> f64 {
         self.hertz + self.pinion.total() + self.gear.total()
     }
-    /// k_pair = 1 / total compliance [N/m].
+    /// Pair stiffness k_pair (N/m) = 1 / total compliance.
     pub fn stiffness(&self) -> f64 {
         1.0 / self.total()
     }
@@ -121,7 +121,7 @@ const SAINSOT: [[f64; 6]; 4] = [
 pub struct FoundationCoefficients {
     /// h_fi = r_f / r_int (root radius over bore radius).
     pub h_fi: f64,
-    /// θ_f: half angle of the tooth thickness at the root circle [rad].
+    /// θ_f: half angle of the tooth thickness at the root circle (rad).
     pub theta_f: f64,
     pub l: f64,
     pub m: f64,
@@ -165,18 +165,18 @@ pub struct ToothProfile {
     pub root_radius: f64,
     pub tip_radius: f64,
     pub bore_radius: f64,
-    /// α₂ = π/(2z) + inv α₀ [rad].
+    /// α₂ (rad) = π/(2z) + inv α₀.
     pub half_base_angle: f64,
     /// Lower limit of the involute integral in α: −α₂ when r_f < r_b (the involute starts at
     /// the base circle), otherwise the α where the involute meets the root circle.
     pub involute_start: f64,
-    /// Half thickness of the root section (at the root circle) [m].
+    /// Half thickness of the root section (m), at the root circle.
     pub root_half_thickness: f64,
-    /// x of the root section (where the beam is clamped and the body term attaches) [m].
+    /// x of the root section (m), where the beam is clamped and the body term attaches.
     pub root_section: f64,
     /// x of the base-circle end of the straight root segment (= root_section when r_f ≥ r_b).
     pub base_section: f64,
-    /// S_f: chordal tooth thickness at the root circle [m].
+    /// S_f: chordal tooth thickness at the root circle (m).
     pub root_thickness: f64,
     pub foundation: FoundationCoefficients,
 }
@@ -341,9 +341,9 @@ pub struct ToothPair {
     pub gear: ToothProfile,
     pub material: Material,
     pub face_width: f64,
-    /// Distance T1T2 between the tangent points of the line of action [m].
+    /// Distance T1T2 between the tangent points of the line of action (m).
     pub tangent_distance: f64,
-    /// Contact positions (from T1) of the start A and end E of the path of contact [m].
+    /// Contact positions (from T1) of the start A and end E of the path of contact (m).
     pub start: f64,
     pub end: f64,
     quad: GaussLegendre,
@@ -436,7 +436,7 @@ impl ToothPair {
         )
     }
 
-    /// All compliance terms of the pair for a contact at distance `s` from T1 [m/N].
+    /// All compliance terms of the pair for a contact at distance `s` from T1 (m/N).
     /// `s` should lie in the path of contact [start, end]; slightly outside it the
     /// formulas continue analytically (used for derivatives at the zone ends).
     pub fn compliance(&self, s: f64) -> PairCompliance {
@@ -451,13 +451,13 @@ impl ToothPair {
         }
     }
 
-    /// k_pair(s) [N/m].
+    /// Pair stiffness k_pair(s) (N/m).
     pub fn stiffness(&self, s: f64) -> f64 {
         self.compliance(s).stiffness()
     }
 }
 
-/// Stiffness [N/m] of ONE tooth pair in contact at distance `s` [m] from T1 along the line of
+/// Stiffness (N/m) of ONE tooth pair in contact at distance `s` (m) from T1 along the line of
 /// action. `s` must lie on the path of contact [A, E] = `geom.contact_position(0..=ε)`.
 pub fn pair_stiffness(geom: &Geometry, material: Material, s: f64) -> Result<f64, ParamError> {
     let pair = ToothPair::new(geom, material)?;
