@@ -1,6 +1,6 @@
 """Research, not part of the product: how many steps an exponential integrator would need
 for the core's benchmark case (1500 rpm, time-varying backlash, rectangular stiffness,
-teeth in contact throughout), as evidence for the follow-up named in bench/README.md.
+teeth in contact throughout), as evidence for the exponential integrator bench/README.md proposes.
 
     .venv/bin/python bench/exponential_prototype.py [--duration 0.05]
 

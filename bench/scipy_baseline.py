@@ -322,7 +322,7 @@ def sweep_ratio(model_params: dict, cli: Path, rpms: list, periods: int) -> None
 
 
 def equal_accuracy(args, p: dict, grid, ref, bound: float, scipy_rtol: float, scipy_wall: float) -> None:
-    """The issue's comparison: each integrator at the loosest tolerance of a comparable grid
+    """The equal-accuracy comparison: each integrator at the loosest tolerance of a comparable grid
     (factors 2-2.5 apart) whose DTE stays within 1e-3 b0 of the common DOP853 reference."""
     chosen = None
     print(f"\naccuracy of the Rust core over {args.check_window} s (rel_tol = 1000 abs_tol):")

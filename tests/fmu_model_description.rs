@@ -129,7 +129,7 @@ fn parsed_description_matches_the_table() {
         "rel_tol",
     ] {
         md.variable_by_name(name)
-            .unwrap_or_else(|_| panic!("the issue's interface names `{name}`"));
+            .unwrap_or_else(|_| panic!("the required interface names `{name}`"));
     }
     // Units carry display units where natural. (fmi-rs 0.3.4 looks for a misspelt
     // `UnitDefintions` element, so its parsed unit list is empty: check the text.)

@@ -1,4 +1,4 @@
-"""Shared helpers for the FMU tests: paths, the interface named in the FMU issue, a logger that
+"""Shared helpers for the FMU tests: paths, the FMU's required interface, a logger that
 records what the FMU says, a thin driver around fmpy's FMU2Slave, and result comparison."""
 
 from __future__ import annotations
@@ -147,7 +147,7 @@ class Slave:
         self.time += h
 
     def outputs(self) -> np.ndarray:
-        """All outputs of the issue's interface as one float64 vector (integers converted)."""
+        """All outputs of the required interface as one float64 vector (integers converted)."""
         reals = [n for n in OUTPUT_NAMES if OUTPUTS[n] == "Real"]
         ints = [n for n in OUTPUT_NAMES if OUTPUTS[n] == "Integer"]
         r = self.fmu.getReal([self.vr(n) for n in reals])
@@ -170,9 +170,9 @@ class Slave:
 
 
 def b0_parameter(variables) -> str:
-    """Name of the half-backlash parameter b0 [m]. The issue names both the parameter (Params
-    field `backlash`) and an output `backlash` (b_t); one FMU cannot have two variables of one
-    name, so accept the Real parameter whose name starts with `backlash`."""
+    """Name of the half-backlash parameter b0 [m]. The required interface has both the
+    parameter (Params field `backlash`) and an output `backlash` (b_t); one FMU cannot have two
+    variables of one name, so accept the Real parameter whose name starts with `backlash`."""
     names = [n for n, v in variables.items()
              if n.startswith("backlash") and v.causality == "parameter" and v.type == "Real"]
     assert len(names) == 1, f"expected one Real backlash parameter, found {names}"

@@ -1,4 +1,4 @@
-"""The packaged FMU passes third-party validators and has the interface the FMU issue names."""
+"""The packaged FMU passes third-party validators and has the required interface."""
 
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ def test_archive_layout(fmu_path):
     assert "documentation/index.html" in names
 
 
-def test_model_is_cosimulation_with_the_issue_identifier(model_description):
+def test_model_is_cosimulation_with_the_required_identifier(model_description):
     md = model_description
     assert md.fmiVersion == "2.0"
     assert md.coSimulation is not None, "no CoSimulation element"
@@ -48,7 +48,7 @@ def test_model_is_cosimulation_with_the_issue_identifier(model_description):
     assert md.defaultExperiment is not None and md.defaultExperiment.stopTime is not None
 
 
-def test_inputs_and_outputs_match_the_issue(variables):
+def test_inputs_and_outputs_match_the_required_interface(variables):
     problems = []
     for names, causality in ((INPUTS, "input"), (OUTPUTS, "output")):
         for name, type_ in names.items():

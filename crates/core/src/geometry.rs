@@ -143,7 +143,8 @@ mod tests {
         );
         assert!((g.a0 - 0.0850).abs() < 1e-12);
         assert!((g.l0 - g.a0 * g.alpha0.cos()).abs() < 1e-15);
-        // r_f < r_b for these gears (DESIGN §2): the potential-energy method needs the root segment.
+        // r_f < r_b for these gears (r − 1.25 m < r cos α0 for z < 41.5 at α0 = 20°): the
+        // potential-energy method needs the root segment below the base circle.
         assert!(g.r_fp < g.r_bp && g.r_fg < g.r_bg);
     }
 

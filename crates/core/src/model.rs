@@ -1,4 +1,6 @@
-//! Equations of motion of the 6-DOF gear pair (paper eqs. 4–11 in the form of DESIGN §2).
+//! Equations of motion of the 6-DOF gear pair: paper eqs. 4–11 with the pressure angle α
+//! replaced by the line-of-action angle ψ and the radii R by the base radii r_b, the mesh
+//! force entering as the generalised forces −F_m ∂δ/∂q.
 //! `docs/model.md` states each equation exactly as written here.
 //!
 //! State vector (N_STATE = 14, SI units):

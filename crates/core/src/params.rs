@@ -18,10 +18,15 @@ pub enum BacklashModel {
     /// b_t = b0, ψ = α0 (paper, fixed backlash).
     #[default]
     Fixed,
-    /// b_t = b0 + L0 (inv α(t) − inv α0), ψ = α(t) − β(t) (paper eqs. 1–3, DESIGN §2).
+    /// b_t = b0 + L0 (inv α(t) − inv α0), ψ = α(t) − β(t) (paper eqs. 1–3), with
+    /// L0 = r_bp + r_bg, α(t) the operating pressure angle at the centre distance a(t) of the
+    /// displaced centres and β(t) the tilt of their centre line.
     TimeVarying,
     /// Time-varying backlash with the consistent projection: δ uses only the y and θ
-    /// components, ψ = α0 (DESIGN §2, "known subtlety").
+    /// components, ψ = α0. With the paper's full projection *and* b_t(a), a pure radial
+    /// separation Δa widens the drive-side gap by ≈ 2 Δa sin α and leaves the back side
+    /// unchanged; here b_t(a) acts through a radial force derived from the same elastic
+    /// energy, which pushes the centres apart on either flank.
     TimeVaryingConsistent,
 }
 

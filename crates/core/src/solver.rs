@@ -3,9 +3,9 @@
 //! stiffness-zone boundaries.
 //!
 //! Hand-written because it must be event-accurate for a piecewise-smooth system and fast on
-//! a fixed 14-element state: general ODE crates measured 0.6–5 M steps/s on this machine
-//! (DESIGN §3) and none locates events on the dense output while stepping onto known
-//! discontinuity times.
+//! a fixed 14-element state: general-purpose Rust ODE crates run 0.6–5 M steps/s on a
+//! 12-state system on this machine (a plain RK4 on `[f64; 12]` ≈ 9.6 M steps/s), and none
+//! locates events on the dense output while stepping onto known discontinuity times.
 //!
 //! The step sequence depends only on the model, the tolerances and the input history — never
 //! on where the caller asks for output — so `advance_to` in any chunking gives the same

@@ -96,7 +96,8 @@ mod tests {
     #[test]
     fn method_b_for_the_default_pair() {
         let iso = iso6336_mesh_stiffness(&geom(), 207e9, None).unwrap();
-        // DESIGN §2: c′ ≈ 13.2, c_γα ≈ 19.8 N/(mm·µm), ≈ 2.0e8 N/m for b = 10 mm.
+        // ISO 6336-1 method B for this pair gives c′ ≈ 13.2 and c_γα ≈ 19.8 N/(mm·µm),
+        // ≈ 2.0e8 N/m for b = 10 mm.
         assert!(
             (iso.c_prime - 13.2).abs() / 13.2 < 0.01,
             "c′ = {}",

@@ -61,12 +61,14 @@ fn pe_equals_iso_tooth_pair_plus_body_torsion() {
 }
 
 #[test]
-fn pe_reaches_the_design_band_when_body_torsion_is_small() {
-    // DESIGN §2 expects k_single ≈ 1.2e8, k_double ≈ 2.1e8, mean ≈ 1.8e8 N/m. With a body
-    // whose torsion is small against the teeth (bores 30/45 mm: h_fi ≈ 2) the PE curve must
-    // land within ±15 % of them (the spread among published PE variants). These are the
-    // default bores (the paper treats the bodies as rigid). With thin 10/15 mm bores it does
-    // not: see `thin_bores_soften_the_pe_figures`.
+fn pe_reaches_the_literature_band_when_body_torsion_is_small() {
+    // The potential-energy models of the literature (Yang & Lin, Tian, Chaari, with Sainsot's
+    // fillet foundation) lead one to expect k_single ≈ 1.2e8, k_double ≈ 2.1e8,
+    // mean ≈ 1.8e8 N/m for this pair (quoted with bores of 10/15 mm). With a body whose
+    // torsion is small against the teeth (bores 30/45 mm: h_fi ≈ 2) the PE curve must land
+    // within ±15 % of them (the spread among published PE variants). These are the default
+    // bores (the paper treats the bodies as rigid). With thin 10/15 mm bores it does not:
+    // see `thin_bores_soften_the_pe_figures`.
     assert_eq!(
         (
             Params::default().bore_diameter_pinion,
@@ -89,9 +91,10 @@ fn pe_reaches_the_design_band_when_body_torsion_is_small() {
 
 #[test]
 fn thin_bores_soften_the_pe_figures() {
-    // With 10/15 mm bores the disc torsion (≈ 7.9e-9 m/N) exceeds the tooth
-    // pair compliance (≈ 7.5e-9 m/N), so the default curve sits about 45 % below the DESIGN
-    // figures. Each figure must follow from the ISO tooth pair plus the torsion within 10 %.
+    // With 10/15 mm bores the disc torsion (≈ 7.9e-9 m/N) exceeds the tooth pair compliance
+    // (≈ 7.5e-9 m/N), so the curve sits about 45 % below the literature figures of
+    // `pe_reaches_the_literature_band_when_body_torsion_is_small`. Each figure must follow
+    // from the ISO tooth pair plus the torsion within 10 %.
     let p = with_bores(10e-3, 15e-3);
     let (g, m) = build(&p);
     let gm = Material::from_params(&p).shear_modulus();
