@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # The project's whole test suite, from a fresh machine (run from anywhere, as root or not):
 #
-#   ./test.sh                 everything: system package, venv, fmt, clippy, FMU build, cargo
-#                             test, Python tests against the FMU in fmpy, fmutool and libcosim
+#   ./test.sh                 everything: system package, venv, fmt, clippy, cargo doc, FMU
+#                             build, cargo test, Python tests against the FMU in fmpy, fmutool
+#                             and libcosim
 #   ./test.sh -- -k slave     the same, passing the arguments after `--` to pytest
-#   SKIP_RUST_CHECKS=1 ./test.sh   skip fmt, clippy and cargo test (quick Python iteration;
-#                             the FMU and the CLI are still rebuilt when their sources changed)
+#   SKIP_RUST_CHECKS=1 ./test.sh   skip fmt, clippy, cargo doc and cargo test (quick Python
+#                             iteration; the FMU and the CLI are still rebuilt when their
+#                             sources changed)
 #
 # Reruns are fast: the venv is reused while requirements-test.txt is unchanged, and cargo only
 # rebuilds what changed. Any failure stops the script with a non-zero exit code.
@@ -17,7 +19,7 @@ pytest_args=()
 while [ $# -gt 0 ]; do
     case "$1" in
         --) shift; pytest_args=("$@"); break ;;
-        -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
+        -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
         *) echo "test.sh: unknown argument '$1' (pytest arguments go after --)" >&2; exit 2 ;;
     esac
 done
@@ -67,6 +69,12 @@ if [ "${SKIP_RUST_CHECKS:-0}" != 1 ]; then
 
     section "cargo clippy"
     cargo clippy --workspace --all-targets -- -D warnings
+
+    section "cargo doc"
+    # Broken intra-doc links and other rustdoc warnings fail the run. Same (dev) profile as
+    # clippy just above, so the dependencies' metadata is reused; a --release doc build would
+    # check every dependency again.
+    RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 fi
 
 # Before `cargo test`: a Rust integration test loads the packaged FMU.
