@@ -51,7 +51,7 @@ pub struct PotentialEnergySummary {
 #[derive(Debug, Clone)]
 enum Curve {
     /// Cubic Hermite pieces c0 + t(c1 + t(c2 + t c3)), t ∈ [0, 1) local to each interval;
-    /// first the double zone, then the single zone. inv_h[z] = intervals / zone length.
+    /// first the double zone, then the single zone. `inv_h[z]` = intervals / zone length.
     Tabulated {
         coef: Vec<[f64; 4]>,
         inv_h: [f64; 2],
