@@ -81,10 +81,12 @@ fi
 section "build FMU + CLI (release)"
 cargo run --release -p fmu-build
 cargo build --release --bin gearpair
-if [ ! -f target/fmu/SpurGearPair.fmu ]; then
-    echo "test.sh: fmu-build finished but target/fmu/SpurGearPair.fmu does not exist" >&2
-    exit 1
-fi
+for fmu in SpurGearPair TorsionalShaft; do
+    if [ ! -f "target/fmu/$fmu.fmu" ]; then
+        echo "test.sh: fmu-build finished but target/fmu/$fmu.fmu does not exist" >&2
+        exit 1
+    fi
+done
 
 if [ "${SKIP_RUST_CHECKS:-0}" != 1 ]; then
     section "cargo test"

@@ -87,14 +87,17 @@ fn main() {
     let cycles: usize = arg("--cycles").map_or(1000, |s| s.parse().expect("--cycles N"));
     let cheap = args.iter().any(|a| a == "--cheap");
     let lib_path = arg("--lib").map(PathBuf::from).unwrap_or_else(|| {
-        // target/<profile>/examples/fmu_memcheck -> target/<profile>/deps/libgearpair_fmu.so
+        // target/<profile>/examples/fmu_memcheck -> target/<profile>/deps/libspur_gear_pair_cdylib.so
         let exe = std::env::current_exe().unwrap();
         exe.parent()
             .unwrap()
             .parent()
             .unwrap()
             .join("deps")
-            .join(format!("libgearpair_fmu{}", std::env::consts::DLL_SUFFIX))
+            .join(format!(
+                "libspur_gear_pair_cdylib{}",
+                std::env::consts::DLL_SUFFIX
+            ))
     });
     // SAFETY: our own FMU binary.
     let lib = unsafe { libloading::Library::new(&lib_path) }

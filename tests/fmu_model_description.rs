@@ -170,3 +170,40 @@ fn html_documentation_describes_every_variable() {
     }
     assert!(html.contains(&xml::guid()));
 }
+
+/// The second model on the FMI layer: its checked-in model description and docs table are
+/// current, and fmi-rs parses the description as valid FMI 2.0 with the declared
+/// interface.
+#[test]
+fn torsional_shaft_files_are_current_and_valid() {
+    let xml = torsional_shaft_fmu::model_description();
+    let on_disk = std::fs::read_to_string(root().join("modelDescription/TorsionalShaft.xml"))
+        .unwrap_or_else(|e| panic!("modelDescription/TorsionalShaft.xml: {e}; {HOW}"));
+    assert!(
+        on_disk == xml,
+        "modelDescription/TorsionalShaft.xml is stale; {HOW}"
+    );
+    let doc = std::fs::read_to_string(root().join("docs/fmu-shaft.md")).unwrap();
+    assert!(
+        torsional_shaft_fmu::with_current_table(&doc).as_deref() == Some(doc.as_str()),
+        "the table in docs/fmu-shaft.md is stale; {HOW}"
+    );
+    let md = ModelDescription::from_string(&xml)
+        .unwrap_or_else(|e| panic!("fmi-rs rejects TorsionalShaft.xml: {e:?}"));
+    let problems: Vec<String> = md.validate().into_iter().map(|p| p.message).collect();
+    assert!(problems.is_empty(), "{problems:#?}");
+    assert_eq!(md.guid, torsional_shaft_fmu::guid());
+    let names: Vec<&str> = md.modelVariables.iter().map(|v| v.name.as_str()).collect();
+    for n in [
+        "stiffness",
+        "damping",
+        "angle_a",
+        "speed_a",
+        "angle_b",
+        "speed_b",
+        "torque_a",
+        "torque_b",
+    ] {
+        assert!(names.contains(&n), "{n} missing from {names:?}");
+    }
+}

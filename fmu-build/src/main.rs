@@ -1,29 +1,30 @@
-//! Packages the `gearpair-fmu` cdylib into `SpurGearPair.fmu`.
+//! Packages the FMUs of the workspace: `SpurGearPair.fmu` (the `spur-gear-pair-cdylib`
+//! binary of `gearpair-fmu`) and `TorsionalShaft.fmu` (`torsional-shaft-cdylib`), both on
+//! `fmi-layer`.
 //!
 //! ```sh
-//! cargo run --release -p fmu-build                                # → target/fmu/SpurGearPair.fmu
-//! cargo run --release -p fmu-build -- --out /tmp/SpurGearPair.fmu
-//! cargo run -p fmu-build -- --write-model-description            # regenerate checked-in files
+//! cargo run --release -p fmu-build                       # → target/fmu/SpurGearPair.fmu, TorsionalShaft.fmu
+//! cargo run --release -p fmu-build -- --model TorsionalShaft --out /tmp/shaft.fmu
+//! cargo run -p fmu-build -- --write-model-description    # regenerate checked-in files
 //! ```
 //!
-//! Steps: build the release cdylib (`cargo build --release --lib -p gearpair-fmu` as a
+//! Steps, per FMU: build the release cdylib (`cargo build --release --lib -p <package>` as a
 //! subprocess), check that its ELF dynamic symbol table exports every FMI 2.0 function, load
 //! it and instantiate it once with the GUID of the model description (so a binary and an
 //! XML from different builds cannot be packaged together), write the zip
-//! (`modelDescription.xml`, `binaries/<platform>/SpurGearPair.so`,
-//! `documentation/index.html`) and print its path on stdout (the only stdout line; progress
+//! (`modelDescription.xml`, `binaries/<platform>/<modelIdentifier>.so`,
+//! `documentation/index.html`) and print its path on stdout (one line per FMU; progress
 //! goes to stderr).
 //!
-//! The model description and the documentation come from the `gearpair-fmu` library's writers
-//! (`gearpair_fmu::xml`, `gearpair_fmu::docs`), the same code the binary uses for its
-//! GUID. The checked-in `modelDescription/modelDescription.xml` is compared and a stale
-//! copy is reported.
+//! The model descriptions and the documentation come from each FMU crate's description
+//! (rendered by `fmi_layer::xml` and `fmi_layer::docs`), the same code the binary uses for
+//! its GUID. The checked-in copies under `modelDescription/` are compared and a stale copy is
+//! reported.
 
 use fmi_rs::fmi2::types::{
     fmi2CallbackFunctions, fmi2ComponentEnvironment, fmi2FreeInstanceTYPE, fmi2GetVersionTYPE,
     fmi2InstantiateTYPE, fmi2Status, fmi2String, fmi2Type,
 };
-use gearpair_fmu::{self as gp, xml};
 use object::{Object, ObjectSymbol, SymbolKind};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeSet;
@@ -33,6 +34,68 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode, Stdio};
 
 type Error = Box<dyn std::error::Error>;
+
+/// One FMU of the workspace: its crate and the functions of its description.
+struct Fmu {
+    identifier: &'static str,
+    package: &'static str,
+    /// The library target name (the package name with `_` for `-`).
+    lib_target: &'static str,
+    model_description: fn() -> String,
+    guid: fn() -> String,
+    index_html: fn() -> String,
+    /// The checked-in generated files (relative to the workspace root) and how to rewrite
+    /// them.
+    checked_in: &'static str,
+    write_generated: fn(&Path) -> std::io::Result<Vec<PathBuf>>,
+}
+
+fn write_shaft_files(root: &Path) -> std::io::Result<Vec<PathBuf>> {
+    let mut changed = vec![];
+    let md = root.join(SHAFT_MODEL_DESCRIPTION);
+    let text = torsional_shaft_fmu::model_description();
+    if std::fs::read_to_string(&md).ok().as_deref() != Some(text.as_str()) {
+        std::fs::write(&md, text)?;
+        changed.push(md);
+    }
+    let doc = root.join(SHAFT_DOCS);
+    if let Ok(text) = std::fs::read_to_string(&doc) {
+        let new = torsional_shaft_fmu::with_current_table(&text).ok_or_else(|| {
+            std::io::Error::other(format!("{} lacks the table markers", doc.display()))
+        })?;
+        if new != text {
+            std::fs::write(&doc, new)?;
+            changed.push(doc);
+        }
+    }
+    Ok(changed)
+}
+
+const SHAFT_MODEL_DESCRIPTION: &str = "modelDescription/TorsionalShaft.xml";
+const SHAFT_DOCS: &str = "docs/fmu-shaft.md";
+
+const FMUS: [Fmu; 2] = [
+    Fmu {
+        identifier: "SpurGearPair",
+        package: "spur-gear-pair-cdylib",
+        lib_target: "spur_gear_pair_cdylib",
+        model_description: gearpair_fmu::xml::model_description,
+        guid: gearpair_fmu::xml::guid,
+        index_html: gearpair_fmu::docs::index_html,
+        checked_in: gearpair_fmu::MODEL_DESCRIPTION_PATH,
+        write_generated: gearpair_fmu::write_generated_files,
+    },
+    Fmu {
+        identifier: torsional_shaft_fmu::MODEL_IDENTIFIER,
+        package: "torsional-shaft-cdylib",
+        lib_target: "torsional_shaft_cdylib",
+        model_description: torsional_shaft_fmu::model_description,
+        guid: torsional_shaft_fmu::guid,
+        index_html: torsional_shaft_fmu::index_html,
+        checked_in: SHAFT_MODEL_DESCRIPTION,
+        write_generated: write_shaft_files,
+    },
+];
 
 /// The `gearpair` package directory (the workspace root).
 fn workspace_root() -> PathBuf {
@@ -69,16 +132,16 @@ fn target_dir(root: &Path) -> Result<PathBuf, Error> {
         .ok_or_else(|| "cargo metadata gave no target_directory".into())
 }
 
-/// Builds the release cdylib and returns the path of the shared library.
-fn build_cdylib(root: &Path) -> Result<PathBuf, Error> {
-    eprintln!("fmu-build: cargo build --release --lib -p gearpair-fmu");
+/// Builds the release cdylib of `fmu` and returns the path of the shared library.
+fn build_cdylib(root: &Path, fmu: &Fmu) -> Result<PathBuf, Error> {
+    eprintln!("fmu-build: cargo build --release --lib -p {}", fmu.package);
     let mut child = Command::new(cargo())
         .args([
             "build",
             "--release",
             "--lib",
             "-p",
-            "gearpair-fmu",
+            fmu.package,
             "--message-format=json-render-diagnostics",
             "--manifest-path",
         ])
@@ -93,7 +156,7 @@ fn build_cdylib(root: &Path) -> Result<PathBuf, Error> {
         let Ok(msg) = serde_json::from_str::<serde_json::Value>(&line) else {
             continue;
         };
-        if msg["reason"] == "compiler-artifact" && msg["target"]["name"] == "gearpair_fmu" {
+        if msg["reason"] == "compiler-artifact" && msg["target"]["name"] == fmu.lib_target {
             let kinds = msg["target"]["kind"]
                 .as_array()
                 .cloned()
@@ -110,9 +173,15 @@ fn build_cdylib(root: &Path) -> Result<PathBuf, Error> {
         }
     }
     if !child.wait()?.success() {
-        return Err("cargo build of the gearpair-fmu cdylib failed".into());
+        return Err(format!("cargo build of the {} cdylib failed", fmu.package).into());
     }
-    library.ok_or_else(|| "cargo built no gearpair-fmu cdylib (is crate-type cdylib set?)".into())
+    library.ok_or_else(|| {
+        format!(
+            "cargo built no {} cdylib (is crate-type cdylib set?)",
+            fmu.package
+        )
+        .into()
+    })
 }
 
 /// Reads the ELF dynamic symbol table and checks every FMI 2 function is a defined,
@@ -125,7 +194,7 @@ fn check_exports(lib: &Path) -> Result<usize, Error> {
         .filter(|s| s.is_definition() && s.is_global() && s.kind() == SymbolKind::Text)
         .filter_map(|s| s.name().ok().map(str::to_owned))
         .collect();
-    let missing: Vec<&str> = gp::FUNCTIONS
+    let missing: Vec<&str> = fmi_layer::FUNCTIONS
         .iter()
         .copied()
         .filter(|f| !exported.contains(*f))
@@ -139,7 +208,7 @@ fn check_exports(lib: &Path) -> Result<usize, Error> {
         )
         .into());
     }
-    Ok(gp::FUNCTIONS.len())
+    Ok(fmi_layer::FUNCTIONS.len())
 }
 
 unsafe extern "C" fn print_log(
@@ -203,12 +272,12 @@ fn smoke_test(lib: &Path, guid: &str) -> Result<(), Error> {
     Ok(())
 }
 
-fn write_fmu(out: &Path, lib: &Path, model_description: &str) -> Result<(), Error> {
+fn write_fmu(out: &Path, lib: &Path, fmu: &Fmu, model_description: &str) -> Result<(), Error> {
     if let Some(dir) = out.parent() {
         std::fs::create_dir_all(dir)?;
     }
     let binary = std::fs::read(lib)?;
-    let html = gp::docs::index_html();
+    let html = (fmu.index_html)();
     let tmp = out.with_extension("fmu.partial");
     {
         let file = std::fs::File::create(&tmp)?;
@@ -227,7 +296,7 @@ fn write_fmu(out: &Path, lib: &Path, model_description: &str) -> Result<(), Erro
                 format!(
                     "binaries/{}/{}{}",
                     fmi_rs::fmi2::PLATFORM,
-                    xml::MODEL_IDENTIFIER,
+                    fmu.identifier,
                     fmi_rs::SHARED_LIBRARY_EXTENSION
                 ),
                 &binary,
@@ -248,59 +317,98 @@ fn write_fmu(out: &Path, lib: &Path, model_description: &str) -> Result<(), Erro
 fn run(args: &[String]) -> Result<(), Error> {
     let root = workspace_root();
     let mut out: Option<PathBuf> = None;
+    let mut only: Vec<String> = vec![];
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
             "--write-model-description" => {
-                let changed = gp::write_generated_files(&root)?;
-                if changed.is_empty() {
-                    eprintln!("fmu-build: generated files are up to date");
+                let mut any = false;
+                for fmu in &FMUS {
+                    for p in (fmu.write_generated)(&root)? {
+                        eprintln!("fmu-build: wrote {}", p.display());
+                        any = true;
+                    }
                 }
-                for p in changed {
-                    eprintln!("fmu-build: wrote {}", p.display());
+                if !any {
+                    eprintln!("fmu-build: generated files are up to date");
                 }
                 return Ok(());
             }
             "--out" => {
                 out = Some(PathBuf::from(it.next().ok_or("--out needs a path")?));
             }
+            "--model" => {
+                only.push(it.next().ok_or("--model needs a model identifier")?.clone());
+            }
             "-h" | "--help" => {
                 eprintln!(
-                    "usage: cargo run --release -p fmu-build [-- --out FILE.fmu]\n       cargo run -p fmu-build -- --write-model-description"
+                    "usage: cargo run --release -p fmu-build [-- [--model ID]... [--out FILE.fmu]]\n       cargo run -p fmu-build -- --write-model-description\nmodels: {}",
+                    FMUS.iter()
+                        .map(|f| f.identifier)
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 );
                 return Ok(());
             }
             other => return Err(format!("unknown argument `{other}` (try --help)").into()),
         }
     }
-
-    let model_description = xml::model_description();
-    let checked_in = root.join(gp::MODEL_DESCRIPTION_PATH);
-    if std::fs::read_to_string(&checked_in).ok().as_deref() != Some(model_description.as_str()) {
-        eprintln!(
-            "fmu-build: warning: {} is stale; the FMU gets the current one. Update it with `cargo run -p fmu-build -- --write-model-description`",
-            checked_in.display()
-        );
+    for id in &only {
+        if !FMUS.iter().any(|f| f.identifier == id) {
+            return Err(format!(
+                "unknown model `{id}` (models: {})",
+                FMUS.iter()
+                    .map(|f| f.identifier)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+            .into());
+        }
+    }
+    let selected: Vec<&Fmu> = FMUS
+        .iter()
+        .filter(|f| only.is_empty() || only.iter().any(|id| id == f.identifier))
+        .collect();
+    if out.is_some() && selected.len() != 1 {
+        return Err("--out names one file: select one FMU with --model".into());
     }
 
-    let lib = build_cdylib(&root)?;
-    let n = check_exports(&lib)?;
-    eprintln!(
-        "fmu-build: {} exports all {n} FMI 2.0 functions",
-        lib.display()
-    );
-    smoke_test(&lib, &xml::guid())?;
-    eprintln!("fmu-build: instantiated with GUID {}", xml::guid());
+    for fmu in selected {
+        let model_description = (fmu.model_description)();
+        let checked_in = root.join(fmu.checked_in);
+        if std::fs::read_to_string(&checked_in).ok().as_deref() != Some(model_description.as_str())
+        {
+            eprintln!(
+                "fmu-build: warning: {} is stale; the FMU gets the current one. Update it with `cargo run -p fmu-build -- --write-model-description`",
+                checked_in.display()
+            );
+        }
 
-    let out = match out {
-        Some(p) => p,
-        None => target_dir(&root)?.join("fmu").join("SpurGearPair.fmu"),
-    };
-    write_fmu(&out, &lib, &model_description)?;
-    let digest = Sha256::digest(std::fs::read(&out)?);
-    let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
-    eprintln!("fmu-build: sha256 {hex}");
-    println!("{}", out.display());
+        let lib = build_cdylib(&root, fmu)?;
+        let n = check_exports(&lib)?;
+        eprintln!(
+            "fmu-build: {} exports all {n} FMI 2.0 functions",
+            lib.display()
+        );
+        let guid = (fmu.guid)();
+        smoke_test(&lib, &guid)?;
+        eprintln!(
+            "fmu-build: {} instantiated with GUID {guid}",
+            fmu.identifier
+        );
+
+        let path = match &out {
+            Some(p) => p.clone(),
+            None => target_dir(&root)?
+                .join("fmu")
+                .join(format!("{}.fmu", fmu.identifier)),
+        };
+        write_fmu(&path, &lib, fmu, &model_description)?;
+        let digest = Sha256::digest(std::fs::read(&path)?);
+        let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
+        eprintln!("fmu-build: sha256 {hex}");
+        println!("{}", path.display());
+    }
     Ok(())
 }
 

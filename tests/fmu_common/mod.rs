@@ -9,7 +9,7 @@ use std::ffi::{CStr, CString, c_void};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-/// The `gearpair` cdylib of this build: `target/<profile>/deps/libgearpair_fmu.so`, next to
+/// The `gearpair` cdylib of this build: `target/<profile>/deps/libspur_gear_pair_cdylib.so`, next to
 /// the test executable. rustc writes it in the same invocation as the rlib that the test
 /// links, so it is never stale (the copy in `target/<profile>/` is only refreshed by
 /// `cargo build`).
@@ -17,7 +17,7 @@ pub fn cdylib_path() -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
     let deps = exe.parent().expect("target/<profile>/deps/<test>");
     let lib = deps.join(format!(
-        "libgearpair_fmu{}",
+        "libspur_gear_pair_cdylib{}",
         fmi_rs::SHARED_LIBRARY_EXTENSION
     ));
     assert!(

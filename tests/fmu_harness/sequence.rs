@@ -73,7 +73,7 @@ macro_rules! table {
                 // function has the ABI of the fmi-rs function type it is cast to.
                 Fns {$($name: unsafe {
                     std::mem::transmute::<*const c_void, $ty>(
-                        gearpair_fmu::exports::$name as *const c_void,
+                        gearpair_fmu::functions::$name as *const c_void,
                     )
                 },)*}
             }

@@ -1,4 +1,4 @@
-"""Runs SpurGearPair.fmu in libcosim (through libcosimpy) and writes the outputs to JSON.
+"""Runs an FMU (SpurGearPair.fmu, TorsionalShaft.fmu) in libcosim (through libcosimpy) and writes the outputs to JSON.
 
 Run by test_libcosim.py in a separate process: an FMU error makes libcosim abort the whole
 process, which must not take pytest down with it.
@@ -67,10 +67,13 @@ def main() -> int:
             print(f"libcosim step failed at t = {status.current_time} ns: {status}", file=sys.stderr)
             return 3
         times.append(execution.status().current_time)
-        for n, v in zip(reals, observer.last_real_values(index, real_refs)):
-            series[n].append(v)
-        for n, v in zip(ints, observer.last_integer_values(index, int_refs)):
-            series[n].append(v)
+        # libcosimpy refuses an empty list of references (a model without Integer outputs).
+        if real_refs:
+            for n, v in zip(reals, observer.last_real_values(index, real_refs)):
+                series[n].append(v)
+        if int_refs:
+            for n, v in zip(ints, observer.last_integer_values(index, int_refs)):
+                series[n].append(v)
 
     with open(out_path, "w") as f:
         json.dump({"time_ns": times, "outputs": series}, f)

@@ -73,15 +73,17 @@ impl<M: 'static> Default for Registry<M> {
     }
 }
 
-/// A model exported from a cdylib: [`crate::fmi2_export!`] implements this with the
-/// model's static registry.
-pub trait Exported: Model {
-    fn registry() -> &'static Registry<Self>;
+/// One set of FMI functions for a model and the static registry behind them:
+/// [`crate::fmi2_export!`] and [`crate::fmi2_functions!`] implement this for a local marker
+/// type (a trait impl for a model type of another crate would break the orphan rule).
+pub trait Exported: 'static {
+    type Model: Model;
+    fn registry() -> &'static Registry<Self::Model>;
 }
 
 /// Number of live instances (tests: every free releases its instance).
-pub fn live_instances<M: Exported>() -> usize {
-    M::registry().instances.len()
+pub fn live_instances<E: Exported>() -> usize {
+    E::registry().instances.len()
 }
 
 /// Refuses a count no array can have (`n` elements of `T` beyond `isize::MAX` bytes):
@@ -155,13 +157,13 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 /// Runs `body` on the instance behind `c` with the state-machine check, panic guard and
 /// error logging. `c` is a handle: anything that is not a live instance of this FMU
 /// (NULL, freed, foreign, garbage) is rejected without being dereferenced.
-fn with_instance<M: Exported>(
+fn with_instance<E: Exported>(
     c: fmi2Component,
     func: &'static str,
     allowed: u16,
-    body: impl FnOnce(&mut Instance<M>) -> Res,
+    body: impl FnOnce(&mut Instance<E::Model>) -> Res,
 ) -> fmi2Status {
-    let Some(entry) = M::registry().instances.get(c as usize) else {
+    let Some(entry) = E::registry().instances.get(c as usize) else {
         return fmi2Status::Error;
     };
     let mut guard = match entry.inst.try_lock() {
@@ -195,7 +197,7 @@ fn with_instance<M: Exported>(
             return fmi2Status::Error;
         }
     };
-    let inst: &mut Instance<M> = &mut guard;
+    let inst: &mut Instance<E::Model> = &mut guard;
     let result = catch_unwind(AssertUnwindSafe(|| {
         let res = if inst.phase().allowed(allowed) {
             body(inst)
@@ -247,14 +249,14 @@ pub fn fmi2GetVersion() -> fmi2String {
     c"2.0".as_ptr()
 }
 
-pub unsafe fn fmi2SetDebugLogging<M: Exported>(
+pub unsafe fn fmi2SetDebugLogging<E: Exported>(
     c: fmi2Component,
     loggingOn: fmi2Boolean,
     nCategories: usize,
     categories: *const fmi2String,
 ) -> fmi2Status {
     const F: &str = "fmi2SetDebugLogging";
-    with_instance::<M>(c, F, mask::SET_DEBUG_LOGGING, |i| {
+    with_instance::<E>(c, F, mask::SET_DEBUG_LOGGING, |i| {
         // SAFETY: FMI calling convention.
         let cats = unsafe { slice(categories, nCategories, "categories[]", F) }?;
         let mut names = Vec::with_capacity(cats.len());
@@ -280,7 +282,7 @@ unsafe fn opt_str(p: fmi2String) -> Option<String> {
     (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
 }
 
-pub unsafe fn fmi2Instantiate<M: Exported>(
+pub unsafe fn fmi2Instantiate<E: Exported>(
     instanceName: fmi2String,
     fmuType: c_int,
     fmuGUID: fmi2String,
@@ -328,10 +330,10 @@ pub unsafe fn fmi2Instantiate<M: Exported>(
         if fmuType != fmi2_type::CO_SIMULATION {
             return fail(&format!(
                 "fmi2Instantiate: fmuType = {fmuType}: {} supports Co-Simulation (fmi2CoSimulation = 1) only",
-                M::info().identifier
+                <E::Model as Model>::info().identifier
             ));
         }
-        let expected = M::info().guid();
+        let expected = <E::Model as Model>::info().guid();
         // SAFETY: FMI string.
         match unsafe { opt_str(fmuGUID) } {
             Some(g) if g == expected => {}
@@ -364,14 +366,14 @@ pub unsafe fn fmi2Instantiate<M: Exported>(
                 }
             },
         };
-        let inst = Instance::<M>::new(
+        let inst = Instance::<E::Model>::new(
             cname.clone(),
             Sink::C { logger, env },
             loggingOn != fmi2False,
             resource_dir,
         );
-        install_fork_handlers::<M>();
-        register(inst, Some((logger, env))) as fmi2Component
+        install_fork_handlers::<E>();
+        register::<E>(inst, Some((logger, env))) as fmi2Component
     }));
     r.unwrap_or(ptr::null_mut())
 }
@@ -385,16 +387,16 @@ struct ForkSlot<M: 'static>(UnsafeCell<Option<ForkGuard<Entry<M>>>>);
 // thread (in the child, its copy).
 unsafe impl<M: 'static> Sync for ForkSlot<M> {}
 
-extern "C" fn before_fork<M: Exported>() {
-    let r = M::registry();
+extern "C" fn before_fork<E: Exported>() {
+    let r = E::registry();
     let guard = r.instances.lock_for_fork();
     // SAFETY: see `ForkSlot`.
     unsafe { *r.fork_slot.0.get() = Some(guard) };
 }
 
-extern "C" fn after_fork<M: Exported>() {
+extern "C" fn after_fork<E: Exported>() {
     // SAFETY: see `ForkSlot`; dropping the guard releases the lock.
-    drop(unsafe { (*M::registry().fork_slot.0.get()).take() });
+    drop(unsafe { (*E::registry().fork_slot.0.get()).take() });
 }
 
 #[cfg(unix)]
@@ -420,30 +422,30 @@ unsafe extern "C" {
 ///
 /// glibc's `pthread_atfork` (from libc_nonshared) registers the handlers for this shared
 /// object, and `dlclose` unregisters them with it.
-fn install_fork_handlers<M: Exported>() {
-    M::registry().fork_handlers.call_once(|| {
+fn install_fork_handlers<E: Exported>() {
+    E::registry().fork_handlers.call_once(|| {
         // Initialised here rather than on first use in a child: a fork while another
         // thread initialises them would leave the child waiting for the initialisation.
-        let _ = M::info().guid();
+        let _ = <E::Model as Model>::info().guid();
         #[cfg(unix)]
         // SAFETY: the handlers are plain functions of this library; registering cannot
         // fail except for lack of memory, in which case fork simply stays as it was.
         unsafe {
             pthread_atfork(
-                Some(before_fork::<M>),
-                Some(after_fork::<M>),
-                Some(after_fork::<M>),
+                Some(before_fork::<E>),
+                Some(after_fork::<E>),
+                Some(after_fork::<E>),
             );
         }
     });
 }
 
 /// Registers an instance; returns its handle.
-fn register<M: Exported>(
-    inst: Instance<M>,
+fn register<E: Exported>(
+    inst: Instance<E::Model>,
     logger: Option<(LoggerFn, fmi2ComponentEnvironment)>,
 ) -> usize {
-    M::registry().instances.insert(Entry {
+    E::registry().instances.insert(Entry {
         name: inst.name.clone(),
         logger,
         inst: Mutex::new(inst),
@@ -453,9 +455,9 @@ fn register<M: Exported>(
 /// Frees the instance and every FMU state it still owns. A handle that is not a live
 /// instance (NULL, freed already, foreign) is ignored: the function returns nothing, and
 /// FMI 2.0 leaves a double free to the FMU.
-pub unsafe fn fmi2FreeInstance<M: Exported>(c: fmi2Component) {
+pub unsafe fn fmi2FreeInstance<E: Exported>(c: fmi2Component) {
     let _ = catch_unwind(AssertUnwindSafe(|| {
-        let Some(entry) = M::registry().instances.remove(c as usize) else {
+        let Some(entry) = E::registry().instances.remove(c as usize) else {
             return;
         };
         // Not locked if another call is running on it (a master error): the instance is
@@ -474,7 +476,7 @@ pub unsafe fn fmi2FreeInstance<M: Exported>(c: fmi2Component) {
 // Initialisation, termination, reset
 // ---------------------------------------------------------------------------------------
 
-pub unsafe fn fmi2SetupExperiment<M: Exported>(
+pub unsafe fn fmi2SetupExperiment<E: Exported>(
     c: fmi2Component,
     toleranceDefined: fmi2Boolean,
     tolerance: fmi2Real,
@@ -482,7 +484,7 @@ pub unsafe fn fmi2SetupExperiment<M: Exported>(
     stopTimeDefined: fmi2Boolean,
     stopTime: fmi2Real,
 ) -> fmi2Status {
-    with_instance::<M>(c, "fmi2SetupExperiment", mask::SETUP_EXPERIMENT, |i| {
+    with_instance::<E>(c, "fmi2SetupExperiment", mask::SETUP_EXPERIMENT, |i| {
         i.setup_experiment(
             (toleranceDefined != fmi2False).then_some(tolerance),
             startTime,
@@ -491,35 +493,40 @@ pub unsafe fn fmi2SetupExperiment<M: Exported>(
     })
 }
 
-pub unsafe fn fmi2EnterInitializationMode<M: Exported>(c: fmi2Component) -> fmi2Status {
-    with_instance::<M>(
+pub unsafe fn fmi2EnterInitializationMode<E: Exported>(c: fmi2Component) -> fmi2Status {
+    with_instance::<E>(
         c,
         "fmi2EnterInitializationMode",
         mask::ENTER_INITIALIZATION_MODE,
-        Instance::<M>::enter_initialization_mode,
+        Instance::<E::Model>::enter_initialization_mode,
     )
 }
 
-pub unsafe fn fmi2ExitInitializationMode<M: Exported>(c: fmi2Component) -> fmi2Status {
-    with_instance::<M>(
+pub unsafe fn fmi2ExitInitializationMode<E: Exported>(c: fmi2Component) -> fmi2Status {
+    with_instance::<E>(
         c,
         "fmi2ExitInitializationMode",
         mask::EXIT_INITIALIZATION_MODE,
-        Instance::<M>::exit_initialization_mode,
+        Instance::<E::Model>::exit_initialization_mode,
     )
 }
 
-pub unsafe fn fmi2Terminate<M: Exported>(c: fmi2Component) -> fmi2Status {
-    with_instance::<M>(
+pub unsafe fn fmi2Terminate<E: Exported>(c: fmi2Component) -> fmi2Status {
+    with_instance::<E>(
         c,
         "fmi2Terminate",
         mask::TERMINATE,
-        Instance::<M>::terminate,
+        Instance::<E::Model>::terminate,
     )
 }
 
-pub unsafe fn fmi2Reset<M: Exported>(c: fmi2Component) -> fmi2Status {
-    with_instance::<M>(c, "fmi2Reset", mask::NOT_IN_PROGRESS, Instance::<M>::reset)
+pub unsafe fn fmi2Reset<E: Exported>(c: fmi2Component) -> fmi2Status {
+    with_instance::<E>(
+        c,
+        "fmi2Reset",
+        mask::NOT_IN_PROGRESS,
+        Instance::<E::Model>::reset,
+    )
 }
 
 // ---------------------------------------------------------------------------------------
@@ -528,14 +535,14 @@ pub unsafe fn fmi2Reset<M: Exported>(c: fmi2Component) -> fmi2Status {
 
 macro_rules! getter {
     ($fname:ident, $t:ty, $method:ident) => {
-        pub unsafe fn $fname<M: Exported>(
+        pub unsafe fn $fname<E: Exported>(
             c: fmi2Component,
             vr: *const fmi2ValueReference,
             nvr: usize,
             value: *mut $t,
         ) -> fmi2Status {
             const F: &str = stringify!($fname);
-            with_instance::<M>(c, F, mask::GET, |i| {
+            with_instance::<E>(c, F, mask::GET, |i| {
                 check_arrays(vr, value, nvr, F)?;
                 // SAFETY: FMI calling convention.
                 let vrs = unsafe { slice(vr, nvr, "vr[]", F) }?;
@@ -549,14 +556,14 @@ macro_rules! getter {
 
 macro_rules! setter {
     ($fname:ident, $t:ty, $method:ident) => {
-        pub unsafe fn $fname<M: Exported>(
+        pub unsafe fn $fname<E: Exported>(
             c: fmi2Component,
             vr: *const fmi2ValueReference,
             nvr: usize,
             value: *const $t,
         ) -> fmi2Status {
             const F: &str = stringify!($fname);
-            with_instance::<M>(c, F, mask::SET, |i| {
+            with_instance::<E>(c, F, mask::SET, |i| {
                 check_arrays(vr, value, nvr, F)?;
                 // SAFETY: FMI calling convention.
                 let vrs = unsafe { slice(vr, nvr, "vr[]", F) }?;
@@ -587,24 +594,24 @@ fn no_strings<U>(nvr: usize, vr: *const fmi2ValueReference, value: *const U, fun
     )))
 }
 
-pub unsafe fn fmi2GetString<M: Exported>(
+pub unsafe fn fmi2GetString<E: Exported>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
     nvr: usize,
     value: *mut fmi2String,
 ) -> fmi2Status {
-    with_instance::<M>(c, "fmi2GetString", mask::GET, |_| {
+    with_instance::<E>(c, "fmi2GetString", mask::GET, |_| {
         no_strings(nvr, vr, value, "fmi2GetString")
     })
 }
 
-pub unsafe fn fmi2SetString<M: Exported>(
+pub unsafe fn fmi2SetString<E: Exported>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
     nvr: usize,
     value: *const fmi2String,
 ) -> fmi2Status {
-    with_instance::<M>(c, "fmi2SetString", mask::SET, |_| {
+    with_instance::<E>(c, "fmi2SetString", mask::SET, |_| {
         no_strings(nvr, vr, value, "fmi2SetString")
     })
 }
@@ -627,12 +634,12 @@ unsafe fn read_slot(slot: *mut fmi2FMUstate) -> Option<usize> {
     (!h.is_null()).then_some(h as usize)
 }
 
-pub unsafe fn fmi2GetFMUstate<M: Exported>(
+pub unsafe fn fmi2GetFMUstate<E: Exported>(
     c: fmi2Component,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
     const F: &str = "fmi2GetFMUstate";
-    with_instance::<M>(c, F, mask::NOT_IN_PROGRESS, |i| {
+    with_instance::<E>(c, F, mask::NOT_IN_PROGRESS, |i| {
         if FMUstate.is_null() {
             return Err(Failure::rejected(format!("{F}: FMUstate is NULL")));
         }
@@ -645,9 +652,9 @@ pub unsafe fn fmi2GetFMUstate<M: Exported>(
     })
 }
 
-pub unsafe fn fmi2SetFMUstate<M: Exported>(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
+pub unsafe fn fmi2SetFMUstate<E: Exported>(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
     const F: &str = "fmi2SetFMUstate";
-    with_instance::<M>(c, F, mask::NOT_IN_PROGRESS, |i| {
+    with_instance::<E>(c, F, mask::NOT_IN_PROGRESS, |i| {
         if FMUstate.is_null() {
             return Err(Failure::rejected(format!("{F}: FMUstate is NULL")));
         }
@@ -655,12 +662,12 @@ pub unsafe fn fmi2SetFMUstate<M: Exported>(c: fmi2Component, FMUstate: fmi2FMUst
     })
 }
 
-pub unsafe fn fmi2FreeFMUstate<M: Exported>(
+pub unsafe fn fmi2FreeFMUstate<E: Exported>(
     c: fmi2Component,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
     const F: &str = "fmi2FreeFMUstate";
-    with_instance::<M>(c, F, mask::NOT_IN_PROGRESS, |i| {
+    with_instance::<E>(c, F, mask::NOT_IN_PROGRESS, |i| {
         if FMUstate.is_null() {
             return Err(Failure::rejected(format!("{F}: FMUstate is NULL")));
         }
@@ -676,13 +683,13 @@ pub unsafe fn fmi2FreeFMUstate<M: Exported>(
     })
 }
 
-pub unsafe fn fmi2SerializedFMUstateSize<M: Exported>(
+pub unsafe fn fmi2SerializedFMUstateSize<E: Exported>(
     c: fmi2Component,
     FMUstate: fmi2FMUstate,
     size: *mut usize,
 ) -> fmi2Status {
     const F: &str = "fmi2SerializedFMUstateSize";
-    with_instance::<M>(c, F, mask::NOT_IN_PROGRESS, |i| {
+    with_instance::<E>(c, F, mask::NOT_IN_PROGRESS, |i| {
         if size.is_null() {
             return Err(Failure::rejected(format!("{F}: size is NULL")));
         }
@@ -693,14 +700,14 @@ pub unsafe fn fmi2SerializedFMUstateSize<M: Exported>(
     })
 }
 
-pub unsafe fn fmi2SerializeFMUstate<M: Exported>(
+pub unsafe fn fmi2SerializeFMUstate<E: Exported>(
     c: fmi2Component,
     FMUstate: fmi2FMUstate,
     serializedState: *mut fmi2Byte,
     size: usize,
 ) -> fmi2Status {
     const F: &str = "fmi2SerializeFMUstate";
-    with_instance::<M>(c, F, mask::NOT_IN_PROGRESS, |i| {
+    with_instance::<E>(c, F, mask::NOT_IN_PROGRESS, |i| {
         let bytes = i.serialized_state(FMUstate as usize, F)?;
         if size < bytes.len() {
             return Err(Failure::rejected(format!(
@@ -715,14 +722,14 @@ pub unsafe fn fmi2SerializeFMUstate<M: Exported>(
     })
 }
 
-pub unsafe fn fmi2DeSerializeFMUstate<M: Exported>(
+pub unsafe fn fmi2DeSerializeFMUstate<E: Exported>(
     c: fmi2Component,
     serializedState: *const fmi2Byte,
     size: usize,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
     const F: &str = "fmi2DeSerializeFMUstate";
-    with_instance::<M>(c, F, mask::NOT_IN_PROGRESS, |i| {
+    with_instance::<E>(c, F, mask::NOT_IN_PROGRESS, |i| {
         if FMUstate.is_null() {
             return Err(Failure::rejected(format!("{F}: FMUstate is NULL")));
         }
@@ -746,7 +753,7 @@ pub unsafe fn fmi2DeSerializeFMUstate<M: Exported>(
 // Not supported: directional derivatives, input/output derivatives, asynchronous steps
 // ---------------------------------------------------------------------------------------
 
-pub unsafe fn fmi2GetDirectionalDerivative<M: Exported>(
+pub unsafe fn fmi2GetDirectionalDerivative<E: Exported>(
     c: fmi2Component,
     _vUnknown_ref: *const fmi2ValueReference,
     _nUnknown: usize,
@@ -757,21 +764,21 @@ pub unsafe fn fmi2GetDirectionalDerivative<M: Exported>(
 ) -> fmi2Status {
     // The standard allows the call where fmi2GetReal is allowed (not in the instantiated
     // state): outside those states it is an illegal call sequence like any other.
-    with_instance::<M>(c, "fmi2GetDirectionalDerivative", mask::GET, |_| {
+    with_instance::<E>(c, "fmi2GetDirectionalDerivative", mask::GET, |_| {
         Err(Failure::rejected(
             "fmi2GetDirectionalDerivative: not supported (providesDirectionalDerivative=\"false\")",
         ))
     })
 }
 
-pub unsafe fn fmi2SetRealInputDerivatives<M: Exported>(
+pub unsafe fn fmi2SetRealInputDerivatives<E: Exported>(
     c: fmi2Component,
     _vr: *const fmi2ValueReference,
     _nvr: usize,
     _order: *const fmi2Integer,
     _value: *const fmi2Real,
 ) -> fmi2Status {
-    with_instance::<M>(
+    with_instance::<E>(
         c,
         "fmi2SetRealInputDerivatives",
         mask::SET_REAL_INPUT_DERIVATIVES,
@@ -783,14 +790,14 @@ pub unsafe fn fmi2SetRealInputDerivatives<M: Exported>(
     )
 }
 
-pub unsafe fn fmi2GetRealOutputDerivatives<M: Exported>(
+pub unsafe fn fmi2GetRealOutputDerivatives<E: Exported>(
     c: fmi2Component,
     _vr: *const fmi2ValueReference,
     _nvr: usize,
     _order: *const fmi2Integer,
     _value: *mut fmi2Real,
 ) -> fmi2Status {
-    with_instance::<M>(
+    with_instance::<E>(
         c,
         "fmi2GetRealOutputDerivatives",
         mask::GET_REAL_OUTPUT_DERIVATIVES,
@@ -806,21 +813,21 @@ pub unsafe fn fmi2GetRealOutputDerivatives<M: Exported>(
 // Stepping and status
 // ---------------------------------------------------------------------------------------
 
-pub unsafe fn fmi2DoStep<M: Exported>(
+pub unsafe fn fmi2DoStep<E: Exported>(
     c: fmi2Component,
     currentCommunicationPoint: fmi2Real,
     communicationStepSize: fmi2Real,
     _noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
 ) -> fmi2Status {
-    with_instance::<M>(c, "fmi2DoStep", mask::DO_STEP, |i| {
+    with_instance::<E>(c, "fmi2DoStep", mask::DO_STEP, |i| {
         i.do_step(currentCommunicationPoint, communicationStepSize)
     })
 }
 
-pub unsafe fn fmi2CancelStep<M: Exported>(c: fmi2Component) -> fmi2Status {
+pub unsafe fn fmi2CancelStep<E: Exported>(c: fmi2Component) -> fmi2Status {
     // fmi2DoStep never returns fmi2Pending, so the state StepInProgress never occurs and
     // the mask rejects every call.
-    with_instance::<M>(c, "fmi2CancelStep", mask::CANCEL_STEP, |_| {
+    with_instance::<E>(c, "fmi2CancelStep", mask::CANCEL_STEP, |_| {
         Err(Failure::rejected(
             "fmi2CancelStep: asynchronous steps are not supported",
         ))
@@ -860,23 +867,23 @@ fn out_ptr<'a, T>(p: *mut T, func: &str) -> Result<&'a mut T, Failure> {
     }
 }
 
-pub unsafe fn fmi2GetStatus<M: Exported>(
+pub unsafe fn fmi2GetStatus<E: Exported>(
     c: fmi2Component,
     s: c_int,
     _value: *mut fmi2Status,
 ) -> fmi2Status {
-    with_instance::<M>(c, "fmi2GetStatus", mask::GET_STATUS, |_| {
+    with_instance::<E>(c, "fmi2GetStatus", mask::GET_STATUS, |_| {
         status_not_available("fmi2GetStatus", s)
     })
 }
 
-pub unsafe fn fmi2GetRealStatus<M: Exported>(
+pub unsafe fn fmi2GetRealStatus<E: Exported>(
     c: fmi2Component,
     s: c_int,
     value: *mut fmi2Real,
 ) -> fmi2Status {
     const F: &str = "fmi2GetRealStatus";
-    with_instance::<M>(c, F, mask::GET_STATUS, |i| {
+    with_instance::<E>(c, F, mask::GET_STATUS, |i| {
         if s == LAST_SUCCESSFUL_TIME {
             *out_ptr(value, F)? = i.time();
             Ok(fmi2Status::Ok)
@@ -886,23 +893,23 @@ pub unsafe fn fmi2GetRealStatus<M: Exported>(
     })
 }
 
-pub unsafe fn fmi2GetIntegerStatus<M: Exported>(
+pub unsafe fn fmi2GetIntegerStatus<E: Exported>(
     c: fmi2Component,
     s: c_int,
     _value: *mut fmi2Integer,
 ) -> fmi2Status {
-    with_instance::<M>(c, "fmi2GetIntegerStatus", mask::GET_STATUS, |_| {
+    with_instance::<E>(c, "fmi2GetIntegerStatus", mask::GET_STATUS, |_| {
         status_not_available("fmi2GetIntegerStatus", s)
     })
 }
 
-pub unsafe fn fmi2GetBooleanStatus<M: Exported>(
+pub unsafe fn fmi2GetBooleanStatus<E: Exported>(
     c: fmi2Component,
     s: c_int,
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
     const F: &str = "fmi2GetBooleanStatus";
-    with_instance::<M>(c, F, mask::GET_STATUS, |_| {
+    with_instance::<E>(c, F, mask::GET_STATUS, |_| {
         if s == TERMINATED {
             // The FMU never asks the master to stop.
             *out_ptr(value, F)? = fmi2False;
@@ -913,12 +920,12 @@ pub unsafe fn fmi2GetBooleanStatus<M: Exported>(
     })
 }
 
-pub unsafe fn fmi2GetStringStatus<M: Exported>(
+pub unsafe fn fmi2GetStringStatus<E: Exported>(
     c: fmi2Component,
     s: c_int,
     _value: *mut fmi2String,
 ) -> fmi2Status {
-    with_instance::<M>(c, "fmi2GetStringStatus", mask::GET_STATUS, |_| {
+    with_instance::<E>(c, "fmi2GetStringStatus", mask::GET_STATUS, |_| {
         status_not_available("fmi2GetStringStatus", s)
     })
 }

@@ -1,4 +1,9 @@
-//! [`fmi2_export!`]: the exported C symbols of a model's cdylib.
+//! [`fmi2_export!`]: the exported C symbols of a model's cdylib; [`fmi2_functions!`]: the
+//! same functions without exported names, for a program that links the model in process
+//! (tests, fuzzing, memory checks) next to other models.
+//!
+//! The two macros have the same body but for the `no_mangle` attribute (`macro_rules!`
+//! cannot make an attribute optional per item without a helper macro for each function).
 
 /// Exports the FMI 2.0 Co-Simulation functions for a model type from the crate that
 /// invokes it (a `cdylib`), under the names the standard gives them, and the static
@@ -15,15 +20,19 @@ macro_rules! fmi2_export {
     ($model:ty) => {
         static REGISTRY: $crate::Registry<$model> = $crate::Registry::new();
 
-        impl $crate::exports::Exported for $model {
-            fn registry() -> &'static $crate::Registry<Self> {
+        /// The marker type of this set of functions (see `fmi_layer::exports::Exported`).
+        pub struct Exports;
+
+        impl $crate::exports::Exported for Exports {
+            type Model = $model;
+            fn registry() -> &'static $crate::Registry<$model> {
                 &REGISTRY
             }
         }
 
         /// Number of live instances of this model (tests).
         pub fn live_instances() -> usize {
-            $crate::exports::live_instances::<$model>()
+            $crate::exports::live_instances::<Exports>()
         }
 
         #[unsafe(no_mangle)]
@@ -45,7 +54,7 @@ macro_rules! fmi2_export {
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe {
-                $crate::exports::fmi2SetDebugLogging::<$model>(
+                $crate::exports::fmi2SetDebugLogging::<Exports>(
                     c,
                     loggingOn,
                     nCategories,
@@ -65,7 +74,7 @@ macro_rules! fmi2_export {
         ) -> $crate::types::fmi2Component {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe {
-                $crate::exports::fmi2Instantiate::<$model>(
+                $crate::exports::fmi2Instantiate::<Exports>(
                     instanceName,
                     fmuType,
                     fmuGUID,
@@ -79,7 +88,7 @@ macro_rules! fmi2_export {
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2FreeInstance(c: $crate::types::fmi2Component) {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2FreeInstance::<$model>(c) }
+            unsafe { $crate::exports::fmi2FreeInstance::<Exports>(c) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2SetupExperiment(
@@ -92,7 +101,7 @@ macro_rules! fmi2_export {
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe {
-                $crate::exports::fmi2SetupExperiment::<$model>(
+                $crate::exports::fmi2SetupExperiment::<Exports>(
                     c,
                     toleranceDefined,
                     tolerance,
@@ -107,28 +116,28 @@ macro_rules! fmi2_export {
             c: $crate::types::fmi2Component,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2EnterInitializationMode::<$model>(c) }
+            unsafe { $crate::exports::fmi2EnterInitializationMode::<Exports>(c) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2ExitInitializationMode(
             c: $crate::types::fmi2Component,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2ExitInitializationMode::<$model>(c) }
+            unsafe { $crate::exports::fmi2ExitInitializationMode::<Exports>(c) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2Terminate(
             c: $crate::types::fmi2Component,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2Terminate::<$model>(c) }
+            unsafe { $crate::exports::fmi2Terminate::<Exports>(c) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2Reset(
             c: $crate::types::fmi2Component,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2Reset::<$model>(c) }
+            unsafe { $crate::exports::fmi2Reset::<Exports>(c) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2GetString(
@@ -138,7 +147,7 @@ macro_rules! fmi2_export {
             value: *mut $crate::types::fmi2String,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetString::<$model>(c, vr, nvr, value) }
+            unsafe { $crate::exports::fmi2GetString::<Exports>(c, vr, nvr, value) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2SetString(
@@ -148,7 +157,7 @@ macro_rules! fmi2_export {
             value: *const $crate::types::fmi2String,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2SetString::<$model>(c, vr, nvr, value) }
+            unsafe { $crate::exports::fmi2SetString::<Exports>(c, vr, nvr, value) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2GetFMUstate(
@@ -156,7 +165,7 @@ macro_rules! fmi2_export {
             FMUstate: *mut $crate::types::fmi2FMUstate,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetFMUstate::<$model>(c, FMUstate) }
+            unsafe { $crate::exports::fmi2GetFMUstate::<Exports>(c, FMUstate) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2SetFMUstate(
@@ -164,7 +173,7 @@ macro_rules! fmi2_export {
             FMUstate: $crate::types::fmi2FMUstate,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2SetFMUstate::<$model>(c, FMUstate) }
+            unsafe { $crate::exports::fmi2SetFMUstate::<Exports>(c, FMUstate) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2FreeFMUstate(
@@ -172,7 +181,7 @@ macro_rules! fmi2_export {
             FMUstate: *mut $crate::types::fmi2FMUstate,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2FreeFMUstate::<$model>(c, FMUstate) }
+            unsafe { $crate::exports::fmi2FreeFMUstate::<Exports>(c, FMUstate) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
@@ -181,7 +190,7 @@ macro_rules! fmi2_export {
             size: *mut usize,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2SerializedFMUstateSize::<$model>(c, FMUstate, size) }
+            unsafe { $crate::exports::fmi2SerializedFMUstateSize::<Exports>(c, FMUstate, size) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2SerializeFMUstate(
@@ -192,7 +201,12 @@ macro_rules! fmi2_export {
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe {
-                $crate::exports::fmi2SerializeFMUstate::<$model>(c, FMUstate, serializedState, size)
+                $crate::exports::fmi2SerializeFMUstate::<Exports>(
+                    c,
+                    FMUstate,
+                    serializedState,
+                    size,
+                )
             }
         }
         #[unsafe(no_mangle)]
@@ -204,7 +218,7 @@ macro_rules! fmi2_export {
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe {
-                $crate::exports::fmi2DeSerializeFMUstate::<$model>(
+                $crate::exports::fmi2DeSerializeFMUstate::<Exports>(
                     c,
                     serializedState,
                     size,
@@ -224,7 +238,7 @@ macro_rules! fmi2_export {
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe {
-                $crate::exports::fmi2GetDirectionalDerivative::<$model>(
+                $crate::exports::fmi2GetDirectionalDerivative::<Exports>(
                     c,
                     _vUnknown_ref,
                     _nUnknown,
@@ -245,7 +259,9 @@ macro_rules! fmi2_export {
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe {
-                $crate::exports::fmi2SetRealInputDerivatives::<$model>(c, _vr, _nvr, _order, _value)
+                $crate::exports::fmi2SetRealInputDerivatives::<Exports>(
+                    c, _vr, _nvr, _order, _value,
+                )
             }
         }
         #[unsafe(no_mangle)]
@@ -258,7 +274,7 @@ macro_rules! fmi2_export {
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe {
-                $crate::exports::fmi2GetRealOutputDerivatives::<$model>(
+                $crate::exports::fmi2GetRealOutputDerivatives::<Exports>(
                     c, _vr, _nvr, _order, _value,
                 )
             }
@@ -272,7 +288,7 @@ macro_rules! fmi2_export {
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe {
-                $crate::exports::fmi2DoStep::<$model>(
+                $crate::exports::fmi2DoStep::<Exports>(
                     c,
                     currentCommunicationPoint,
                     communicationStepSize,
@@ -285,7 +301,7 @@ macro_rules! fmi2_export {
             c: $crate::types::fmi2Component,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2CancelStep::<$model>(c) }
+            unsafe { $crate::exports::fmi2CancelStep::<Exports>(c) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2GetStatus(
@@ -294,7 +310,7 @@ macro_rules! fmi2_export {
             _value: *mut $crate::types::fmi2Status,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetStatus::<$model>(c, s, _value) }
+            unsafe { $crate::exports::fmi2GetStatus::<Exports>(c, s, _value) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2GetRealStatus(
@@ -303,7 +319,7 @@ macro_rules! fmi2_export {
             value: *mut $crate::types::fmi2Real,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetRealStatus::<$model>(c, s, value) }
+            unsafe { $crate::exports::fmi2GetRealStatus::<Exports>(c, s, value) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2GetIntegerStatus(
@@ -312,7 +328,7 @@ macro_rules! fmi2_export {
             _value: *mut $crate::types::fmi2Integer,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetIntegerStatus::<$model>(c, s, _value) }
+            unsafe { $crate::exports::fmi2GetIntegerStatus::<Exports>(c, s, _value) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2GetBooleanStatus(
@@ -321,7 +337,7 @@ macro_rules! fmi2_export {
             value: *mut $crate::types::fmi2Boolean,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetBooleanStatus::<$model>(c, s, value) }
+            unsafe { $crate::exports::fmi2GetBooleanStatus::<Exports>(c, s, value) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2GetStringStatus(
@@ -330,7 +346,7 @@ macro_rules! fmi2_export {
             _value: *mut $crate::types::fmi2String,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetStringStatus::<$model>(c, s, _value) }
+            unsafe { $crate::exports::fmi2GetStringStatus::<Exports>(c, s, _value) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2GetReal(
@@ -340,7 +356,7 @@ macro_rules! fmi2_export {
             value: *mut $crate::types::fmi2Real,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetReal::<$model>(c, vr, nvr, value) }
+            unsafe { $crate::exports::fmi2GetReal::<Exports>(c, vr, nvr, value) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2GetInteger(
@@ -350,7 +366,7 @@ macro_rules! fmi2_export {
             value: *mut $crate::types::fmi2Integer,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetInteger::<$model>(c, vr, nvr, value) }
+            unsafe { $crate::exports::fmi2GetInteger::<Exports>(c, vr, nvr, value) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2GetBoolean(
@@ -360,7 +376,7 @@ macro_rules! fmi2_export {
             value: *mut $crate::types::fmi2Boolean,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetBoolean::<$model>(c, vr, nvr, value) }
+            unsafe { $crate::exports::fmi2GetBoolean::<Exports>(c, vr, nvr, value) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2SetReal(
@@ -370,7 +386,7 @@ macro_rules! fmi2_export {
             value: *const $crate::types::fmi2Real,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2SetReal::<$model>(c, vr, nvr, value) }
+            unsafe { $crate::exports::fmi2SetReal::<Exports>(c, vr, nvr, value) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2SetInteger(
@@ -380,7 +396,7 @@ macro_rules! fmi2_export {
             value: *const $crate::types::fmi2Integer,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2SetInteger::<$model>(c, vr, nvr, value) }
+            unsafe { $crate::exports::fmi2SetInteger::<Exports>(c, vr, nvr, value) }
         }
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn fmi2SetBoolean(
@@ -390,7 +406,378 @@ macro_rules! fmi2_export {
             value: *const $crate::types::fmi2Boolean,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2SetBoolean::<$model>(c, vr, nvr, value) }
+            unsafe { $crate::exports::fmi2SetBoolean::<Exports>(c, vr, nvr, value) }
+        }
+    };
+}
+
+/// The FMI 2.0 functions of a model as `extern "C"` functions with ordinary (mangled)
+/// names and a registry of their own: a program can link several models, or a model and its
+/// exported cdylib, without duplicate symbols. Invoke it in a module of its own:
+///
+/// ```ignore
+/// pub mod functions {
+///     fmi_layer::fmi2_functions!(crate::model::MyModel);
+/// }
+/// ```
+#[macro_export]
+macro_rules! fmi2_functions {
+    ($model:ty) => {
+        static REGISTRY: $crate::Registry<$model> = $crate::Registry::new();
+
+        /// The marker type of this set of functions (see `fmi_layer::exports::Exported`).
+        pub struct Exports;
+
+        impl $crate::exports::Exported for Exports {
+            type Model = $model;
+            fn registry() -> &'static $crate::Registry<$model> {
+                &REGISTRY
+            }
+        }
+
+        /// Number of live instances of this model (tests).
+        pub fn live_instances() -> usize {
+            $crate::exports::live_instances::<Exports>()
+        }
+
+        pub extern "C" fn fmi2GetTypesPlatform() -> $crate::types::fmi2String {
+            $crate::exports::fmi2GetTypesPlatform()
+        }
+
+        pub extern "C" fn fmi2GetVersion() -> $crate::types::fmi2String {
+            $crate::exports::fmi2GetVersion()
+        }
+
+        pub unsafe extern "C" fn fmi2SetDebugLogging(
+            c: $crate::types::fmi2Component,
+            loggingOn: $crate::types::fmi2Boolean,
+            nCategories: usize,
+            categories: *const $crate::types::fmi2String,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2SetDebugLogging::<Exports>(
+                    c,
+                    loggingOn,
+                    nCategories,
+                    categories,
+                )
+            }
+        }
+        pub unsafe extern "C" fn fmi2Instantiate(
+            instanceName: $crate::types::fmi2String,
+            fmuType: ::std::ffi::c_int,
+            fmuGUID: $crate::types::fmi2String,
+            fmuResourceLocation: $crate::types::fmi2String,
+            functions: *const $crate::types::fmi2CallbackFunctions,
+            _visible: $crate::types::fmi2Boolean,
+            loggingOn: $crate::types::fmi2Boolean,
+        ) -> $crate::types::fmi2Component {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2Instantiate::<Exports>(
+                    instanceName,
+                    fmuType,
+                    fmuGUID,
+                    fmuResourceLocation,
+                    functions,
+                    _visible,
+                    loggingOn,
+                )
+            }
+        }
+        pub unsafe extern "C" fn fmi2FreeInstance(c: $crate::types::fmi2Component) {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2FreeInstance::<Exports>(c) }
+        }
+        pub unsafe extern "C" fn fmi2SetupExperiment(
+            c: $crate::types::fmi2Component,
+            toleranceDefined: $crate::types::fmi2Boolean,
+            tolerance: $crate::types::fmi2Real,
+            startTime: $crate::types::fmi2Real,
+            stopTimeDefined: $crate::types::fmi2Boolean,
+            stopTime: $crate::types::fmi2Real,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2SetupExperiment::<Exports>(
+                    c,
+                    toleranceDefined,
+                    tolerance,
+                    startTime,
+                    stopTimeDefined,
+                    stopTime,
+                )
+            }
+        }
+        pub unsafe extern "C" fn fmi2EnterInitializationMode(
+            c: $crate::types::fmi2Component,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2EnterInitializationMode::<Exports>(c) }
+        }
+        pub unsafe extern "C" fn fmi2ExitInitializationMode(
+            c: $crate::types::fmi2Component,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2ExitInitializationMode::<Exports>(c) }
+        }
+        pub unsafe extern "C" fn fmi2Terminate(
+            c: $crate::types::fmi2Component,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2Terminate::<Exports>(c) }
+        }
+        pub unsafe extern "C" fn fmi2Reset(
+            c: $crate::types::fmi2Component,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2Reset::<Exports>(c) }
+        }
+        pub unsafe extern "C" fn fmi2GetString(
+            c: $crate::types::fmi2Component,
+            vr: *const $crate::types::fmi2ValueReference,
+            nvr: usize,
+            value: *mut $crate::types::fmi2String,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetString::<Exports>(c, vr, nvr, value) }
+        }
+        pub unsafe extern "C" fn fmi2SetString(
+            c: $crate::types::fmi2Component,
+            vr: *const $crate::types::fmi2ValueReference,
+            nvr: usize,
+            value: *const $crate::types::fmi2String,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2SetString::<Exports>(c, vr, nvr, value) }
+        }
+        pub unsafe extern "C" fn fmi2GetFMUstate(
+            c: $crate::types::fmi2Component,
+            FMUstate: *mut $crate::types::fmi2FMUstate,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetFMUstate::<Exports>(c, FMUstate) }
+        }
+        pub unsafe extern "C" fn fmi2SetFMUstate(
+            c: $crate::types::fmi2Component,
+            FMUstate: $crate::types::fmi2FMUstate,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2SetFMUstate::<Exports>(c, FMUstate) }
+        }
+        pub unsafe extern "C" fn fmi2FreeFMUstate(
+            c: $crate::types::fmi2Component,
+            FMUstate: *mut $crate::types::fmi2FMUstate,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2FreeFMUstate::<Exports>(c, FMUstate) }
+        }
+        pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+            c: $crate::types::fmi2Component,
+            FMUstate: $crate::types::fmi2FMUstate,
+            size: *mut usize,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2SerializedFMUstateSize::<Exports>(c, FMUstate, size) }
+        }
+        pub unsafe extern "C" fn fmi2SerializeFMUstate(
+            c: $crate::types::fmi2Component,
+            FMUstate: $crate::types::fmi2FMUstate,
+            serializedState: *mut $crate::types::fmi2Byte,
+            size: usize,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2SerializeFMUstate::<Exports>(
+                    c,
+                    FMUstate,
+                    serializedState,
+                    size,
+                )
+            }
+        }
+        pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+            c: $crate::types::fmi2Component,
+            serializedState: *const $crate::types::fmi2Byte,
+            size: usize,
+            FMUstate: *mut $crate::types::fmi2FMUstate,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2DeSerializeFMUstate::<Exports>(
+                    c,
+                    serializedState,
+                    size,
+                    FMUstate,
+                )
+            }
+        }
+        pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+            c: $crate::types::fmi2Component,
+            _vUnknown_ref: *const $crate::types::fmi2ValueReference,
+            _nUnknown: usize,
+            _vKnown_ref: *const $crate::types::fmi2ValueReference,
+            _nKnown: usize,
+            _dvKnown: *const $crate::types::fmi2Real,
+            _dvUnknown: *mut $crate::types::fmi2Real,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2GetDirectionalDerivative::<Exports>(
+                    c,
+                    _vUnknown_ref,
+                    _nUnknown,
+                    _vKnown_ref,
+                    _nKnown,
+                    _dvKnown,
+                    _dvUnknown,
+                )
+            }
+        }
+        pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+            c: $crate::types::fmi2Component,
+            _vr: *const $crate::types::fmi2ValueReference,
+            _nvr: usize,
+            _order: *const $crate::types::fmi2Integer,
+            _value: *const $crate::types::fmi2Real,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2SetRealInputDerivatives::<Exports>(
+                    c, _vr, _nvr, _order, _value,
+                )
+            }
+        }
+        pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+            c: $crate::types::fmi2Component,
+            _vr: *const $crate::types::fmi2ValueReference,
+            _nvr: usize,
+            _order: *const $crate::types::fmi2Integer,
+            _value: *mut $crate::types::fmi2Real,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2GetRealOutputDerivatives::<Exports>(
+                    c, _vr, _nvr, _order, _value,
+                )
+            }
+        }
+        pub unsafe extern "C" fn fmi2DoStep(
+            c: $crate::types::fmi2Component,
+            currentCommunicationPoint: $crate::types::fmi2Real,
+            communicationStepSize: $crate::types::fmi2Real,
+            _noSetFMUStatePriorToCurrentPoint: $crate::types::fmi2Boolean,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2DoStep::<Exports>(
+                    c,
+                    currentCommunicationPoint,
+                    communicationStepSize,
+                    _noSetFMUStatePriorToCurrentPoint,
+                )
+            }
+        }
+        pub unsafe extern "C" fn fmi2CancelStep(
+            c: $crate::types::fmi2Component,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2CancelStep::<Exports>(c) }
+        }
+        pub unsafe extern "C" fn fmi2GetStatus(
+            c: $crate::types::fmi2Component,
+            s: ::std::ffi::c_int,
+            _value: *mut $crate::types::fmi2Status,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetStatus::<Exports>(c, s, _value) }
+        }
+        pub unsafe extern "C" fn fmi2GetRealStatus(
+            c: $crate::types::fmi2Component,
+            s: ::std::ffi::c_int,
+            value: *mut $crate::types::fmi2Real,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetRealStatus::<Exports>(c, s, value) }
+        }
+        pub unsafe extern "C" fn fmi2GetIntegerStatus(
+            c: $crate::types::fmi2Component,
+            s: ::std::ffi::c_int,
+            _value: *mut $crate::types::fmi2Integer,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetIntegerStatus::<Exports>(c, s, _value) }
+        }
+        pub unsafe extern "C" fn fmi2GetBooleanStatus(
+            c: $crate::types::fmi2Component,
+            s: ::std::ffi::c_int,
+            value: *mut $crate::types::fmi2Boolean,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetBooleanStatus::<Exports>(c, s, value) }
+        }
+        pub unsafe extern "C" fn fmi2GetStringStatus(
+            c: $crate::types::fmi2Component,
+            s: ::std::ffi::c_int,
+            _value: *mut $crate::types::fmi2String,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetStringStatus::<Exports>(c, s, _value) }
+        }
+        pub unsafe extern "C" fn fmi2GetReal(
+            c: $crate::types::fmi2Component,
+            vr: *const $crate::types::fmi2ValueReference,
+            nvr: usize,
+            value: *mut $crate::types::fmi2Real,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetReal::<Exports>(c, vr, nvr, value) }
+        }
+        pub unsafe extern "C" fn fmi2GetInteger(
+            c: $crate::types::fmi2Component,
+            vr: *const $crate::types::fmi2ValueReference,
+            nvr: usize,
+            value: *mut $crate::types::fmi2Integer,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetInteger::<Exports>(c, vr, nvr, value) }
+        }
+        pub unsafe extern "C" fn fmi2GetBoolean(
+            c: $crate::types::fmi2Component,
+            vr: *const $crate::types::fmi2ValueReference,
+            nvr: usize,
+            value: *mut $crate::types::fmi2Boolean,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetBoolean::<Exports>(c, vr, nvr, value) }
+        }
+        pub unsafe extern "C" fn fmi2SetReal(
+            c: $crate::types::fmi2Component,
+            vr: *const $crate::types::fmi2ValueReference,
+            nvr: usize,
+            value: *const $crate::types::fmi2Real,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2SetReal::<Exports>(c, vr, nvr, value) }
+        }
+        pub unsafe extern "C" fn fmi2SetInteger(
+            c: $crate::types::fmi2Component,
+            vr: *const $crate::types::fmi2ValueReference,
+            nvr: usize,
+            value: *const $crate::types::fmi2Integer,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2SetInteger::<Exports>(c, vr, nvr, value) }
+        }
+        pub unsafe extern "C" fn fmi2SetBoolean(
+            c: $crate::types::fmi2Component,
+            vr: *const $crate::types::fmi2ValueReference,
+            nvr: usize,
+            value: *const $crate::types::fmi2Boolean,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2SetBoolean::<Exports>(c, vr, nvr, value) }
         }
     };
 }

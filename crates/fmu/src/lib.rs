@@ -1,5 +1,5 @@
 //! The `SpurGearPair` FMU: the gear pair's adapter on the model-agnostic FMI layer
-//! (`fmi-layer`), built as the cdylib that `fmu-build` packages.
+//! (`fmi-layer`); `cdylib/` builds it into the binary that `fmu-build` packages.
 //!
 //! - [`variables`]: the variable table, single source of truth for value references,
 //!   get/set, the model description and the documentation;
@@ -7,7 +7,9 @@
 //!   communication step, this model's part of the FMU state;
 //! - [`xml`], [`docs`]: `modelDescription.xml`, the GUID, `documentation/index.html` and the
 //!   table of `docs/fmu.md`, rendered by the layer from the table;
-//! - [`exports`]: the `fmi2*` functions exported from the cdylib (made by the layer).
+//! - [`functions`]: the `fmi2*` functions for in-process use; the FMU binary itself is the
+//!   `spur-gear-pair-cdylib` crate in `cdylib/`, which exports them under the standard's
+//!   names.
 //!
 //! The FMU uses only the public [`gearpair_core::Simulator`] API. See `docs/fmu.md`.
 
@@ -19,9 +21,11 @@ pub mod xml;
 
 pub use variables::{STATE_FILE_MAGIC, STATE_LAYOUT_VERSION};
 
-/// The exported FMI 2.0 functions (`fmi2GetReal` …) and the registry of live instances.
-pub mod exports {
-    fmi_layer::fmi2_export!(crate::model::GearPair);
+/// The FMI 2.0 functions of this model with ordinary (mangled) names, for programs that link
+/// it in process (the fuzzer, the memory check, the call-sequence tests). The exported
+/// symbols of the FMU binary are made by the `spur-gear-pair-cdylib` crate (`cdylib/`).
+pub mod functions {
+    fmi_layer::fmi2_functions!(crate::model::GearPair);
 }
 
 pub use fmi_layer::FUNCTIONS;
