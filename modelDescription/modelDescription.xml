@@ -4,7 +4,7 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="SpurGearPair"
-  guid="{85a3c2b7-71a4-8b9f-92c9-c1953e80eb8c}"
+  guid="{c4e7feb0-d74c-8ec2-8de0-311d5eb5791b}"
   description="6-DOF bending-torsional spur gear pair with fixed or time-varying backlash, time-varying mesh stiffness and mesh damping"
   version="0.1.0"
   license="MIT OR Apache-2.0"
@@ -76,284 +76,281 @@
   <DefaultExperiment startTime="0.0" stopTime="0.1" stepSize="0.0001"/>
   <ModelVariables>
     <!-- index 1 -->
-    <ScalarVariable name="time" valueReference="0" causality="independent" variability="continuous" description="Simulation time">
-      <Real unit="s"/>
-    </ScalarVariable>
-    <!-- index 2 -->
     <ScalarVariable name="speed_in" valueReference="1" causality="input" variability="continuous" description="Pinion speed Omega_p (nominal rotation; the mesh phase integrates it)">
       <Real unit="rad/s" displayUnit="rpm" start="157.07963267948966"/>
     </ScalarVariable>
-    <!-- index 3 -->
+    <!-- index 2 -->
     <ScalarVariable name="torque_in" valueReference="2" causality="input" variability="continuous" description="Drive torque T_p on the pinion">
       <Real unit="N.m" start="10.0"/>
     </ScalarVariable>
-    <!-- index 4 -->
+    <!-- index 3 -->
     <ScalarVariable name="torque_load" valueReference="3" causality="input" variability="continuous" description="Load torque T_g on the gear (start: balanced value T_p r_bg / r_bp)">
       <Real unit="N.m" start="15.185185185185185"/>
     </ScalarVariable>
-    <!-- index 5 -->
+    <!-- index 4 -->
     <ScalarVariable name="mesh_force" valueReference="4" causality="output" variability="continuous" initial="calculated" description="Mesh force F_m along the line of action (positive on the drive flank)">
       <Real unit="N"/>
     </ScalarVariable>
-    <!-- index 6 -->
+    <!-- index 5 -->
     <ScalarVariable name="dte" valueReference="5" causality="output" variability="continuous" initial="calculated" description="Dynamic transmission error delta">
       <Real unit="m" displayUnit="um"/>
     </ScalarVariable>
-    <!-- index 7 -->
+    <!-- index 6 -->
     <ScalarVariable name="dte_rate" valueReference="6" causality="output" variability="continuous" initial="calculated" description="Rate of the dynamic transmission error">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <!-- index 8 -->
+    <!-- index 7 -->
     <ScalarVariable name="x_p" valueReference="7" causality="output" variability="continuous" initial="calculated" description="Pinion displacement along the line of centres">
       <Real unit="m" displayUnit="um"/>
     </ScalarVariable>
-    <!-- index 9 -->
+    <!-- index 8 -->
     <ScalarVariable name="y_p" valueReference="8" causality="output" variability="continuous" initial="calculated" description="Pinion displacement perpendicular to the line of centres">
       <Real unit="m" displayUnit="um"/>
     </ScalarVariable>
-    <!-- index 10 -->
+    <!-- index 9 -->
     <ScalarVariable name="theta_p" valueReference="9" causality="output" variability="continuous" initial="calculated" description="Pinion vibratory rotation about the nominal rotation">
       <Real unit="rad"/>
     </ScalarVariable>
-    <!-- index 11 -->
+    <!-- index 10 -->
     <ScalarVariable name="x_g" valueReference="10" causality="output" variability="continuous" initial="calculated" description="Gear displacement along the line of centres">
       <Real unit="m" displayUnit="um"/>
     </ScalarVariable>
-    <!-- index 12 -->
+    <!-- index 11 -->
     <ScalarVariable name="y_g" valueReference="11" causality="output" variability="continuous" initial="calculated" description="Gear displacement perpendicular to the line of centres">
       <Real unit="m" displayUnit="um"/>
     </ScalarVariable>
-    <!-- index 13 -->
+    <!-- index 12 -->
     <ScalarVariable name="theta_g" valueReference="12" causality="output" variability="continuous" initial="calculated" description="Gear vibratory rotation about the nominal rotation">
       <Real unit="rad"/>
     </ScalarVariable>
-    <!-- index 14 -->
+    <!-- index 13 -->
     <ScalarVariable name="vx_p" valueReference="13" causality="output" variability="continuous" initial="calculated" description="Pinion velocity in x">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <!-- index 15 -->
+    <!-- index 14 -->
     <ScalarVariable name="vy_p" valueReference="14" causality="output" variability="continuous" initial="calculated" description="Pinion velocity in y">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <!-- index 16 -->
+    <!-- index 15 -->
     <ScalarVariable name="omega_p" valueReference="15" causality="output" variability="continuous" initial="calculated" description="Pinion vibratory angular velocity (d theta_p / dt)">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <!-- index 17 -->
+    <!-- index 16 -->
     <ScalarVariable name="vx_g" valueReference="16" causality="output" variability="continuous" initial="calculated" description="Gear velocity in x">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <!-- index 18 -->
+    <!-- index 17 -->
     <ScalarVariable name="vy_g" valueReference="17" causality="output" variability="continuous" initial="calculated" description="Gear velocity in y">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <!-- index 19 -->
+    <!-- index 18 -->
     <ScalarVariable name="omega_g" valueReference="18" causality="output" variability="continuous" initial="calculated" description="Gear vibratory angular velocity (d theta_g / dt)">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <!-- index 20 -->
+    <!-- index 19 -->
     <ScalarVariable name="backlash" valueReference="19" causality="output" variability="continuous" initial="calculated" description="Half backlash b_t along the line of action (time-varying models: b0 + L0 (inv alpha - inv alpha0))">
       <Real unit="m" displayUnit="um"/>
     </ScalarVariable>
-    <!-- index 21 -->
+    <!-- index 20 -->
     <ScalarVariable name="backlash_rate" valueReference="20" causality="output" variability="continuous" initial="calculated" description="Rate of the half backlash">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <!-- index 22 -->
+    <!-- index 21 -->
     <ScalarVariable name="pressure_angle" valueReference="21" causality="output" variability="continuous" initial="calculated" description="Operating pressure angle alpha(t)">
       <Real unit="rad" displayUnit="deg"/>
     </ScalarVariable>
-    <!-- index 23 -->
+    <!-- index 22 -->
     <ScalarVariable name="line_of_action_angle" valueReference="22" causality="output" variability="continuous" initial="calculated" description="Line-of-action angle psi used to project the mesh force">
       <Real unit="rad" displayUnit="deg"/>
     </ScalarVariable>
-    <!-- index 24 -->
+    <!-- index 23 -->
     <ScalarVariable name="center_distance" valueReference="23" causality="output" variability="continuous" initial="calculated" description="Operating centre distance a(t)">
       <Real unit="m" displayUnit="mm"/>
     </ScalarVariable>
-    <!-- index 25 -->
+    <!-- index 24 -->
     <ScalarVariable name="mesh_stiffness" valueReference="24" causality="output" variability="continuous" initial="calculated" description="Mesh stiffness k_m(t)">
       <Real unit="N/m" displayUnit="N/um"/>
     </ScalarVariable>
-    <!-- index 26 -->
+    <!-- index 25 -->
     <ScalarVariable name="mesh_phase" valueReference="25" causality="output" variability="continuous" initial="calculated" description="Mesh phase phi in [0, 1): fraction of a base pitch since a pair entered contact">
       <Real/>
     </ScalarVariable>
-    <!-- index 27 -->
+    <!-- index 26 -->
     <ScalarVariable name="contact" valueReference="26" causality="output" variability="discrete" initial="calculated" description="Contact state: 1 drive flank, 0 separated (inside the backlash), -1 back flank">
       <Integer min="-1" max="1"/>
     </ScalarVariable>
-    <!-- index 28 -->
+    <!-- index 27 -->
     <ScalarVariable name="contact_losses" valueReference="27" causality="output" variability="discrete" initial="calculated" description="Number of transitions from drive-flank contact to separation since the start">
       <Integer/>
     </ScalarVariable>
-    <!-- index 29 -->
+    <!-- index 28 -->
     <ScalarVariable name="back_flank_impacts" valueReference="28" causality="output" variability="discrete" initial="calculated" description="Number of transitions into back-flank contact since the start">
       <Integer/>
     </ScalarVariable>
-    <!-- index 30 -->
+    <!-- index 29 -->
     <ScalarVariable name="speed_out" valueReference="29" causality="output" variability="continuous" initial="calculated" description="Gear speed Omega_p z_p / z_g + d theta_g / dt">
       <Real unit="rad/s" displayUnit="rpm"/>
     </ScalarVariable>
-    <!-- index 31 -->
+    <!-- index 30 -->
     <ScalarVariable name="torque_reaction" valueReference="30" causality="output" variability="continuous" initial="calculated" description="Torque of the mesh on the pinion shaft F_m r_bp (resists the drive torque)">
       <Real unit="N.m"/>
     </ScalarVariable>
-    <!-- index 32 -->
+    <!-- index 31 -->
     <ScalarVariable name="bearing_force_p" valueReference="31" causality="output" variability="continuous" initial="calculated" description="Magnitude of the pinion bearing reaction force (spring + damper)">
       <Real unit="N"/>
     </ScalarVariable>
-    <!-- index 33 -->
+    <!-- index 32 -->
     <ScalarVariable name="bearing_force_g" valueReference="32" causality="output" variability="continuous" initial="calculated" description="Magnitude of the gear bearing reaction force (spring + damper)">
       <Real unit="N"/>
     </ScalarVariable>
-    <!-- index 34 -->
+    <!-- index 33 -->
     <ScalarVariable name="teeth_pinion" valueReference="33" causality="parameter" variability="fixed" initial="exact" description="Number of pinion teeth z_p">
       <Integer start="27"/>
     </ScalarVariable>
-    <!-- index 35 -->
+    <!-- index 34 -->
     <ScalarVariable name="teeth_gear" valueReference="34" causality="parameter" variability="fixed" initial="exact" description="Number of gear teeth z_g">
       <Integer start="41"/>
     </ScalarVariable>
-    <!-- index 36 -->
+    <!-- index 35 -->
     <ScalarVariable name="module" valueReference="35" causality="parameter" variability="fixed" initial="exact" description="Module m">
       <Real unit="m" displayUnit="mm" start="0.0025"/>
     </ScalarVariable>
-    <!-- index 37 -->
+    <!-- index 36 -->
     <ScalarVariable name="face_width" valueReference="36" causality="parameter" variability="fixed" initial="exact" description="Face width b">
       <Real unit="m" displayUnit="mm" start="0.01"/>
     </ScalarVariable>
-    <!-- index 38 -->
+    <!-- index 37 -->
     <ScalarVariable name="pressure_angle_nominal" valueReference="37" causality="parameter" variability="fixed" initial="exact" description="Nominal (generating) pressure angle alpha0 (the core&apos;s pressure_angle_deg)">
       <Real unit="rad" displayUnit="deg" start="0.3490658503988659"/>
     </ScalarVariable>
-    <!-- index 39 -->
+    <!-- index 38 -->
     <ScalarVariable name="bore_diameter_pinion" valueReference="38" causality="parameter" variability="fixed" initial="exact" description="Bore diameter of the pinion body">
       <Real unit="m" displayUnit="mm" start="0.03"/>
     </ScalarVariable>
-    <!-- index 40 -->
+    <!-- index 39 -->
     <ScalarVariable name="bore_diameter_gear" valueReference="39" causality="parameter" variability="fixed" initial="exact" description="Bore diameter of the gear body">
       <Real unit="m" displayUnit="mm" start="0.045"/>
     </ScalarVariable>
-    <!-- index 41 -->
+    <!-- index 40 -->
     <ScalarVariable name="youngs_modulus" valueReference="40" causality="parameter" variability="fixed" initial="exact" description="Young&apos;s modulus E">
       <Real unit="Pa" displayUnit="GPa" start="207000000000.0"/>
     </ScalarVariable>
-    <!-- index 42 -->
+    <!-- index 41 -->
     <ScalarVariable name="poisson_ratio" valueReference="41" causality="parameter" variability="fixed" initial="exact" description="Poisson ratio nu">
       <Real start="0.3"/>
     </ScalarVariable>
-    <!-- index 43 -->
+    <!-- index 42 -->
     <ScalarVariable name="density" valueReference="42" causality="parameter" variability="fixed" initial="exact" description="Density rho of the gear bodies">
       <Real unit="kg/m3" start="7850.0"/>
     </ScalarVariable>
-    <!-- index 44 -->
+    <!-- index 43 -->
     <ScalarVariable name="mass_pinion" valueReference="43" causality="parameter" variability="fixed" initial="exact" description="Pinion mass; 0 = disc between bore and pitch radius">
       <Real unit="kg" start="0.0"/>
     </ScalarVariable>
-    <!-- index 45 -->
+    <!-- index 44 -->
     <ScalarVariable name="mass_gear" valueReference="44" causality="parameter" variability="fixed" initial="exact" description="Gear mass; 0 = disc between bore and pitch radius">
       <Real unit="kg" start="0.0"/>
     </ScalarVariable>
-    <!-- index 46 -->
+    <!-- index 45 -->
     <ScalarVariable name="inertia_pinion" valueReference="45" causality="parameter" variability="fixed" initial="exact" description="Pinion polar moment of inertia; 0 = derived from the disc">
       <Real unit="kg.m2" start="0.0"/>
     </ScalarVariable>
-    <!-- index 47 -->
+    <!-- index 46 -->
     <ScalarVariable name="inertia_gear" valueReference="46" causality="parameter" variability="fixed" initial="exact" description="Gear polar moment of inertia; 0 = derived from the disc">
       <Real unit="kg.m2" start="0.0"/>
     </ScalarVariable>
-    <!-- index 48 -->
+    <!-- index 47 -->
     <ScalarVariable name="bearing_stiffness_pinion_x" valueReference="47" causality="parameter" variability="fixed" initial="exact" description="Pinion bearing stiffness in x">
       <Real unit="N/m" displayUnit="N/um" start="100000000.0"/>
     </ScalarVariable>
-    <!-- index 49 -->
+    <!-- index 48 -->
     <ScalarVariable name="bearing_stiffness_pinion_y" valueReference="48" causality="parameter" variability="fixed" initial="exact" description="Pinion bearing stiffness in y">
       <Real unit="N/m" displayUnit="N/um" start="100000000.0"/>
     </ScalarVariable>
-    <!-- index 50 -->
+    <!-- index 49 -->
     <ScalarVariable name="bearing_stiffness_gear_x" valueReference="49" causality="parameter" variability="fixed" initial="exact" description="Gear bearing stiffness in x">
       <Real unit="N/m" displayUnit="N/um" start="100000000.0"/>
     </ScalarVariable>
-    <!-- index 51 -->
+    <!-- index 50 -->
     <ScalarVariable name="bearing_stiffness_gear_y" valueReference="50" causality="parameter" variability="fixed" initial="exact" description="Gear bearing stiffness in y">
       <Real unit="N/m" displayUnit="N/um" start="100000000.0"/>
     </ScalarVariable>
-    <!-- index 52 -->
+    <!-- index 51 -->
     <ScalarVariable name="bearing_damping_ratio" valueReference="51" causality="parameter" variability="fixed" initial="exact" description="Bearing damping ratio zeta_b: c = 2 zeta_b sqrt(k m) per direction">
       <Real start="0.02"/>
     </ScalarVariable>
-    <!-- index 53 -->
+    <!-- index 52 -->
     <ScalarVariable name="bearings_locked" valueReference="52" causality="parameter" variability="fixed" initial="exact" description="Lock the four bearing degrees of freedom (torsional-only model, fixed centre distance)">
       <Boolean start="false"/>
     </ScalarVariable>
-    <!-- index 54 -->
+    <!-- index 53 -->
     <ScalarVariable name="stiffness_model" valueReference="53" causality="parameter" variability="fixed" initial="exact" description="Mesh stiffness model: 0 potential energy, 1 rectangular wave, 2 harmonic, 3 constant">
       <Integer min="0" max="3" start="0"/>
     </ScalarVariable>
-    <!-- index 55 -->
+    <!-- index 54 -->
     <ScalarVariable name="mesh_stiffness_mean" valueReference="54" causality="parameter" variability="fixed" initial="exact" description="Mean mesh stiffness of the harmonic and constant models; 0 = mean of the potential-energy curve">
       <Real unit="N/m" displayUnit="N/um" start="0.0"/>
     </ScalarVariable>
-    <!-- index 56 -->
+    <!-- index 55 -->
     <ScalarVariable name="mesh_stiffness_harmonic_ratio" valueReference="55" causality="parameter" variability="fixed" initial="exact" description="Relative amplitude kappa of the harmonic stiffness model">
       <Real start="0.2"/>
     </ScalarVariable>
-    <!-- index 57 -->
+    <!-- index 56 -->
     <ScalarVariable name="mesh_stiffness_single" valueReference="56" causality="parameter" variability="fixed" initial="exact" description="Single-pair stiffness of the rectangular model; 0 = zone mean of the potential-energy curve">
       <Real unit="N/m" displayUnit="N/um" start="0.0"/>
     </ScalarVariable>
-    <!-- index 58 -->
+    <!-- index 57 -->
     <ScalarVariable name="mesh_stiffness_double" valueReference="57" causality="parameter" variability="fixed" initial="exact" description="Double-pair stiffness of the rectangular model; 0 = zone mean of the potential-energy curve">
       <Real unit="N/m" displayUnit="N/um" start="0.0"/>
     </ScalarVariable>
-    <!-- index 59 -->
+    <!-- index 58 -->
     <ScalarVariable name="mesh_damping_ratio" valueReference="58" causality="parameter" variability="fixed" initial="exact" description="Mesh damping ratio xi_m: c_m = 2 xi_m sqrt(k_mean m_e)">
       <Real start="0.25"/>
     </ScalarVariable>
-    <!-- index 60 -->
+    <!-- index 59 -->
     <ScalarVariable name="backlash_model" valueReference="59" causality="parameter" variability="fixed" initial="exact" description="Backlash model: 0 fixed, 1 time-varying (paper), 2 time-varying with the consistent projection">
       <Integer min="0" max="2" start="0"/>
     </ScalarVariable>
-    <!-- index 61 -->
+    <!-- index 60 -->
     <ScalarVariable name="backlash_nominal" valueReference="60" causality="parameter" variability="fixed" initial="exact" description="Half backlash b0 along the line of action (the core&apos;s `backlash` parameter)">
       <Real unit="m" displayUnit="um" start="0.0001"/>
     </ScalarVariable>
-    <!-- index 62 -->
+    <!-- index 61 -->
     <ScalarVariable name="transmission_error_amplitude" valueReference="61" causality="parameter" variability="fixed" initial="exact" description="Amplitude e_a of the static transmission error e(t) = e_a sin(2 pi phi)">
       <Real unit="m" displayUnit="um" start="1e-5"/>
     </ScalarVariable>
-    <!-- index 63 -->
+    <!-- index 62 -->
     <ScalarVariable name="initial_state" valueReference="62" causality="parameter" variability="fixed" initial="exact" description="Initial state: 0 static equilibrium under the mean stiffness, 1 rest (all zero)">
       <Integer min="0" max="1" start="0"/>
     </ScalarVariable>
-    <!-- index 64 -->
+    <!-- index 63 -->
     <ScalarVariable name="rel_tol" valueReference="63" causality="parameter" variability="fixed" initial="exact" description="Relative tolerance of the adaptive integrator">
       <Real start="1e-6"/>
     </ScalarVariable>
-    <!-- index 65 -->
+    <!-- index 64 -->
     <ScalarVariable name="abs_tol" valueReference="64" causality="parameter" variability="fixed" initial="exact" description="Absolute tolerance on displacements (angles scaled by the base radius)">
       <Real unit="m" start="1e-9"/>
     </ScalarVariable>
-    <!-- index 66 -->
+    <!-- index 65 -->
     <ScalarVariable name="max_step" valueReference="65" causality="parameter" variability="fixed" initial="exact" description="Largest integration step; 0 = automatic">
       <Real unit="s" start="0.0"/>
     </ScalarVariable>
-    <!-- index 67 -->
+    <!-- index 66 -->
     <ScalarVariable name="fixed_step" valueReference="66" causality="parameter" variability="fixed" initial="exact" description="Fixed-step mode when &gt; 0 (tolerances ignored except for event location)">
       <Real unit="s" start="0.0"/>
     </ScalarVariable>
-    <!-- index 68 -->
+    <!-- index 67 -->
     <ScalarVariable name="event_tol" valueReference="67" causality="parameter" variability="fixed" initial="exact" description="Tolerance on the time of a contact switch">
       <Real unit="s" start="1e-12"/>
     </ScalarVariable>
-    <!-- index 69 -->
+    <!-- index 68 -->
     <ScalarVariable name="speed_pinion" valueReference="68" causality="output" variability="continuous" initial="calculated" description="Pinion speed Omega_p + d theta_p / dt">
       <Real unit="rad/s" displayUnit="rpm"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
+      <Unknown index="4"/>
       <Unknown index="5"/>
       <Unknown index="6"/>
       <Unknown index="7"/>
@@ -382,10 +379,10 @@
       <Unknown index="30"/>
       <Unknown index="31"/>
       <Unknown index="32"/>
-      <Unknown index="33"/>
-      <Unknown index="69"/>
+      <Unknown index="68"/>
     </Outputs>
     <InitialUnknowns>
+      <Unknown index="4"/>
       <Unknown index="5"/>
       <Unknown index="6"/>
       <Unknown index="7"/>
@@ -414,8 +411,7 @@
       <Unknown index="30"/>
       <Unknown index="31"/>
       <Unknown index="32"/>
-      <Unknown index="33"/>
-      <Unknown index="69"/>
+      <Unknown index="68"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

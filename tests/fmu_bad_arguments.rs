@@ -418,11 +418,12 @@ fn unknown_and_wrong_type_value_references_are_errors() {
     reach(&fmu, St::InitializationMode);
     let a = api();
     let c = fmu.c;
-    let n = variables::VARIABLES.len() as u32;
+    // One past the last value reference; below the first (0, where `time` was) is unknown too.
+    let n = variables::VARIABLES.len() as u32 + variables::FIRST_VR;
     let mut cases = 0;
     // SAFETY: arrays of one element.
     unsafe {
-        for bad in [n, n + 1, 1000, u32::MAX] {
+        for bad in [0, n, n + 1, 1000, u32::MAX] {
             let v = [bad];
             let mut r = [0.0];
             let mut i = [0];
@@ -570,7 +571,7 @@ fn outputs_time_and_fixed_parameters_cannot_be_set() {
             let settable = match v.causality() {
                 Causality::Input => true,
                 Causality::Parameter => st != St::StepComplete,
-                Causality::Output | Causality::Independent => false,
+                Causality::Output => false,
             };
             if settable {
                 assert_eq!(s, fmi2Status::Ok, "{} in {st:?}: {msgs:?}", v.name);

@@ -452,7 +452,7 @@ fn default_run_transmits_the_torque() {
         }
     }
     outputs_finite(&fmu);
-    assert!((fmu.get_real("time") - 0.1).abs() < 1e-12);
+    assert!((fmu.time() - 0.1).abs() < 1e-12);
     let r_bp = Geometry::new(&Params::default()).unwrap().r_bp;
     let want = 10.0 / r_bp;
     let mean = sum / n as f64;
@@ -563,7 +563,7 @@ fn fmu_state_get_set_is_bit_identical() {
     fmu.run(t, h, 50);
     let first = fmu.all_reals();
     assert_eq!(fmu.set_state(s), fmi2Status::Ok);
-    assert_eq!(fmu.get_real("time"), t);
+    assert_eq!(fmu.time(), t);
     fmu.run(t, h, 50);
     let again = fmu.all_reals();
     assert_eq!(
@@ -696,7 +696,7 @@ fn step_arguments_are_checked() {
     assert!(contains(&fmu.messages(), "stop time"));
     // Rejected arguments change nothing: stepping goes on.
     let t = fmu.run(0.0, 1e-4, 10);
-    assert!((fmu.get_real("time") - t).abs() < 1e-15);
+    assert!((fmu.time() - t).abs() < 1e-15);
     // Parameters are fixed after initialisation; inputs are not.
     assert_eq!(fmu.set_real(&["module"], &[3e-3]), fmi2Status::Error);
     assert!(contains(&fmu.messages(), "fixed"));
@@ -849,7 +849,7 @@ fn outputs_in_initialisation_mode_follow_the_inputs() {
         f20,
         "exit keeps the simulator built for the last inputs"
     );
-    assert_eq!(fmu.get_real("time"), 0.0);
+    assert_eq!(fmu.time(), 0.0);
 }
 
 #[test]
@@ -861,9 +861,9 @@ fn a_start_time_other_than_zero_shifts_the_clock_only() {
     assert_eq!(late.setup(1.5, Some(1.6)), fmi2Status::Ok);
     assert_eq!(late.enter_init(), fmi2Status::Ok);
     assert_eq!(late.exit_init(), fmi2Status::Ok);
-    assert_eq!(late.get_real("time"), 1.5);
+    assert_eq!(late.time(), 1.5);
     late.run(1.5, 1e-4, 20);
-    assert!((late.get_real("time") - 1.502).abs() < 1e-12);
+    assert!((late.time() - 1.502).abs() < 1e-12);
     let (a, b) = (from_zero.get_real("dte"), late.get_real("dte"));
     assert!((a - b).abs() <= 1e-6 * a.abs(), "dte {a} vs {b}");
 }

@@ -279,7 +279,7 @@ fn call(fmu: &Fmu, f: F) -> Option<fmi2Status> {
                     v.as_mut_ptr(),
                 )
             }
-            F::DoStep => (a.fmi2DoStep)(c, fmu.get_time_unchecked(), 1e-4, 0),
+            F::DoStep => (a.fmi2DoStep)(c, fmu.time(), 1e-4, 0),
             F::CancelStep => (a.fmi2CancelStep)(c),
             F::GetStatus => {
                 let mut v = fmi2Status::Fatal;
@@ -310,19 +310,6 @@ fn call(fmu: &Fmu, f: F) -> Option<fmi2Status> {
                 (a.fmi2GetStringStatus)(c, fmi2StatusKind::PendingStatus, &mut v)
             }
         })
-    }
-}
-
-trait Time {
-    /// The FMU's time where fmi2GetReal is legal, 0 elsewhere (DoStep is illegal there).
-    fn get_time_unchecked(&self) -> f64;
-}
-
-impl Time for Fmu<'_> {
-    fn get_time_unchecked(&self) -> f64 {
-        self.get_real_vrs(&[vr_of("time")])
-            .map(|v| v[0])
-            .unwrap_or(0.0)
     }
 }
 

@@ -59,17 +59,13 @@ fn importer_loads_validates_and_steps_the_fmu() {
         assert_eq!(fmu.doStep(t, h, 0), fmi2Status::Ok);
         t += h;
     }
-    let mut v = [0.0; 3];
+    let mut v = [0.0; 2];
     assert_eq!(
-        fmu.getReal(
-            &[vr("time"), vr("mesh_force"), vr("center_distance")],
-            &mut v
-        ),
+        fmu.getReal(&[vr("mesh_force"), vr("center_distance")], &mut v),
         fmi2Status::Ok
     );
-    assert!((v[0] - 0.02).abs() < 1e-12);
-    assert!(v[1] > 0.0, "drive-flank contact transmits a positive force");
-    assert!((v[2] - 0.085).abs() < 1e-4, "centre distance {} m", v[2]);
+    assert!(v[0] > 0.0, "drive-flank contact transmits a positive force");
+    assert!((v[1] - 0.085).abs() < 1e-4, "centre distance {} m", v[1]);
     // The stop time is enforced, and the error reaches fmi-rs's logger.
     assert_eq!(fmu.doStep(t, h, 0), fmi2Status::Error);
     assert_eq!(

@@ -170,3 +170,95 @@ fn html_documentation_describes_every_variable() {
     }
     assert!(html.contains(&xml::guid()));
 }
+
+/// Names in value-reference order (1, 2, …) as masters were configured with them before
+/// the explicit `time` variable (value reference 0) was removed.
+const EARLIER_VALUE_REFERENCES: [&str; 68] = [
+    "speed_in",
+    "torque_in",
+    "torque_load",
+    "mesh_force",
+    "dte",
+    "dte_rate",
+    "x_p",
+    "y_p",
+    "theta_p",
+    "x_g",
+    "y_g",
+    "theta_g",
+    "vx_p",
+    "vy_p",
+    "omega_p",
+    "vx_g",
+    "vy_g",
+    "omega_g",
+    "backlash",
+    "backlash_rate",
+    "pressure_angle",
+    "line_of_action_angle",
+    "center_distance",
+    "mesh_stiffness",
+    "mesh_phase",
+    "contact",
+    "contact_losses",
+    "back_flank_impacts",
+    "speed_out",
+    "torque_reaction",
+    "bearing_force_p",
+    "bearing_force_g",
+    "teeth_pinion",
+    "teeth_gear",
+    "module",
+    "face_width",
+    "pressure_angle_nominal",
+    "bore_diameter_pinion",
+    "bore_diameter_gear",
+    "youngs_modulus",
+    "poisson_ratio",
+    "density",
+    "mass_pinion",
+    "mass_gear",
+    "inertia_pinion",
+    "inertia_gear",
+    "bearing_stiffness_pinion_x",
+    "bearing_stiffness_pinion_y",
+    "bearing_stiffness_gear_x",
+    "bearing_stiffness_gear_y",
+    "bearing_damping_ratio",
+    "bearings_locked",
+    "stiffness_model",
+    "mesh_stiffness_mean",
+    "mesh_stiffness_harmonic_ratio",
+    "mesh_stiffness_single",
+    "mesh_stiffness_double",
+    "mesh_damping_ratio",
+    "backlash_model",
+    "backlash_nominal",
+    "transmission_error_amplitude",
+    "initial_state",
+    "rel_tol",
+    "abs_tol",
+    "max_step",
+    "fixed_step",
+    "event_tol",
+    "speed_pinion",
+];
+
+#[test]
+fn no_independent_variable_and_the_value_references_stay() {
+    // FMI 2.0 needs no explicit `time`; FMI Library printed "Start attribute is required"
+    // for it twice per load.
+    let text = xml::model_description();
+    assert!(!text.contains("causality=\"independent\""));
+    assert!(!text.contains("name=\"time\""));
+    let md = ModelDescription::from_string(&text).unwrap();
+    let names: Vec<(u32, &str)> = md
+        .modelVariables
+        .iter()
+        .map(|v| (v.valueReference, v.name.as_str()))
+        .collect();
+    let earlier: Vec<(u32, &str)> = (1..)
+        .zip(EARLIER_VALUE_REFERENCES.iter().copied())
+        .collect();
+    assert_eq!(names, earlier);
+}

@@ -115,8 +115,10 @@ fn resealed_changes_are_refused_or_give_a_working_state() {
                     // outputs after fmi2OK, or a logged error.
                     assert_eq!(fmu.set_state(s), fmi2Status::Ok);
                     fmu.free_state(s);
-                    let t = fmu.get_real_vrs(&[vr_of("time")]).map(|v| v[0]);
-                    if let Ok(t) = t {
+                    // Where stepping is illegal (the state may be from before
+                    // initialisation) the step is refused with a message.
+                    let t = fmu.time();
+                    {
                         fmu.clear_log();
                         match fmu.do_step(t, 1e-4) {
                             fmi2Status::Ok => {
@@ -316,8 +318,8 @@ fn a_state_from_an_instance_with_other_parameters() {
     assert_eq!(fresh.set_state(d), fmi2Status::Ok);
     fresh.free_state(d);
     assert_eq!(fresh.get_real("module"), 3e-3);
-    let t = fresh.get_real("time");
-    assert_eq!(t, other.get_real("time"));
+    let t = fresh.time();
+    assert_eq!(t, other.time());
     other.run(t, 1e-4, 5);
     fresh.run(t, 1e-4, 5);
     assert_eq!(fresh.all_reals(), other.all_reals());
@@ -422,7 +424,7 @@ fn many_states_and_overwriting_in_place() {
         assert_eq!(&fmu.all_reals(), o);
     }
     // Overwrite the first state with the current one, in place.
-    fmu.run(fmu.get_real("time"), 1e-4, 3);
+    fmu.run(fmu.time(), 1e-4, 3);
     let now = fmu.all_reals();
     let mut first = states[0];
     // SAFETY: a live instance and one of its states.

@@ -656,7 +656,6 @@ impl Instance {
         for (vr, slot) in vrs.iter().zip(out.iter_mut()) {
             let v = lookup(*vr, VarType::Real, "fmi2GetReal")?;
             *slot = match v.binding {
-                Binding::Time => self.core.time,
                 Binding::Input(i) => self.core.inputs[i as usize],
                 Binding::RealParam(get, _) => get(&self.core.params),
                 Binding::RealOut(get) => get(&self.outputs("fmi2GetReal")?),
@@ -762,11 +761,6 @@ impl Instance {
                         )));
                     }
                     set(params.get_or_insert_with(|| self.core.params.clone()), x);
-                }
-                Binding::Time => {
-                    return Err(Failure::rejected(format!(
-                        "{F}: `time` is the independent variable and cannot be set"
-                    )));
                 }
                 _ => {
                     return Err(Failure::rejected(format!(

@@ -8,8 +8,9 @@
 //! `initial`, as the standard requires), Real outputs `output`/`continuous`/`calculated`,
 //! Integer outputs `output`/`discrete`/`calculated`.
 //!
-//! The value reference of a row is its index in [`VARIABLES`] (checked at compile time), so a
-//! lookup is an index, not a search: libcosim reads every Real variable after every step.
+//! The value reference of a row is its index in [`VARIABLES`] plus [`FIRST_VR`] (checked at
+//! compile time), so a lookup is an index, not a search: libcosim reads every Real variable
+//! after every step.
 
 use crate::geometry::Geometry;
 use crate::params::{BacklashModel, InitialState, Params, StiffnessModel};
@@ -36,7 +37,6 @@ impl VarType {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Causality {
-    Independent,
     Input,
     Output,
     Parameter,
@@ -45,7 +45,6 @@ pub enum Causality {
 impl Causality {
     pub fn xml_name(self) -> &'static str {
         match self {
-            Causality::Independent => "independent",
             Causality::Input => "input",
             Causality::Output => "output",
             Causality::Parameter => "parameter",
@@ -125,8 +124,6 @@ pub type SetError = String;
 /// How a variable is read and written.
 #[derive(Clone, Copy)]
 pub enum Binding {
-    /// The independent variable `time` (read only).
-    Time,
     Input(Input),
     RealOut(fn(&Outputs) -> f64),
     IntOut(fn(&Outputs) -> i32),
@@ -166,9 +163,7 @@ pub struct Variable {
 impl Variable {
     pub fn var_type(&self) -> VarType {
         match self.binding {
-            Binding::Time | Binding::Input(_) | Binding::RealOut(_) | Binding::RealParam(..) => {
-                VarType::Real
-            }
+            Binding::Input(_) | Binding::RealOut(_) | Binding::RealParam(..) => VarType::Real,
             Binding::IntOut(_) | Binding::IntParam(..) => VarType::Integer,
             Binding::BoolParam(..) => VarType::Boolean,
         }
@@ -176,7 +171,6 @@ impl Variable {
 
     pub fn causality(&self) -> Causality {
         match self.binding {
-            Binding::Time => Causality::Independent,
             Binding::Input(_) => Causality::Input,
             Binding::RealOut(_) | Binding::IntOut(_) => Causality::Output,
             Binding::RealParam(..) | Binding::IntParam(..) | Binding::BoolParam(..) => {
@@ -187,7 +181,7 @@ impl Variable {
 
     pub fn variability(&self) -> Variability {
         match self.binding {
-            Binding::Time | Binding::Input(_) | Binding::RealOut(_) => Variability::Continuous,
+            Binding::Input(_) | Binding::RealOut(_) => Variability::Continuous,
             Binding::IntOut(_) => Variability::Discrete,
             Binding::RealParam(..) | Binding::IntParam(..) | Binding::BoolParam(..) => {
                 Variability::Fixed
@@ -195,10 +189,10 @@ impl Variable {
         }
     }
 
-    /// The `initial` attribute; `None` where the standard forbids it (inputs, independent).
+    /// The `initial` attribute; `None` where the standard forbids it (inputs).
     pub fn initial(&self) -> Option<Initial> {
         match self.causality() {
-            Causality::Independent | Causality::Input => None,
+            Causality::Input => None,
             Causality::Output => Some(Initial::Calculated),
             Causality::Parameter => Some(Initial::Exact),
         }
@@ -208,7 +202,7 @@ impl Variable {
     pub fn start(&self) -> Option<Start> {
         let p = Params::default();
         match self.binding {
-            Binding::Time | Binding::RealOut(_) | Binding::IntOut(_) => None,
+            Binding::RealOut(_) | Binding::IntOut(_) => None,
             Binding::Input(i) => Some(Start::Real(default_inputs()[i as usize])),
             Binding::RealParam(get, _) => Some(Start::Real(get(&p))),
             Binding::IntParam(get, _) => Some(Start::Integer(get(&p))),
@@ -315,17 +309,17 @@ const RPM: Option<&str> = Some("rpm");
 const NPUM: Option<&str> = Some("N/um");
 const NONE: Option<&str> = None;
 
-/// Every variable of the FMU; the value reference is the index.
+/// The value reference of the first row of [`VARIABLES`].
+///
+/// Value reference 0 was an explicit independent variable `time`. FMI 2.0 needs none (a
+/// Co-Simulation master has its own time), and FMI Library (libcosim) printed "Start
+/// attribute is required" for it twice per load; it was removed, and the other value
+/// references stayed where they were, so that masters' configurations by value reference
+/// keep working.
+pub const FIRST_VR: u32 = 1;
+
+/// Every variable of the FMU; the value reference is the index plus [`FIRST_VR`].
 pub static VARIABLES: &[Variable] = &[
-    Variable {
-        name: "time",
-        vr: 0,
-        unit: SEC,
-        display_unit: NONE,
-        range: None,
-        description: "Simulation time",
-        binding: Binding::Time,
-    },
     // --- inputs ---
     Variable {
         name: "speed_in",
@@ -854,13 +848,13 @@ pub static VARIABLES: &[Variable] = &[
     ),
 ];
 
-/// Value reference = index, checked when the crate compiles.
+/// Value reference = index + FIRST_VR, checked when the crate compiles.
 const _: () = {
     let mut i = 0;
     while i < VARIABLES.len() {
         assert!(
-            VARIABLES[i].vr as usize == i,
-            "value reference must equal the table index"
+            VARIABLES[i].vr as usize == i + FIRST_VR as usize,
+            "value reference must equal the table index plus FIRST_VR"
         );
         i += 1;
     }
@@ -872,7 +866,7 @@ fn saturate(n: u64) -> i32 {
 
 /// Looks a variable up by value reference.
 pub fn by_vr(vr: u32) -> Option<&'static Variable> {
-    VARIABLES.get(vr as usize)
+    VARIABLES.get(vr.checked_sub(FIRST_VR)? as usize)
 }
 
 pub fn by_name(name: &str) -> Option<&'static Variable> {

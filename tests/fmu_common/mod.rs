@@ -364,6 +364,17 @@ impl Fmu<'_> {
         }
     }
 
+    /// The FMU's time, read from a serialised FMU state (docs/fmu.md, "FMU state": the
+    /// f64 after the phase at offset 48). The FMU has no `time` variable, and
+    /// fmi2GetRealStatus(fmi2LastSuccessfulTime) answers only after initialisation; FMU
+    /// states can be taken in every state.
+    pub fn time(&self) -> f64 {
+        let s = self.get_state();
+        let b = self.serialize(s);
+        self.free_state(s);
+        f64::from_le_bytes(b[52..60].try_into().unwrap())
+    }
+
     pub fn deserialize(&self, bytes: &[u8]) -> Result<fmi2FMUstate, fmi2Status> {
         let mut s: fmi2FMUstate = std::ptr::null_mut();
         // SAFETY: our instance; buffer of bytes.len() bytes.

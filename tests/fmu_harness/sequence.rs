@@ -117,13 +117,23 @@ table! {
 #[derive(Clone)]
 pub struct Model {
     pub guid: std::ffi::CString,
-    /// (value reference, start value) of every Real variable; the first is `time`.
+    /// (value reference, start value) of every Real variable.
     pub reals: Vec<(u32, f64)>,
     pub integers: Vec<(u32, i32)>,
     pub booleans: Vec<u32>,
-    pub time_vr: u32,
     /// One past the largest value reference.
     pub n_vr: u32,
+}
+
+/// The phase code in a serialised FMU state (docs/fmu.md, "FMU state": offset 48).
+fn phase_in(buf: &[u8]) -> u32 {
+    u32::from_le_bytes(buf[48..52].try_into().unwrap())
+}
+
+/// The FMU's time in a serialised FMU state (the f64 after the phase): the FMU has no
+/// `time` variable.
+fn time_in(buf: &[u8]) -> f64 {
+    f64::from_le_bytes(buf[52..60].try_into().unwrap())
 }
 
 impl Model {
@@ -136,8 +146,7 @@ impl Model {
             reals: vec![],
             integers: vec![],
             booleans: vec![],
-            time_vr: 0,
-            n_vr: VARIABLES.len() as u32,
+            n_vr: VARIABLES.len() as u32 + gearpair::fmi2::variables::FIRST_VR,
         };
         for v in VARIABLES {
             match v.var_type() {
@@ -147,10 +156,6 @@ impl Model {
                             gearpair::fmi2::variables::default_inputs()[i as usize]
                         }
                         Binding::RealParam(get, _) => get(&p),
-                        Binding::Time => {
-                            m.time_vr = v.vr;
-                            0.0
-                        }
                         _ => 1.0,
                     };
                     m.reals.push((v.vr, start));
@@ -440,6 +445,11 @@ impl<'a> Runner<'a> {
 
     /// The phase, read from a serialised state (None if the instance is not live).
     fn phase(&self, k: usize) -> Option<u32> {
+        Some(phase_in(&self.serialized(k)?))
+    }
+
+    /// A serialised FMU state of instance `k` (None if it is not live).
+    fn serialized(&self, k: usize) -> Option<Vec<u8>> {
         let s = self.slots[k].as_ref().filter(|s| s.live)?;
         let f = self.fns;
         let mut st: fmi2FMUstate = std::ptr::null_mut();
@@ -449,7 +459,7 @@ impl<'a> Runner<'a> {
                 self.fail("fmi2GetFMUstate failed on a live instance");
             }
             let mut n = 0usize;
-            if (f.fmi2SerializedFMUstateSize)(s.c, st, &mut n) != fmi2Status::Ok || n < 52 {
+            if (f.fmi2SerializedFMUstateSize)(s.c, st, &mut n) != fmi2Status::Ok || n < 60 {
                 self.fail("fmi2SerializedFMUstateSize failed");
             }
             let mut buf = vec![0u8; n];
@@ -459,7 +469,7 @@ impl<'a> Runner<'a> {
             if (f.fmi2FreeFMUstate)(s.c, &mut st) != fmi2Status::Ok || !st.is_null() {
                 self.fail("fmi2FreeFMUstate failed");
             }
-            Some(u32::from_le_bytes(buf[48..52].try_into().unwrap()))
+            Some(buf)
         }
     }
 
@@ -503,7 +513,12 @@ impl<'a> Runner<'a> {
             let s = self.slots[k].as_ref().unwrap();
             (s.c, s.live)
         };
-        let before = if live { self.phase(k) } else { None };
+        // The phase before the call, and the FMU's time for the step calls (0 where the
+        // instance is not live), from one serialised state.
+        let (before, now) = match live.then(|| self.serialized(k)).flatten() {
+            Some(buf) => (Some(phase_in(&buf)), time_in(&buf)),
+            None => (None, 0.0),
+        };
         if let Some(s) = self.slots[k].as_ref() {
             s.log.msgs.lock().unwrap().clear();
         }
@@ -588,9 +603,7 @@ impl<'a> Runner<'a> {
                 ),
                 8 if b.u8() % 2 == 0 => ("Terminate", Some((f.fmi2Terminate)(c))),
                 0 | 8 => ("DoStep", {
-                    let mut t = [0.0];
-                    let _ = (f.fmi2GetReal)(c, [m.time_vr].as_ptr(), 1, t.as_mut_ptr());
-                    let s = (f.fmi2DoStep)(c, t[0], 1e-4, 0);
+                    let s = (f.fmi2DoStep)(c, now, 1e-4, 0);
                     if s == fmi2Status::Ok {
                         self.stats.steps_ok += 1;
                     }
@@ -598,16 +611,6 @@ impl<'a> Runner<'a> {
                 }),
                 9..=16 => {
                     // fmi2DoStep: mostly from the current time with a sensible h.
-                    let now = {
-                        let mut t = [0.0];
-                        if (f.fmi2GetReal)(c, [m.time_vr].as_ptr(), 1, t.as_mut_ptr())
-                            == fmi2Status::Ok
-                        {
-                            t[0]
-                        } else {
-                            0.0
-                        }
-                    };
                     let t = match b.u8() % 8 {
                         0..=5 => now,
                         6 => now + 1e-3,
@@ -647,7 +650,7 @@ impl<'a> Runner<'a> {
                     let mut xs = vec![];
                     for _ in 0..n {
                         let i = match b.u8() % 4 {
-                            0 | 1 => 1 + b.u8() as usize % 3, // an input
+                            0 | 1 => b.u8() as usize % 3, // an input
                             _ => b.u8() as usize % m.reals.len(),
                         };
                         let (vr, start) = m.reals[i];
@@ -819,7 +822,7 @@ impl<'a> Runner<'a> {
                     ("SetDebugLogging", Some(s))
                 }
                 37 => {
-                    let vr = [m.reals[4].0];
+                    let vr = [gearpair::fmi2::variables::by_name("mesh_force").map_or(0, |v| v.vr)];
                     let mut v = [0.0];
                     match b.u8() % 4 {
                         0 => (

@@ -34,11 +34,15 @@ def test_libcosim_run_equals_fmpy(fmu_path, fmu_dir, variables, tmp_path):
         [sys.executable, str(RUNNER), fmu_path, str(out), json.dumps(config)],
         capture_output=True, text=True, timeout=600,
     )
-    # libcosim's FMI Library prints harmless complaints (e.g. about a start attribute) on
-    # stderr, so only the exit code and the results decide.
     assert proc.returncode == 0, (
         f"libcosim run failed with exit code {proc.returncode}\n--- stdout\n{proc.stdout[-3000:]}"
         f"\n--- stderr\n{proc.stderr[-3000:]}"
+    )
+    # FMI Library checks the model description when libcosim loads it; it printed "Start
+    # attribute is required" twice per load for the explicit `time` variable the FMU had.
+    complaint = "Start attribute is required"
+    assert complaint not in proc.stdout + proc.stderr, (
+        f"FMI Library complains about the model description:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
     )
     cosim = json.loads(out.read_text())
     t_cosim = np.array(cosim["time_ns"], dtype=np.int64) * 1e-9
