@@ -697,7 +697,7 @@ pub fn derived_quantities(params: &Params) -> Result<Vec<Quantity>, ParamError> 
             &format!("natural_frequency_{}", i + 1),
             mode.frequency_hz,
             "Hz",
-            "linearised, teeth in contact, mean stiffness, undamped",
+            "linearised, teeth in contact, mean stiffness, undamped (the backlash model's own equations about the static equilibrium)",
         ));
     }
     Ok(q)

@@ -177,7 +177,9 @@ impl Simulator {
     /// Validates the parameters, derives the model and sets up the initial state.
     pub fn new(params: Params) -> Result<Simulator, ParamError> {
         let model = Model::new(&params)?;
-        let modes = crate::modal::natural_modes(&model);
+        // The nominal-geometry modes, as the step caps below: a scale for the tolerances,
+        // not the backlash model's own frequencies (those are `modal::natural_modes`).
+        let modes = crate::modal::natural_modes_at(&model, model.stiffness.mean());
         let f_low = modes.first().map_or(1e3, |m| m.frequency_hz);
         let f_high = modes.last().map_or(1e4, |m| m.frequency_hz);
         // Velocities are scaled by the lowest natural angular frequency so that one

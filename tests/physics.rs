@@ -117,64 +117,164 @@ fn peak_frequency(signal: &[f64], dt: f64) -> f64 {
 
 #[test]
 fn free_vibration_frequencies_match_the_eigen_analysis() {
-    // Tight tolerances: the test is about the model's frequencies, and the perturbation is
-    // small (contact must be kept), so integration noise must stay far below it.
-    let p = Params {
-        mesh_damping_ratio: 0.0,
-        bearing_damping_ratio: 0.0,
-        rel_tol: 1e-10,
-        abs_tol: 1e-16,
-        ..linear_params()
-    };
-    let base = Simulator::new(p).unwrap();
-    let modes = natural_modes(base.model());
-    assert_eq!(modes.len(), 5, "6 DOF minus the rigid-body rotation");
-    for mode in &modes {
-        let mut sim = base.clone();
-        // Perturb along the mode shape by 0.05 µm of mesh deflection: contact is kept.
-        let g = &sim.model().geom;
-        let s = mode.shape;
-        let (sa, ca) = g.alpha0.sin_cos();
-        let mesh_part = (s[0] - s[3]) * sa + (s[1] - s[4]) * ca + g.r_bp * s[2] - g.r_bg * s[5];
-        let bearing_part = s[0].abs().max(s[1].abs()).max(s[3].abs()).max(s[4].abs());
-        let scale = 5e-8 / mesh_part.abs().max(bearing_part);
-        let mut q = [0.0; 12];
-        q[..6].copy_from_slice(&sim.state()[..6]);
-        for i in 0..6 {
-            q[i] += scale * s[i];
+    // For each backlash model its own linearisation: the paper's time-varying form gives
+    // 1899.9 / 2200.8 / 2849.6 / 3352.0 / 8966.3 Hz at the defaults, against 1930 / 2201 /
+    // 2871 / 3352 / 8759 Hz for fixed backlash (modes 1, 3 and 5 differ by 0.8–2.4 %, far
+    // beyond the tolerance below).
+    for model in [
+        BacklashModel::Fixed,
+        BacklashModel::TimeVarying,
+        BacklashModel::TimeVaryingConsistent,
+    ] {
+        // Tight tolerances: the test is about the model's frequencies, and the perturbation
+        // is small (contact must be kept), so integration noise must stay far below it.
+        let p = Params {
+            backlash_model: model,
+            mesh_damping_ratio: 0.0,
+            bearing_damping_ratio: 0.0,
+            rel_tol: 1e-10,
+            abs_tol: 1e-16,
+            ..linear_params()
+        };
+        let base = Simulator::new(p).unwrap();
+        let modes = natural_modes(base.model());
+        assert_eq!(modes.len(), 5, "6 DOF minus the rigid-body rotation");
+        for mode in &modes {
+            let mut sim = base.clone();
+            // Perturb along the mode shape by 0.05 µm of mesh deflection: contact is kept.
+            let g = &sim.model().geom;
+            let s = mode.shape;
+            let (sa, ca) = g.alpha0.sin_cos();
+            let mesh_part = (s[0] - s[3]) * sa + (s[1] - s[4]) * ca + g.r_bp * s[2] - g.r_bg * s[5];
+            let bearing_part = s[0].abs().max(s[1].abs()).max(s[3].abs()).max(s[4].abs());
+            let scale = 5e-8 / mesh_part.abs().max(bearing_part);
+            let mut q = [0.0; 12];
+            q[..6].copy_from_slice(&sim.state()[..6]);
+            for i in 0..6 {
+                q[i] += scale * s[i];
+            }
+            sim.set_state(&q).unwrap();
+            let dt = 1.0 / 50_000.0;
+            let n = 16_384;
+            let eq = sim.state();
+            // Modal coordinate: projection of the displacement on the mode shape.
+            let signal: Vec<f64> = (1..=n)
+                .map(|i| {
+                    sim.advance_to(i as f64 * dt).unwrap();
+                    let y = sim.state();
+                    (0..6).map(|j| (y[j] - eq[j]) * s[j]).sum::<f64>()
+                })
+                .collect();
+            assert_eq!(sim.outputs().contact_losses, 0);
+            let f = peak_frequency(&signal, dt);
+            let rel = (f - mode.frequency_hz).abs() / mode.frequency_hz;
+            assert!(
+                rel < 0.002,
+                "{model:?}: FFT {f:.2} Hz vs eigen {:.2} Hz",
+                mode.frequency_hz
+            );
         }
-        sim.set_state(&q).unwrap();
-        let dt = 1.0 / 50_000.0;
-        let n = 16_384;
-        let eq = sim.state();
-        // Modal coordinate: projection of the displacement on the mode shape.
-        let signal: Vec<f64> = (1..=n)
-            .map(|i| {
-                sim.advance_to(i as f64 * dt).unwrap();
-                let y = sim.state();
-                (0..6).map(|j| (y[j] - eq[j]) * s[j]).sum::<f64>()
-            })
-            .collect();
-        assert_eq!(sim.outputs().contact_losses, 0);
-        let f = peak_frequency(&signal, dt);
-        let rel = (f - mode.frequency_hz).abs() / mode.frequency_hz;
-        assert!(
-            rel < 0.005,
-            "FFT {f:.2} Hz vs eigen {:.2} Hz",
-            mode.frequency_hz
-        );
+    }
+}
+
+#[test]
+fn the_linearisation_is_the_jacobian_of_the_equations_of_motion() {
+    // Central differences of the right-hand side the integrator uses, at the static
+    // equilibrium the linearisation is taken about, against −M⁻¹K and −M⁻¹C.
+    for (model, locked) in [
+        (BacklashModel::Fixed, false),
+        (BacklashModel::TimeVarying, false),
+        (BacklashModel::TimeVaryingConsistent, false),
+        (BacklashModel::TimeVarying, true),
+    ] {
+        let p = Params {
+            backlash_model: model,
+            bearings_locked: locked,
+            ..linear_params()
+        };
+        let sim = Simulator::new(p.clone()).unwrap();
+        let m = sim.model();
+        let lin = gearpair::modal::linearise(m);
+        let seg = gearpair::model::Segment {
+            t0: 0.0,
+            phase0: 0.0,
+            zone_end: 1.0,
+            mesh_freq: 0.0,
+            speed: 0.0,
+            drive_torque: p.drive_torque,
+            load_torque: m.default_load_torque(),
+        };
+        let mut y = [0.0; gearpair::model::N_STATE];
+        y[..6].copy_from_slice(&lin.equilibrium);
+        let at_rest = m.rhs(0.0, &y, &seg, lin.contact);
+        let force = p.drive_torque / m.geom.r_bp;
+        // A static equilibrium: the forces balance (to their rounding).
+        for (i, a) in at_rest.iter().enumerate().take(12).skip(6) {
+            let residual = a * lin.mass[(i - 6, i - 6)];
+            assert!(
+                residual.abs() < 1e-9 * force,
+                "{model:?}: {residual} N at {i}"
+            );
+        }
+        let lever = [1.0, 1.0, m.geom.r_bp, 1.0, 1.0, m.geom.r_bg];
+        let dofs: Vec<usize> = if locked { vec![2, 5] } else { (0..6).collect() };
+        for (block, matrix) in [(0, &lin.stiffness), (6, &lin.damping)] {
+            for &j in &dofs {
+                // 1 nm (or 1 nm at the base circle) and 1 nm/s.
+                let h = 1e-9 / lever[j];
+                let (mut plus, mut minus) = (y, y);
+                plus[block + j] += h;
+                minus[block + j] -= h;
+                let (ap, am) = (
+                    m.rhs(0.0, &plus, &seg, lin.contact),
+                    m.rhs(0.0, &minus, &seg, lin.contact),
+                );
+                for &i in &dofs {
+                    let fd = (ap[6 + i] - am[6 + i]) / (2.0 * h);
+                    let linear = -matrix[(i, j)] / lin.mass[(i, i)];
+                    let row_scale = dofs
+                        .iter()
+                        .map(|&c| (matrix[(i, c)] / lin.mass[(i, i)]).abs())
+                        .fold(0.0, f64::max);
+                    assert!(
+                        (fd - linear).abs() <= 1e-6 * row_scale,
+                        "{model:?} locked {locked}: d a_{i} / d y_{} = {fd} (differences) vs {linear} (linearisation)",
+                        block + j
+                    );
+                }
+            }
+        }
+        // The paper's form acts along the fixed projection ψ while its force grows with
+        // ∂(δ − b_t)/∂q: its stiffness is not symmetric; the other two derive from an energy.
+        // (Over the degrees of freedom that move: with locked bearings the torsional block.)
+        let k = &lin.stiffness;
+        let pairs = || dofs.iter().flat_map(|&r| dofs.iter().map(move |&c| (r, c)));
+        let asymmetry = pairs()
+            .map(|(r, c)| (k[(r, c)] - k[(c, r)]).abs())
+            .fold(0.0, f64::max);
+        let scale = pairs().map(|(r, c)| k[(r, c)].abs()).fold(0.0, f64::max);
+        if model == BacklashModel::TimeVarying && !locked {
+            assert!(asymmetry > 0.1 * scale, "{model:?}: {asymmetry} of {scale}");
+        } else {
+            assert!(
+                asymmetry < 1e-9 * scale,
+                "{model:?}: {asymmetry} of {scale}"
+            );
+        }
     }
 }
 
 /// Work of the torques minus dissipated energy, against the change of kinetic plus elastic
-/// energy, at tolerance `rel_tol` (abs_tol scaled with it).
-fn energy_imbalance(rel_tol: f64) -> (f64, f64, u64) {
+/// energy, at tolerance `rel_tol` (abs_tol scaled with it), for backlash model `model` and
+/// mesh damping ratio `mesh_damping`.
+fn energy_imbalance(model: BacklashModel, mesh_damping: f64, rel_tol: f64) -> (f64, f64, u64) {
     // Starting at rest in the middle of the backlash, the torques close the gap and the
-    // teeth impact and rebound many times (light mesh damping).
+    // teeth impact and rebound many times.
     let p = Params {
+        backlash_model: model,
         initial_state: InitialState::Rest,
         drive_torque: 20.0,
-        mesh_damping_ratio: 0.02,
+        mesh_damping_ratio: mesh_damping,
         rel_tol,
         abs_tol: rel_tol * 1e-6,
         ..linear_params()
@@ -191,15 +291,49 @@ fn energy_imbalance(rel_tol: f64) -> (f64, f64, u64) {
 
 #[test]
 fn energy_balance_over_a_run_with_impacts() {
-    let (coarse, scale, losses) = energy_imbalance(1e-9);
+    // Fixed backlash (light mesh damping), and the consistent variant, whose radial force
+    // derives from the same elastic energy ½ k_m (|δ| − b_t(a))² (docs/model.md §6). Its
+    // radial part takes |F_m|, so the run is without mesh damping, which could reverse F_m
+    // inside contact (bearing damping stays); 50 elastic rebounds.
+    for (model, mesh_damping) in [
+        (BacklashModel::Fixed, 0.02),
+        (BacklashModel::TimeVaryingConsistent, 0.0),
+    ] {
+        let (coarse, scale, losses) = energy_imbalance(model, mesh_damping, 1e-9);
+        assert!(losses >= 5, "{model:?}: expected rebounds, got {losses}");
+        assert!(
+            coarse.abs() < 1e-6 * scale,
+            "{model:?}: imbalance {coarse} J of {scale} J"
+        );
+        // The imbalance is integration error: it shrinks with the tolerance.
+        let (fine, _, _) = energy_imbalance(model, mesh_damping, 1e-11);
+        assert!(
+            fine.abs() < coarse.abs() / 20.0,
+            "{model:?}: {fine} vs {coarse}"
+        );
+    }
+}
+
+#[test]
+fn the_paper_form_force_law_is_not_conservative() {
+    // The same run in the paper's time-varying form, without mesh damping: the mesh force
+    // grows with ∂(δ − b_t)/∂q but acts along the fixed projection ψ, so it does work that
+    // no elastic energy accounts for, with constant stiffness and no transmission error
+    // (measured: 10 % of the torques' work). The imbalance is a property of the model: it
+    // stays as the tolerance tightens, far above the integration error of the consistent
+    // variant in the same run.
+    let (coarse, scale, losses) = energy_imbalance(BacklashModel::TimeVarying, 0.0, 1e-9);
+    let (fine, _, _) = energy_imbalance(BacklashModel::TimeVarying, 0.0, 1e-11);
+    let (consistent, _, _) = energy_imbalance(BacklashModel::TimeVaryingConsistent, 0.0, 1e-9);
     assert!(losses >= 5, "expected rebounds, got {losses}");
     assert!(
-        coarse.abs() < 1e-6 * scale,
-        "imbalance {coarse} J of {scale} J"
+        fine.abs() > 1e-2 * scale && fine.abs() > 1e4 * consistent.abs(),
+        "imbalance {fine} J of {scale} J (consistent variant: {consistent} J)"
     );
-    // The imbalance is integration error: it shrinks with the tolerance.
-    let (fine, _, _) = energy_imbalance(1e-11);
-    assert!(fine.abs() < coarse.abs() / 20.0, "{fine} vs {coarse}");
+    assert!(
+        (fine - coarse).abs() < 1e-3 * fine.abs(),
+        "converged, not integration error: {coarse} J vs {fine} J"
+    );
 }
 
 fn dte_at(p: &Params, t: f64) -> f64 {

@@ -57,7 +57,8 @@ pub struct TangentMetric {
 impl TangentMetric {
     pub fn new(model: &Model) -> TangentMetric {
         let g = &model.geom;
-        let modes = crate::modal::natural_modes(model);
+        // A velocity scale only: the nominal-geometry modes, as the integrator's tolerances.
+        let modes = crate::modal::natural_modes_at(model, model.stiffness.mean());
         let f1 = modes.first().map_or(1e3, |m| m.frequency_hz);
         let m_e = model.mass_equivalent;
         TangentMetric {
