@@ -241,10 +241,16 @@ fn modes_of(mass: &DMatrix<f64>, stiffness: &DMatrix<f64>, dofs: &[usize]) -> Ve
         .flat_map(|r| (0..n).map(move |c| (r, c)))
         .fold(0.0f64, |m, (r, c)| m.max((a[(r, c)] - a[(c, r)]).abs()));
     // A conservative force law has a symmetric K (the Hessian of the elastic energy; the
-    // differenced turning term leaves rounding-level asymmetry): the symmetric problem,
-    // with orthogonal modes. The paper's time-varying form is not conservative.
-    let mut modes = if asymmetry <= 1e-9 * scale {
-        symmetric_modes(&((&a + a.transpose()) * 0.5), &inv_sqrt_m, dofs)
+    // differenced turning term and the scaling leave rounding-level asymmetry): the
+    // symmetric problem, with orthogonal modes (SymmetricEigen reads the lower triangle).
+    // The paper's time-varying form is not conservative. (Non-finite entries take the
+    // symmetric path, as before there was a non-symmetric one.)
+    let symmetric = !matches!(
+        asymmetry.partial_cmp(&(1e-9 * scale)),
+        Some(std::cmp::Ordering::Greater)
+    );
+    let mut modes = if symmetric {
+        symmetric_modes(a, &inv_sqrt_m, dofs)
     } else {
         general_modes(&a, &inv_sqrt_m, dofs)
     };
@@ -261,8 +267,8 @@ fn shape_of(v: impl Fn(usize) -> f64, inv_sqrt_m: &[f64], dofs: &[usize]) -> [f6
     shape
 }
 
-fn symmetric_modes(a: &DMatrix<f64>, inv_sqrt_m: &[f64], dofs: &[usize]) -> Vec<Mode> {
-    let eig = SymmetricEigen::new(a.clone());
+fn symmetric_modes(a: DMatrix<f64>, inv_sqrt_m: &[f64], dofs: &[usize]) -> Vec<Mode> {
+    let eig = SymmetricEigen::new(a);
     // Rigid-body threshold relative to the largest eigenvalue.
     let lambda_max = eig.eigenvalues.iter().cloned().fold(0.0, f64::max);
     (0..dofs.len())
