@@ -87,9 +87,9 @@ pub enum Start {
     Boolean(bool),
 }
 
-/// One variable of the model description. The value reference is the index in
-/// [`ModelInfo::variables`] (checked by [`ModelInfo::new`]), so a lookup is an index:
-/// libcosim reads every Real variable after every step.
+/// One variable of the model description. Value references are consecutive in table order
+/// from the first one (checked by [`ModelInfo::new`]), so a lookup is an index: libcosim
+/// reads every Real variable after every step.
 #[derive(Debug, Clone)]
 pub struct VarInfo {
     pub name: &'static str,
@@ -172,12 +172,14 @@ pub struct ModelInfo {
     /// it: the model's own accuracy settings are parameters).
     pub tolerance_note: &'static str,
     pub state_format: StateFormat,
+    /// Value reference of the first variable (the others follow one by one).
+    first_vr: u32,
     guid: OnceLock<([u8; 64], usize)>,
 }
 
 impl ModelInfo {
-    /// Checks that value references are the indices of the variables and names are unique
-    /// (a model whose table breaks either is a programming error, found by its first test).
+    /// Checks that value references are consecutive in table order and names are unique (a
+    /// model whose table breaks either is a programming error, found by its first test).
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         identifier: &'static str,
@@ -192,10 +194,12 @@ impl ModelInfo {
         tolerance_note: &'static str,
         state_format: StateFormat,
     ) -> ModelInfo {
+        let first_vr = variables.first().map_or(0, |v| v.vr);
         for (i, v) in variables.iter().enumerate() {
             assert_eq!(
-                v.vr as usize, i,
-                "value reference of `{}` must be its index",
+                v.vr as usize,
+                first_vr as usize + i,
+                "value references must be consecutive in table order (`{}`)",
                 v.name
             );
             assert!(
@@ -223,12 +227,13 @@ impl ModelInfo {
             summary,
             tolerance_note,
             state_format,
+            first_vr,
             guid: OnceLock::new(),
         }
     }
 
     pub fn by_vr(&self, vr: u32) -> Option<&VarInfo> {
-        self.variables.get(vr as usize)
+        self.variables.get(vr.checked_sub(self.first_vr)? as usize)
     }
 
     pub fn by_name(&self, name: &str) -> Option<&VarInfo> {

@@ -242,7 +242,6 @@ impl fmi_layer::Model for GearPair {
     fn get_real(&mut self, vr: u32, cx: &Context) -> Result<f64, Failure> {
         let v = row(vr)?;
         Ok(match v.binding {
-            Binding::Time => cx.time,
             Binding::Input(i) => self.inputs[i as usize],
             Binding::RealParam(get, _) => get(&self.params),
             Binding::RealOut(get) => get(&self.outputs("fmi2GetReal", cx)?),
