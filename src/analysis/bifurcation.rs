@@ -270,6 +270,68 @@ impl SweepConfig {
     }
 }
 
+impl SweepConfig {
+    /// Upper bounds of the values a sweep of `n_speeds` speeds over `[rpm_min, rpm_max]`
+    /// keeps (Poincaré points, local maxima), without building the speed list. A strict
+    /// local maximum needs a lower sample on each side, so there are at most half as many
+    /// as samples; the samples per period depend on the speed, so their mean is taken
+    /// over (up to 4096 of) the speeds.
+    pub fn stored_values_bound(&self, n_speeds: usize, rpm_min: f64, rpm_max: f64) -> (f64, f64) {
+        let runs = n_speeds as f64
+            * self.models.len() as f64
+            * if self.mode == SweepMode::Continuation {
+                2.0
+            } else {
+                1.0
+            };
+        let k = n_speeds.clamp(1, 4096);
+        let mean_samples = (0..k)
+            .map(|i| {
+                let s = if k == 1 {
+                    rpm_min
+                } else {
+                    rpm_min + (rpm_max - rpm_min) * i as f64 / (k - 1) as f64
+                };
+                self.samples_per_period(s) as f64
+            })
+            .sum::<f64>()
+            / k as f64;
+        let record = self.record_periods as f64;
+        (runs * record, runs * record * (mean_samples / 2.0 + 1.0))
+    }
+
+    /// The memory the results of such a sweep hold until the files are written: one
+    /// result and one summary row per speed run, and the kept values (a growing vector
+    /// of maxima may have twice the capacity it uses).
+    pub fn memory_estimate(
+        &self,
+        n_speeds: usize,
+        rpm_min: f64,
+        rpm_max: f64,
+    ) -> super::output::MemoryEstimate {
+        let (poincare, maxima) = self.stored_values_bound(n_speeds, rpm_min, rpm_max);
+        let runs = poincare / self.record_periods.max(1) as f64;
+        let per_run = (std::mem::size_of::<SpeedResult>()
+            + std::mem::size_of::<super::output::sweep::SummaryRow>()
+            + 64) as f64;
+        let mut e = super::output::MemoryEstimate::default();
+        e.add(
+            format!("{runs:.0} speed runs (results and summary rows)"),
+            "--speeds, --backlash, --mode",
+            runs * per_run + n_speeds as f64 * 8.0,
+        );
+        e.add(
+            format!(
+                "up to {:.3e} Poincaré points and local maxima",
+                poincare + maxima
+            ),
+            "--speeds, --record, --max-sample-step",
+            8.0 * poincare + 16.0 * maxima,
+        );
+        e
+    }
+}
+
 /// `n` equally spaced values from `a` to `b` inclusive.
 pub fn linspace(a: f64, b: f64, n: usize) -> Vec<f64> {
     match n {
@@ -643,8 +705,8 @@ pub fn detect_jumps(results: &[SpeedResult], rel: f64) -> Vec<Jump> {
                     from_rpm: a.speed_rpm,
                     to_rpm: b.speed_rpm,
                     kind: "amplitude",
-                    before: format!("{:e}", amp[i]),
-                    after: format!("{:e}", amp[i + 1]),
+                    before: super::output::format_number(amp[i]),
+                    after: super::output::format_number(amp[i + 1]),
                 });
             }
             if a.period != b.period {
@@ -688,6 +750,44 @@ mod tests {
             drive_torque: 50.0,
             ..Params::default()
         }
+    }
+
+    #[test]
+    fn memory_estimate_bounds_what_a_sweep_keeps() {
+        let cfg = SweepConfig::new(Params::default(), *variable("dte").unwrap());
+        // The default run (600 speeds, two models): exact for up to 4096 speeds.
+        let (poincare, maxima) = cfg.stored_values_bound(600, 100.0, 6000.0);
+        assert_eq!(poincare, 2.0 * 600.0 * 100.0);
+        let exact: f64 = 2.0
+            * 100.0
+            * linspace(100.0, 6000.0, 600)
+                .iter()
+                .map(|&s| cfg.samples_per_period(s) as f64 / 2.0 + 1.0)
+                .sum::<f64>();
+        assert!(
+            (maxima - exact).abs() <= 1e-9 * exact,
+            "{maxima} vs {exact}"
+        );
+        let e = cfg.memory_estimate(600, 100.0, 6000.0);
+        assert!(e.total() < 1e9, "default run {}", e.total());
+        // A billion speeds: estimated without building the list.
+        let e = cfg.memory_estimate(1_000_000_000, 100.0, 6000.0);
+        assert!(e.total() > 1e14, "{}", e.total());
+        assert!(e.items.iter().any(|i| i.options.contains("--speeds")));
+
+        // What a real sweep keeps stays within the bound (maxima at low speed are many).
+        let mut cfg = quick(Params::default(), linspace(300.0, 4000.0, 3));
+        cfg.models = vec![BacklashModel::Fixed];
+        let (bp, bm) = cfg.stored_values_bound(3, 300.0, 4000.0);
+        let never = AtomicBool::new(false);
+        let results = sweep(&cfg, &|| {}, &never).unwrap();
+        let kept_p: usize = results.iter().map(|r| r.poincare.len()).sum();
+        let kept_m: usize = results.iter().map(|r| r.maxima.len()).sum();
+        assert_eq!(kept_p as f64, bp);
+        assert!(
+            kept_m > 0 && kept_m as f64 <= bm,
+            "{kept_m} maxima, bound {bm}"
+        );
     }
 
     #[test]

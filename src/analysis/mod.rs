@@ -6,8 +6,10 @@ pub mod bifurcation;
 pub mod cluster;
 pub mod lyapunov;
 pub mod maxima;
+pub mod output;
 pub mod poincare;
 pub mod spectrum;
+pub mod steady;
 pub mod variables;
 
 pub use cluster::{Cluster, clusters, distinct_points, sequence_period};
