@@ -4,16 +4,29 @@
 //!
 //! Spreadsheets, awk and pandas read both forms; the plain form is what a person expects
 //! for a speed or a force, and Rust's `{:e}` (the former format: `5.318e2`, `0e0`) is not.
-//! The digits come from `ryu` (shortest round trip, no allocation), which already uses
-//! plain decimal for 1e-5 <= |x| < 1e16 and an exponent outside; only its `.0` on whole
-//! numbers is dropped here, so `100.0` is written `100` — still an exact `f64` to any
-//! reader.
+//! The digits come from `zmij` (dtolnay's port of Zverovich's Schubfach-based algorithm:
+//! shortest round trip, no allocation, about twice as fast as `ryu`, which matters
+//! because formatting is most of the cost of writing a time series). It already uses
+//! plain decimal for 1e-5 <= |x| < 1e16 and an exponent outside; here its `.0` on whole
+//! numbers is dropped (`100.0` → `100`, still an exact `f64` to any reader) and the `+`
+//! of positive exponents (`1e+30` → `1e30`, the spelling of Rust, ryu and the former
+//! files).
 
 /// Reusable scratch space for [`NumberBuffer::format`]: one per writer, so that writing a
 /// number never allocates.
-#[derive(Default)]
 pub struct NumberBuffer {
-    ryu: ryu::Buffer,
+    digits: zmij::Buffer,
+    /// Room for a number without the `+` of its exponent.
+    trimmed: [u8; 32],
+}
+
+impl Default for NumberBuffer {
+    fn default() -> Self {
+        NumberBuffer {
+            digits: zmij::Buffer::new(),
+            trimmed: [0; 32],
+        }
+    }
 }
 
 impl NumberBuffer {
@@ -25,7 +38,20 @@ impl NumberBuffer {
     /// (the spellings pandas, NumPy and Rust parse).
     #[inline]
     pub fn format(&mut self, v: f64) -> &str {
-        let s = self.ryu.format(v);
+        let s = self.digits.format(v);
+        // Only |v| >= 1e16 has a positive exponent; test the value, not the text, so
+        // that ordinary numbers pay nothing for it.
+        if v.abs() >= 1e16 && v.is_finite() {
+            let Some(plus) = s.find("e+") else {
+                return s;
+            };
+            let b = s.as_bytes();
+            let n = b.len() - 1;
+            self.trimmed[..plus + 1].copy_from_slice(&b[..=plus]);
+            self.trimmed[plus + 1..n].copy_from_slice(&b[plus + 2..]);
+            // Only ASCII bytes of a valid str were moved.
+            return std::str::from_utf8(&self.trimmed[..n]).unwrap_or_default();
+        }
         s.strip_suffix(".0").unwrap_or(s)
     }
 }
@@ -92,6 +118,29 @@ mod tests {
             assert_eq!(back.to_bits(), v.to_bits(), "{v:e} written as {s}");
         }
         check_shape(v, &s);
+    }
+
+    /// A million values from a fixed generator, half of them in the magnitudes a run
+    /// writes: many more than the property tests below, at no cost in run time.
+    #[test]
+    fn a_million_values_round_trip() {
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        for i in 0..1_000_000 {
+            let bits = next();
+            let v = if i % 2 == 0 {
+                f64::from_bits(bits)
+            } else {
+                let m = (bits >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                m * 10f64.powi((bits % 40) as i32 - 20)
+            };
+            check_round_trip(v);
+        }
     }
 
     proptest! {

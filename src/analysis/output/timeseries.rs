@@ -100,6 +100,8 @@ pub fn columns(template: &Outputs) -> Vec<Column> {
 /// round-trip form of [`super::number`], counters and the contact code as integers.
 pub struct CsvTimeSeries<W: Write> {
     out: csv::Writer<W>,
+    /// The row being assembled, reused (see `write`).
+    line: Vec<u8>,
     columns: Vec<Column>,
     number: NumberBuffer,
     integer: itoa::Buffer,
@@ -113,10 +115,16 @@ impl<W: Write> CsvTimeSeries<W> {
         let columns = columns(template);
         let mut out = csv::WriterBuilder::new()
             .buffer_capacity(1 << 20)
+            // Every field is a column name or a number formatted here (digits, `.`, `-`,
+            // `e`, `NaN`, `inf`), none of which needs quotes: skip the per-field scan.
+            .quote_style(csv::QuoteStyle::Never)
+            // A row reaches the writer as one field (see `write`), the header as many.
+            .flexible(true)
             .from_writer(out);
         out.write_record(columns.iter().map(|c| c.name))?;
         Ok(CsvTimeSeries {
             out,
+            line: Vec::with_capacity(32 * columns.len()),
             columns,
             number: NumberBuffer::new(),
             integer: itoa::Buffer::new(),
@@ -124,17 +132,24 @@ impl<W: Write> CsvTimeSeries<W> {
         })
     }
 
+    /// One row. The fields are joined here and handed to the csv writer as one unquoted
+    /// field: they are numbers, which never need quotes, and csv's per-field path (its
+    /// state machine, or a ByteRecord copied twice) took a third of the writing time.
     pub fn write(&mut self, o: &Outputs) -> io::Result<()> {
-        for c in &self.columns {
+        self.line.clear();
+        for (i, c) in self.columns.iter().enumerate() {
+            if i > 0 {
+                self.line.push(b',');
+            }
             let v = c.var.get(o);
             let text = match c.kind {
                 ColumnKind::Float => self.number.format(v),
                 // Counters and codes are whole numbers stored exactly in an f64 (below 2^53).
                 ColumnKind::Count | ColumnKind::Code => self.integer.format(v as i64),
             };
-            self.out.write_field(text)?;
+            self.line.extend_from_slice(text.as_bytes());
         }
-        // An empty iterator ends the record started by `write_field`.
+        self.out.write_field(&self.line)?;
         self.out.write_record(None::<&[u8]>)?;
         self.rows += 1;
         Ok(())
