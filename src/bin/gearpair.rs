@@ -11,8 +11,6 @@
 // The binary's crate root is this file, so its modules are located explicitly.
 #[path = "gearpair/bifurcation.rs"]
 mod bifurcation;
-#[path = "gearpair/fields.rs"]
-mod fields;
 #[path = "gearpair/inputs.rs"]
 mod inputs;
 #[path = "gearpair/params_cmd.rs"]
@@ -21,8 +19,11 @@ mod params_cmd;
 mod simulate;
 
 use clap::{Parser, Subcommand};
+use gearpair::analysis::output::{AtomicFile, MemoryEstimate, MemoryLimit, resolve_distinct};
 use std::io::Write;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -86,6 +87,59 @@ pub fn print_stdout(text: &str) -> Result<(), CliError> {
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
         Err(e) => Err(CliError::Runtime(format!("cannot write to stdout: {e}"))),
     }
+}
+
+/// Set by the first Ctrl-C: the command stops starting new work, finishes what runs and
+/// writes what is done.
+pub static CANCEL: AtomicBool = AtomicBool::new(false);
+
+/// First Ctrl-C: `message` on stderr and [`CANCEL`] set. Second: the temporary output
+/// files are deleted and the process exits at once with 130, leaving every existing
+/// output file as it was. Installed before any output file is created, so that no
+/// Ctrl-C can come between creating a temporary file and being able to delete it.
+pub fn install_ctrlc(message: &'static str) {
+    let _ = ctrlc::set_handler(move || {
+        if CANCEL.swap(true, Ordering::SeqCst) {
+            gearpair::analysis::output::remove_pending_files();
+            std::process::exit(130);
+        }
+        eprintln!("\n{message}");
+    });
+}
+
+/// Checks the output paths of a command (option name, path) before anything is opened:
+/// each directory exists, no path is a directory, no two name the same file.
+pub fn check_outputs(outputs: &[(&str, &Path)]) -> Result<Vec<PathBuf>, CliError> {
+    resolve_distinct(outputs).map_err(CliError::Usage)
+}
+
+/// The temporary file that becomes `path` on success (exit code 2 when it cannot be
+/// created, as for an unwritable output before).
+pub fn create_output(option: &str, path: &Path) -> Result<AtomicFile, CliError> {
+    AtomicFile::create(path).map_err(|e| CliError::Usage(format!("{option}: {e}")))
+}
+
+/// The plots are PNG: any other extension is refused before the run, not after it.
+pub fn check_png(option: &str, path: &Path) -> Result<(), CliError> {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    if ext.as_deref() == Some("png") {
+        Ok(())
+    } else {
+        Err(CliError::Usage(format!(
+            "{option} {}: the plot is written as PNG, so the file name must end in .png",
+            path.display()
+        )))
+    }
+}
+
+/// Refuses a run whose estimated memory exceeds half of the physical memory (see
+/// `MemoryLimit::half_of_physical`).
+pub fn check_memory(what: &str, estimate: &MemoryEstimate) -> Result<(), CliError> {
+    estimate
+        .check(what, &MemoryLimit::half_of_physical())
+        .map_err(CliError::Usage)
 }
 
 /// Six significant digits, exponent notation outside [1e-3, 1e6), trailing zeros trimmed.

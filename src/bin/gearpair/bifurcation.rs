@@ -2,20 +2,23 @@
 //! summary and the figure (paper Fig. 3: fixed and time-varying backlash side by side).
 
 use crate::params_cmd::load_params;
-use crate::{CliError, format_number, print_stdout};
+use crate::{CANCEL, CliError, format_number, print_stdout};
 use clap::Args;
 use gearpair::analysis::LyapunovConfig;
 use gearpair::analysis::bifurcation::{
     Direction, SpeedResult, SweepConfig, SweepMode, detect_jumps, linspace, sweep,
 };
+use gearpair::analysis::output::sweep::{
+    SummaryJson, SweepTiming, summary_rows, write_long_csv, write_summary_csv, write_summary_json,
+};
+use gearpair::analysis::output::{TimeSeriesFormat, commit_all};
 use gearpair::analysis::{variable, variable_names};
 use gearpair::plot::{self, ExtraPanel, PALETTE, ScatterFigure, ScatterPanel, Series};
 use gearpair::{BacklashModel, StiffnessModel};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use serde::Serialize;
-use std::io::{BufWriter, IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 #[derive(Debug, Args)]
@@ -170,17 +173,6 @@ fn with_suffix(path: &Path, suffix: &str, ext: &str) -> PathBuf {
     path.with_file_name(format!("{stem}{suffix}.{ext}"))
 }
 
-fn check_dir(path: &Path, what: &str) -> Result<(), CliError> {
-    match path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        Some(dir) if !dir.is_dir() => Err(usage(format!(
-            "cannot write the {what} {}: directory {} does not exist",
-            path.display(),
-            dir.display()
-        ))),
-        _ => Ok(()),
-    }
-}
-
 fn plan(args: &BifurcationArgs) -> Result<Plan, CliError> {
     let mut p = load_params(args.params.as_deref())?;
     for (name, v) in [("rpm-min", args.rpm_min), ("rpm-max", args.rpm_max)] {
@@ -236,7 +228,8 @@ fn plan(args: &BifurcationArgs) -> Result<Plan, CliError> {
     })?;
     let mut cfg = SweepConfig::new(p, var);
     cfg.models = parse_models(&args.backlash)?;
-    cfg.speeds_rpm = linspace(args.rpm_min, args.rpm_max, args.speeds);
+    // The speed list is built after the memory check (below): 1e9 speeds are 8 GB alone.
+    cfg.speeds_rpm = Vec::new();
     cfg.transient_periods = args.transient;
     cfg.record_periods = args.record;
     cfg.mode = mode;
@@ -256,17 +249,13 @@ fn plan(args: &BifurcationArgs) -> Result<Plan, CliError> {
             var.name, var.unit
         )));
     }
-    cfg.validate().map_err(|e| {
-        usage(
-            e.to_string()
-                .replace("sweep option `transient`", "--transient")
-                .replace("sweep option `record`", "--record")
-                .replace("sweep option `max_sample_step`", "--max-sample-step")
-                .replace("sweep option `tolerance`", "--tolerance")
-                .replace("sweep option `lyapunov_d0`", "--lyapunov-d0")
-                .replace("sweep option `lyapunov_align`", "--lyapunov-align"),
-        )
-    })?;
+    if !(cfg.max_sample_step.is_finite() && cfg.max_sample_step > 0.0) {
+        // Checked here too because the memory estimate divides by it.
+        return Err(usage(format!(
+            "--max-sample-step = {} is invalid: must be finite and > 0",
+            cfg.max_sample_step
+        )));
+    }
     let summary_csv = args
         .summary
         .clone()
@@ -281,11 +270,58 @@ fn plan(args: &BifurcationArgs) -> Result<Plan, CliError> {
                 .unwrap_or_else(|| with_suffix(&args.out, "", "png")),
         )
     };
-    check_dir(&args.out, "CSV")?;
-    check_dir(&summary_csv, "summary")?;
-    if let Some(p) = &plot {
-        check_dir(p, "plot")?;
+    if TimeSeriesFormat::for_path(&args.out) != Ok(TimeSeriesFormat::Csv) {
+        return Err(usage(format!(
+            "--out {}: the sweep samples are written as CSV (.csv, .txt, .dat or no extension)",
+            args.out.display()
+        )));
     }
+    if let Some(p) = &plot {
+        crate::check_png("--plot", p)?;
+    }
+    let mut outputs: Vec<(&str, &Path)> = vec![
+        ("--out", &args.out),
+        ("--summary", &summary_csv),
+        (
+            "the summary JSON (the --summary name with .json)",
+            &summary_json,
+        ),
+    ];
+    outputs.extend(plot.as_deref().map(|p| ("--plot", p)));
+    crate::check_outputs(&outputs)?;
+    let mut estimate = cfg.memory_estimate(args.speeds, args.rpm_min, args.rpm_max);
+    let threads = match args.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    };
+    // Each worker reserves a 2 MiB stack (Rust's default, which rayon keeps) and holds a
+    // simulator (well under 1 MiB).
+    estimate.add(
+        format!("{threads} worker threads"),
+        "--threads",
+        threads as f64 * 3.0 * 1024.0 * 1024.0,
+    );
+    if plot.is_some() {
+        let (w, h) = args.plot_size;
+        estimate.add(
+            format!("the {w}x{h} figure"),
+            "--plot-size",
+            3.0 * w as f64 * h as f64,
+        );
+    }
+    crate::check_memory("the sweep", &estimate)?;
+    cfg.speeds_rpm = linspace(args.rpm_min, args.rpm_max, args.speeds);
+    cfg.validate().map_err(|e| {
+        usage(
+            e.to_string()
+                .replace("sweep option `transient`", "--transient")
+                .replace("sweep option `record`", "--record")
+                .replace("sweep option `max_sample_step`", "--max-sample-step")
+                .replace("sweep option `tolerance`", "--tolerance")
+                .replace("sweep option `lyapunov_d0`", "--lyapunov-d0")
+                .replace("sweep option `lyapunov_align`", "--lyapunov-align"),
+        )
+    })?;
     Ok(Plan {
         cfg,
         sampling,
@@ -294,20 +330,6 @@ fn plan(args: &BifurcationArgs) -> Result<Plan, CliError> {
         summary_json,
         plot,
     })
-}
-
-static CANCEL: AtomicBool = AtomicBool::new(false);
-
-fn install_ctrlc() {
-    // First Ctrl-C: finish the running speeds, write what is done. Second: leave now.
-    let _ = ctrlc::set_handler(|| {
-        if CANCEL.swap(true, Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-        eprintln!(
-            "\ninterrupted: finishing the running speeds, then writing the results (Ctrl-C again to abort)"
-        );
-    });
 }
 
 pub fn run(args: &BifurcationArgs) -> Result<(), CliError> {
@@ -331,7 +353,18 @@ pub fn run(args: &BifurcationArgs) -> Result<(), CliError> {
     } else {
         ProgressBar::hidden()
     };
-    install_ctrlc();
+    crate::install_ctrlc(
+        "interrupted: finishing the running speeds, then writing the results (Ctrl-C again to abort and keep the existing files)",
+    );
+    // Created before the sweep, so that an unwritable directory is reported before hours
+    // of work; replaced together after it.
+    let out_file = crate::create_output("--out", &plan.out)?;
+    let summary_file = crate::create_output("--summary", &plan.summary_csv)?;
+    let json_file = crate::create_output("--summary", &plan.summary_json)?;
+    let plot_file = match &plan.plot {
+        Some(p) => Some(crate::create_output("--plot", p)?),
+        None => None,
+    };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads)
         .build()
@@ -346,28 +379,38 @@ pub fn run(args: &BifurcationArgs) -> Result<(), CliError> {
     let cpu = process_cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
     bar.finish_and_clear();
     let interrupted = CANCEL.load(Ordering::SeqCst);
-    let timing = Timing::new(&results, elapsed, cpu, threads);
+    let timing = SweepTiming::new(&results, elapsed, cpu, threads);
 
     let jumps = detect_jumps(&results, 0.1);
-    write_long_csv(&plan.out, &results)?;
-    write_summary(&plan, &results, &jumps, &timing, interrupted)?;
+    let err = |path: &Path| {
+        let path = path.to_path_buf();
+        move |e: std::io::Error| CliError::Runtime(format!("cannot write {}: {e}", path.display()))
+    };
+    write_long_csv(out_file.file(), &results).map_err(err(&plan.out))?;
+    write_summary_csv(summary_file.file(), &summary_rows(&results))
+        .map_err(err(&plan.summary_csv))?;
+    let json = SummaryJson::new(cfg, &timing, interrupted, summary_rows(&results), &jumps);
+    write_summary_json(json_file.file(), &json).map_err(err(&plan.summary_json))?;
     let mut text = format!(
         "{} of {tasks} speed runs in {elapsed:.1} s on {threads} threads\n{}\nwrote {}\nwrote {}\nwrote {}\n",
         results.len(),
-        timing.line(),
+        timing_line(&timing),
         plan.out.display(),
         plan.summary_csv.display(),
         plan.summary_json.display()
     );
-    if let Some(path) = &plan.plot {
+    let mut files = vec![out_file, summary_file, json_file];
+    if let (Some(path), Some(file)) = (&plan.plot, plot_file) {
         let t = Instant::now();
-        draw(path, args.plot_size, &plan, &results)?;
+        draw(file.temp_path(), args.plot_size, &plan, &results)?;
         text.push_str(&format!(
             "wrote {} in {:.2} s\n",
             path.display(),
             t.elapsed().as_secs_f64()
         ));
+        files.push(file);
     }
+    commit_all(files).map_err(|(path, e)| err(&path)(e))?;
     let failed = results.iter().filter(|r| r.error.is_some()).count();
     if failed > 0 {
         text.push_str(&format!(
@@ -399,44 +442,15 @@ fn process_cpu_seconds() -> Option<f64> {
     Some((utime + stime) / 100.0)
 }
 
-/// How long the sweep took and how much integration it did.
-#[derive(Debug, Clone, Serialize)]
-struct Timing {
-    wall_seconds: f64,
-    /// CPU time of all threads during the sweep (None where it cannot be read).
-    cpu_seconds: Option<f64>,
-    threads: usize,
-    /// Accepted integration steps of the main trajectories and of the Lyapunov pairs.
-    steps: u64,
-    lyapunov_steps: u64,
-    /// (steps + lyapunov_steps) per CPU second: the integration rate of one core.
-    steps_per_cpu_second: Option<f64>,
-}
-
-impl Timing {
-    fn new(results: &[SpeedResult], wall: f64, cpu: Option<f64>, threads: usize) -> Timing {
-        let steps = results.iter().map(|r| r.steps).sum();
-        let lyapunov_steps = results.iter().map(|r| r.lyapunov_steps).sum();
-        let total = (steps + lyapunov_steps) as f64;
-        Timing {
-            wall_seconds: wall,
-            cpu_seconds: cpu,
-            threads,
-            steps,
-            lyapunov_steps,
-            steps_per_cpu_second: cpu.filter(|c| *c > 0.0).map(|c| total / c),
-        }
-    }
-
-    fn line(&self) -> String {
-        let total = self.steps + self.lyapunov_steps;
-        match (self.cpu_seconds, self.steps_per_cpu_second) {
-            (Some(cpu), Some(rate)) => format!(
-                "{total} integration steps, {cpu:.1} s CPU: {:.2} M steps/s per core",
-                rate * 1e-6
-            ),
-            _ => format!("{total} integration steps (CPU time not available)"),
-        }
+/// The timing as the run prints it.
+fn timing_line(t: &SweepTiming) -> String {
+    let total = t.steps + t.lyapunov_steps;
+    match (t.cpu_seconds, t.steps_per_cpu_second) {
+        (Some(cpu), Some(rate)) => format!(
+            "{total} integration steps, {cpu:.1} s CPU: {:.2} M steps/s per core",
+            rate * 1e-6
+        ),
+        _ => format!("{total} integration steps (CPU time not available)"),
     }
 }
 
@@ -468,210 +482,6 @@ fn jump_report(jumps: &[gearpair::analysis::bifurcation::Jump]) -> String {
         ));
     }
     s
-}
-
-fn create(path: &Path) -> Result<BufWriter<std::fs::File>, CliError> {
-    std::fs::File::create(path)
-        .map(|f| BufWriter::with_capacity(1 << 20, f))
-        .map_err(|e| usage(format!("cannot create {}: {e}", path.display())))
-}
-
-fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CliError + '_ {
-    move |e| CliError::Runtime(format!("cannot write {}: {e}", path.display()))
-}
-
-fn write_long_csv(path: &Path, results: &[SpeedResult]) -> Result<(), CliError> {
-    let mut w = create(path)?;
-    let err = io_err(path);
-    writeln!(w, "backlash_model,direction,speed_rpm,sample,value").map_err(&err)?;
-    for r in results {
-        for (kind, values) in [("maxima", &r.maxima), ("poincare", &r.poincare)] {
-            for v in values {
-                writeln!(
-                    w,
-                    "{},{},{:e},{kind},{v:e}",
-                    r.backlash_model.name(),
-                    r.direction.name(),
-                    r.speed_rpm
-                )
-                .map_err(&err)?;
-            }
-        }
-    }
-    w.flush().map_err(&err)
-}
-
-/// One row of the summary.
-#[derive(Debug, Serialize)]
-struct SummaryRow<'a> {
-    backlash_model: &'static str,
-    direction: &'static str,
-    speed_rpm: f64,
-    poincare_points: usize,
-    distinct_poincare: usize,
-    period: String,
-    maxima: usize,
-    distinct_maxima: usize,
-    contact_losses_per_period: f64,
-    back_flank_impacts: u64,
-    peak_mesh_force: f64,
-    value_min: f64,
-    value_max: f64,
-    samples_per_period: u32,
-    lyapunov: Option<f64>,
-    steps: u64,
-    lyapunov_steps: u64,
-    contact_mismatches: u64,
-    lyapunov_error: Option<&'a str>,
-    error: Option<&'a str>,
-}
-
-const SUMMARY_COLUMNS: &str = "backlash_model,direction,speed_rpm,poincare_points,distinct_poincare,period,maxima,distinct_maxima,contact_losses_per_period,back_flank_impacts,peak_mesh_force,value_min,value_max,samples_per_period,lyapunov,steps,lyapunov_steps,contact_mismatches,lyapunov_error,error";
-
-fn summary_rows(results: &[SpeedResult]) -> Vec<SummaryRow<'_>> {
-    results
-        .iter()
-        .map(|r| {
-            let all = r.maxima.iter().chain(&r.poincare);
-            SummaryRow {
-                backlash_model: r.backlash_model.name(),
-                direction: r.direction.name(),
-                speed_rpm: r.speed_rpm,
-                poincare_points: r.poincare.len(),
-                distinct_poincare: r.distinct_poincare,
-                period: r.period_label(),
-                maxima: r.maxima.len(),
-                distinct_maxima: r.distinct_maxima,
-                contact_losses_per_period: r.contact_losses_per_period,
-                back_flank_impacts: r.back_flank_impacts,
-                peak_mesh_force: r.peak_mesh_force,
-                value_min: all.clone().copied().fold(f64::INFINITY, f64::min),
-                value_max: all.copied().fold(f64::NEG_INFINITY, f64::max),
-                samples_per_period: r.samples_per_period,
-                lyapunov: r.lyapunov,
-                steps: r.steps,
-                lyapunov_steps: r.lyapunov_steps,
-                contact_mismatches: r.contact_mismatches,
-                lyapunov_error: r.lyapunov_error.as_deref(),
-                error: r.error.as_deref(),
-            }
-        })
-        .collect()
-}
-
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
-
-#[derive(Serialize)]
-struct LyapunovJson {
-    d0: f64,
-    align_periods: u32,
-    norm: &'static str,
-    velocity_scale: f64,
-}
-
-#[derive(Serialize)]
-struct SummaryJson<'a> {
-    variable: &'static str,
-    unit: &'static str,
-    tolerance: f64,
-    tolerance_rule: &'static str,
-    mode: &'static str,
-    transient_periods: u32,
-    record_periods: u32,
-    max_sample_step: f64,
-    lyapunov: Option<LyapunovJson>,
-    timing: &'a Timing,
-    interrupted: bool,
-    params: &'a gearpair::Params,
-    speeds: Vec<SummaryRow<'a>>,
-    jumps: &'a [gearpair::analysis::bifurcation::Jump],
-}
-
-fn write_summary(
-    plan: &Plan,
-    results: &[SpeedResult],
-    jumps: &[gearpair::analysis::bifurcation::Jump],
-    timing: &Timing,
-    interrupted: bool,
-) -> Result<(), CliError> {
-    let rows = summary_rows(results);
-    let path = &plan.summary_csv;
-    let err = io_err(path);
-    let mut w = create(path)?;
-    writeln!(w, "{SUMMARY_COLUMNS}").map_err(&err)?;
-    let opt = |v: Option<f64>| v.map(|v| format!("{v:e}")).unwrap_or_default();
-    for r in &rows {
-        writeln!(
-            w,
-            "{},{},{:e},{},{},{},{},{},{:e},{},{:e},{:e},{:e},{},{},{},{},{},{},{}",
-            r.backlash_model,
-            r.direction,
-            r.speed_rpm,
-            r.poincare_points,
-            r.distinct_poincare,
-            r.period,
-            r.maxima,
-            r.distinct_maxima,
-            r.contact_losses_per_period,
-            r.back_flank_impacts,
-            r.peak_mesh_force,
-            r.value_min,
-            r.value_max,
-            r.samples_per_period,
-            opt(r.lyapunov),
-            r.steps,
-            r.lyapunov_steps,
-            r.contact_mismatches,
-            csv_field(r.lyapunov_error.unwrap_or("")),
-            csv_field(r.error.unwrap_or(""))
-        )
-        .map_err(&err)?;
-    }
-    w.flush().map_err(&err)?;
-
-    let cfg = &plan.cfg;
-    let json = SummaryJson {
-        variable: cfg.variable.name,
-        unit: cfg.variable.unit,
-        tolerance: cfg.tolerance,
-        tolerance_rule: "values closer than `tolerance` to the smallest value of a cluster are one point",
-        mode: match cfg.mode {
-            SweepMode::Independent => "independent",
-            SweepMode::Continuation => "continuation",
-        },
-        transient_periods: cfg.transient_periods,
-        record_periods: cfg.record_periods,
-        max_sample_step: cfg.max_sample_step,
-        lyapunov: cfg.lyapunov.map(|l| LyapunovJson {
-            d0: l.d0,
-            align_periods: l.align_periods,
-            norm: "Euclidean in (x_p, y_p, x_g, y_g, r_bp θ_p − r_bg θ_g) [m] and their rates divided by velocity_scale; rigid-body rotation removed",
-            velocity_scale: cfg
-                .models
-                .first()
-                .and_then(|m| {
-                    let mut p = cfg.params.clone();
-                    p.backlash_model = *m;
-                    gearpair::model::Model::new(&p).ok()
-                })
-                .map_or(f64::NAN, |m| gearpair::analysis::TangentMetric::new(&m).w_ref),
-        }),
-        timing,
-        interrupted,
-        params: &cfg.params,
-        speeds: rows,
-        jumps,
-    };
-    let path = &plan.summary_json;
-    let text = serde_json::to_string_pretty(&json)
-        .map_err(|e| CliError::Runtime(format!("cannot encode the summary: {e}")))?;
-    std::fs::write(path, text + "\n").map_err(io_err(path))
 }
 
 fn panel_title(i: usize, m: BacklashModel) -> String {
@@ -836,37 +646,5 @@ mod tests {
             with_suffix(Path::new("fig3.csv"), "", "png"),
             Path::new("fig3.png")
         );
-    }
-
-    #[test]
-    fn summary_header_matches_the_row_struct() {
-        let v = serde_json::to_value(SummaryRow {
-            backlash_model: "fixed",
-            direction: "up",
-            speed_rpm: 1.0,
-            poincare_points: 0,
-            distinct_poincare: 0,
-            period: String::new(),
-            maxima: 0,
-            distinct_maxima: 0,
-            contact_losses_per_period: 0.0,
-            back_flank_impacts: 0,
-            peak_mesh_force: 0.0,
-            value_min: 0.0,
-            value_max: 0.0,
-            samples_per_period: 0,
-            lyapunov: None,
-            steps: 0,
-            lyapunov_steps: 0,
-            contact_mismatches: 0,
-            lyapunov_error: None,
-            error: None,
-        })
-        .unwrap();
-        let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
-        let mut cols: Vec<&str> = SUMMARY_COLUMNS.split(',').collect();
-        keys.sort_unstable();
-        cols.sort_unstable();
-        assert_eq!(keys, cols);
     }
 }

@@ -122,8 +122,13 @@ mod tests {
 
     #[test]
     fn every_params_field_is_described_and_nothing_else() {
-        let fields = crate::fields::fields(&gearpair::Params::default()).unwrap();
-        let names: Vec<&str> = fields.iter().map(|(n, _)| *n).collect();
+        let json = serde_json::to_value(gearpair::Params::default()).unwrap();
+        let names: Vec<&str> = json
+            .as_object()
+            .unwrap()
+            .keys()
+            .map(String::as_str)
+            .collect();
         for n in &names {
             assert!(
                 describe(n).is_some(),

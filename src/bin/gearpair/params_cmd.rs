@@ -1,6 +1,5 @@
 //! `gearpair params [--params FILE] [--json]`.
 
-use crate::fields::{Value, fields};
 use crate::{CliError, format_number, inputs, print_stdout};
 use clap::Args;
 use gearpair::Params;
@@ -44,22 +43,40 @@ pub fn load_params(path: Option<&std::path::Path>) -> Result<Params, CliError> {
     Ok(p)
 }
 
-fn inputs_of(p: &Params) -> Result<Vec<(Input, Value)>, CliError> {
-    let f = fields(p).map_err(|e| CliError::Runtime(format!("cannot list parameters: {e}")))?;
-    Ok(f.into_iter()
+/// The fields of `p` in declaration order (serde_json's `preserve_order`), each with its
+/// unit and description.
+fn inputs_of(p: &Params) -> Result<Vec<Input>, CliError> {
+    let value = serde_json::to_value(p)
+        .map_err(|e| CliError::Runtime(format!("cannot list parameters: {e}")))?;
+    let serde_json::Value::Object(fields) = value else {
+        return Err(CliError::Runtime(
+            "cannot list parameters: they do not serialise as a struct".into(),
+        ));
+    };
+    Ok(fields
+        .into_iter()
         .map(|(name, value)| {
-            let (unit, description) = inputs::describe(name).unwrap_or(("?", "(undocumented)"));
-            (
-                Input {
-                    name: name.to_string(),
-                    value: value.to_json(),
-                    unit: unit.to_string(),
-                    description: description.to_string(),
-                },
+            let (unit, description) = inputs::describe(&name).unwrap_or(("?", "(undocumented)"));
+            Input {
+                name,
                 value,
-            )
+                unit: unit.to_string(),
+                description: description.to_string(),
+            }
         })
         .collect())
+}
+
+/// A value as the text listing shows it: floats with six significant digits, integers,
+/// booleans and model names as they are, `none` for an absent value (a balanced load).
+fn value_text(v: &serde_json::Value) -> String {
+    match v {
+        serde_json::Value::Number(n) if n.is_f64() => format_number(n.as_f64().unwrap_or(f64::NAN)),
+        serde_json::Value::Number(n) => n.to_string(),
+        serde_json::Value::String(s) => s.clone(),
+        serde_json::Value::Null => "none".into(),
+        other => other.to_string(),
+    }
 }
 
 pub fn run(args: &ParamsArgs) -> Result<(), CliError> {
@@ -67,10 +84,7 @@ pub fn run(args: &ParamsArgs) -> Result<(), CliError> {
     let inputs = inputs_of(&p)?;
     let derived = derived_quantities(&p)?;
     let text = if args.json {
-        let listing = Listing {
-            inputs: inputs.into_iter().map(|(i, _)| i).collect(),
-            derived,
-        };
+        let listing = Listing { inputs, derived };
         let mut s = serde_json::to_string_pretty(&listing)
             .map_err(|e| CliError::Runtime(format!("cannot encode JSON: {e}")))?;
         s.push('\n');
@@ -83,13 +97,13 @@ pub fn run(args: &ParamsArgs) -> Result<(), CliError> {
 
 fn render_text(
     _p: &Params,
-    inputs: &[(Input, Value)],
+    inputs: &[Input],
     derived: &[Quantity],
     source: Option<&std::path::Path>,
 ) -> String {
     let width = inputs
         .iter()
-        .map(|(i, _)| i.name.len())
+        .map(|i| i.name.len())
         .chain(derived.iter().map(|q| q.name.len()))
         .max()
         .unwrap_or(10);
@@ -99,11 +113,11 @@ fn render_text(
         None => "defaults".to_string(),
     };
     s.push_str(&format!("Inputs ({origin})\n"));
-    for (i, v) in inputs {
+    for i in inputs {
         s.push_str(&format!(
             "  {:<width$}  {:>14}  {:<6}  {}\n",
             i.name,
-            v.to_string(),
+            value_text(&i.value),
             i.unit,
             i.description
         ));
@@ -131,7 +145,7 @@ mod tests {
         let inputs = inputs_of(&p).unwrap();
         let derived = derived_quantities(&p).unwrap();
         let text = render_text(&p, &inputs, &derived, None);
-        for (i, _) in &inputs {
+        for i in &inputs {
             let line = text
                 .lines()
                 .find(|l| l.split_whitespace().next() == Some(i.name.as_str()))
@@ -142,5 +156,16 @@ mod tests {
             assert!(text.contains(&q.name));
         }
         assert!(text.contains("teeth_pinion") && text.contains(" 27 "));
+        // Declaration order, not alphabetical.
+        assert_eq!(inputs[0].name, "teeth_pinion");
+        assert_eq!(inputs[1].name, "teeth_gear");
+        let shown = |name: &str| {
+            let i = inputs.iter().find(|i| i.name == name).unwrap();
+            value_text(&i.value)
+        };
+        assert_eq!(shown("load_torque"), "none");
+        assert_eq!(shown("module"), "0.0025");
+        assert_eq!(shown("bearings_locked"), "false");
+        assert_eq!(shown("backlash_model"), "fixed");
     }
 }

@@ -1,18 +1,18 @@
-//! `gearpair simulate`: constant-speed run, CSV time series, optional PNG sheet.
+//! `gearpair simulate`: constant-speed run, time series (CSV or .npy), optional PNG sheet.
 
-use crate::fields::{Value, fields};
 use crate::params_cmd::load_params;
-use crate::{CliError, format_number, print_stdout};
+use crate::{CANCEL, CliError, format_number, print_stdout};
 use clap::Args;
-use gearpair::analysis::{self, Advance, amplitude_spectrum, distinct_points, mesh_period};
+use gearpair::analysis::output::{AtomicFile, MemoryEstimate, TimeSeriesFormat, TimeSeriesWriter};
+use gearpair::analysis::steady::{SteadyState, SteadySummary};
+use gearpair::analysis::{Advance, mesh_period};
 use gearpair::geometry::Geometry;
 use gearpair::plot::{self, SimulationSheet};
 use gearpair::{BacklashModel, Outputs, Params, Simulator, StiffnessModel};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use std::fmt::Write as _;
-use std::fs::File;
-use std::io::{BufWriter, IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(Debug, Args)]
 // Numbers may be negative (`--dt -1e-5`), so that the error is ours and names the
@@ -49,7 +49,8 @@ pub struct SimulateArgs {
     /// spectrum and the printed summary (default: half the duration).
     #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub transient: Option<f64>,
-    /// CSV output: a `time` column and every field of the simulator outputs.
+    /// Time series: a `time` column and every field of the simulator outputs; CSV, or a
+    /// NumPy structured array when the name ends in .npy.
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
     /// PNG sheet: DTE and mesh force vs time, phase portrait, Poincaré points, spectrum.
@@ -58,8 +59,8 @@ pub struct SimulateArgs {
     /// Size of the PNG sheet in pixels.
     #[arg(long, value_name = "WxH", default_value = "1600x1200", value_parser = parse_size)]
     pub plot_size: (u32, u32),
-    /// CSV of the stroboscopic samples (once per mesh period after the transient), same
-    /// columns as --out.
+    /// The stroboscopic samples (once per mesh period after the transient), same columns
+    /// as --out; CSV or .npy by the extension.
     #[arg(long, value_name = "FILE")]
     pub poincare: Option<PathBuf>,
 }
@@ -107,6 +108,10 @@ pub struct Run {
     /// Mesh period [s] (None at zero speed).
     pub mesh_period: Option<f64>,
     pub geometry: Geometry,
+    /// Rows of the time series.
+    pub rows: u64,
+    pub out_format: TimeSeriesFormat,
+    pub poincare_format: TimeSeriesFormat,
 }
 
 fn usage(msg: impl Into<String>) -> CliError {
@@ -197,7 +202,24 @@ pub fn resolve(args: &SimulateArgs) -> Result<Run, CliError> {
     let load_torque = p
         .load_torque
         .unwrap_or(p.drive_torque * geometry.r_bg / geometry.r_bp);
-    Ok(Run {
+    // The files: formats by extension, distinct paths in existing directories. Nothing
+    // is opened before every check has passed.
+    let format = |option: &str, path: &Path| {
+        TimeSeriesFormat::for_path(path).map_err(|e| usage(format!("{option}: {e}")))
+    };
+    let out_format = format("--out", &args.out)?;
+    let poincare_format = match &args.poincare {
+        Some(path) => format("--poincare", path)?,
+        None => TimeSeriesFormat::Csv,
+    };
+    if let Some(plot) = &args.plot {
+        crate::check_png("--plot", plot)?;
+    }
+    let mut outputs: Vec<(&str, &Path)> = vec![("--out", &args.out)];
+    outputs.extend(args.poincare.as_deref().map(|p| ("--poincare", p)));
+    outputs.extend(args.plot.as_deref().map(|p| ("--plot", p)));
+    crate::check_outputs(&outputs)?;
+    let run = Run {
         omega,
         drive_torque: p.drive_torque,
         load_torque,
@@ -207,7 +229,43 @@ pub fn resolve(args: &SimulateArgs) -> Result<Run, CliError> {
         mesh_period,
         geometry,
         params: p,
-    })
+        rows: output_count(args.duration, dt),
+        out_format,
+        poincare_format,
+    };
+    crate::check_memory("the run", &memory_estimate(&run, args))?;
+    Ok(run)
+}
+
+/// What the run holds in memory (the time series itself streams to the file): the
+/// Poincaré points, and with --plot the traces of the sheet, the spectrum and the image.
+fn memory_estimate(run: &Run, args: &SimulateArgs) -> MemoryEstimate {
+    let strobes = run
+        .mesh_period
+        .map_or(0.0, |t| (run.duration - run.transient) / t + 2.0);
+    let steady_rows = (run.duration - run.transient) / run.dt + 2.0;
+    let rows = run.duration / run.dt + 2.0;
+    let plot = args.plot.is_some();
+    let mut e = MemoryEstimate::default();
+    e.add(
+        format!("{strobes:.3e} Poincaré points (one per mesh period)"),
+        "--duration, --transient, --speed",
+        SteadyState::memory_estimate(0.0, strobes, false) + if plot { 16.0 * strobes } else { 0.0 },
+    );
+    if plot {
+        e.add(
+            format!("the sheet's traces and spectrum of {rows:.3e} rows"),
+            "--duration, --dt",
+            5.0 * 8.0 * rows + SteadyState::memory_estimate(steady_rows, 0.0, true),
+        );
+        let (w, h) = args.plot_size;
+        e.add(
+            format!("the {w}x{h} image"),
+            "--plot-size",
+            3.0 * w as f64 * h as f64,
+        );
+    }
+    e
 }
 
 /// Output times: t_start + i dt while ≤ duration, and the end time itself.
@@ -218,6 +276,13 @@ pub fn output_times(t_start: f64, duration: f64, dt: f64) -> impl Iterator<Item 
     (0..=n)
         .map(move |i| t_start + i as f64 * dt)
         .chain(extra.then_some(t_start + duration))
+}
+
+/// Number of times `output_times` gives (without iterating them).
+pub fn output_count(duration: f64, dt: f64) -> u64 {
+    let n = (duration / dt * (1.0 + 1e-12)).floor() as u64;
+    let extra = duration - n as f64 * dt > 1e-9 * dt;
+    n + 1 + u64::from(extra)
 }
 
 /// Stroboscopic times t_start + k T in [t_start + from, t_start + duration].
@@ -235,15 +300,18 @@ pub fn strobe_times(
 }
 
 /// Advances `sys` through the union of the output and stroboscopic times, in order, and
-/// hands each sample to its sink. A time in both lists is visited once.
+/// hands each sample to its sink. A time in both lists is visited once. When `cancel`
+/// becomes true it stops after the current output row and returns `Ok(false)`; `Ok(true)`
+/// when every time was visited.
 pub fn drive<S>(
     sys: &mut S,
     t_now: f64,
     outputs: impl Iterator<Item = f64>,
     strobes: impl Iterator<Item = f64>,
+    cancel: &AtomicBool,
     mut on_row: impl FnMut(&Outputs) -> Result<(), CliError>,
     mut on_strobe: impl FnMut(&Outputs) -> Result<(), CliError>,
-) -> Result<(), CliError>
+) -> Result<bool, CliError>
 where
     S: Advance<Sample = Outputs>,
     S::Error: std::fmt::Display,
@@ -263,7 +331,7 @@ where
     loop {
         let (t_out, t_strobe) = (outputs.peek().copied(), strobes.peek().copied());
         let output_first = match (t_out, t_strobe) {
-            (None, None) => return Ok(()),
+            (None, None) => return Ok(true),
             // Times a rounding error apart are one visit, not a step of 1e-17 s.
             (Some(t), Some(s)) => t <= s + 1e-12 * s.abs(),
             (Some(_), None) => true,
@@ -278,6 +346,10 @@ where
                 on_strobe(&o)?;
                 strobes.next();
             }
+            // Checked after the row, so that even an early Ctrl-C leaves the first row.
+            if cancel.load(Ordering::Relaxed) {
+                return Ok(false);
+            }
         } else if let Some(s) = t_strobe {
             advance(sys, s)?;
             on_strobe(&sys.sample())?;
@@ -286,81 +358,7 @@ where
     }
 }
 
-/// Writes rows of `Outputs` as CSV: the header is the field names in declaration order,
-/// the contact state is written as its integer code, floats in shortest round-trip form.
-pub struct CsvWriter<W: Write> {
-    out: W,
-    columns: Option<Vec<&'static str>>,
-    line: String,
-    pub rows: u64,
-}
-
-impl<W: Write> CsvWriter<W> {
-    pub fn new(out: W) -> Self {
-        CsvWriter {
-            out,
-            columns: None,
-            line: String::with_capacity(1024),
-            rows: 0,
-        }
-    }
-
-    pub fn write(&mut self, o: &Outputs) -> std::io::Result<()> {
-        let f = fields(o).map_err(std::io::Error::other)?;
-        if self.columns.is_none() {
-            let names: Vec<&'static str> = f.iter().map(|(n, _)| *n).collect();
-            writeln!(self.out, "{}", names.join(","))?;
-            self.columns = Some(names);
-        }
-        self.line.clear();
-        for (i, (name, v)) in f.iter().enumerate() {
-            if i > 0 {
-                self.line.push(',');
-            }
-            // `Contact` serialises as its variant name; the CSV stores the documented code.
-            let v = if *name == "contact" {
-                Value::Int(o.contact.code().into())
-            } else {
-                v.clone()
-            };
-            let _ = match v {
-                Value::Float(x) => write!(self.line, "{x:e}"),
-                other => write!(self.line, "{other}"),
-            };
-        }
-        self.line.push('\n');
-        self.rows += 1;
-        self.out.write_all(self.line.as_bytes())
-    }
-
-    pub fn finish(mut self) -> std::io::Result<W> {
-        self.out.flush()?;
-        Ok(self.out)
-    }
-
-    pub fn columns(&self) -> usize {
-        self.columns.as_ref().map_or(0, |c| c.len())
-    }
-}
-
-fn create(path: &Path, what: &str) -> Result<BufWriter<File>, CliError> {
-    File::create(path)
-        .map(|f| BufWriter::with_capacity(1 << 20, f))
-        .map_err(|e| usage(format!("cannot create {what} file {}: {e}", path.display())))
-}
-
-fn check_plot_dir(path: &Path) -> Result<(), CliError> {
-    match path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        Some(dir) if !dir.is_dir() => Err(usage(format!(
-            "cannot write the plot {}: directory {} does not exist",
-            path.display(),
-            dir.display()
-        ))),
-        _ => Ok(()),
-    }
-}
-
-/// What the plot and the summary need, in display units (µm, mm/s).
+/// What the plot needs, in display units (µm, mm/s).
 #[derive(Debug, Default)]
 struct Trace {
     time: Vec<f64>,
@@ -371,6 +369,16 @@ struct Trace {
 }
 
 impl Trace {
+    fn with_capacity(n: usize) -> Trace {
+        Trace {
+            time: Vec::with_capacity(n),
+            dte: Vec::with_capacity(n),
+            backlash: Vec::with_capacity(n),
+            dte_rate: Vec::with_capacity(n),
+            mesh_force: Vec::with_capacity(n),
+        }
+    }
+
     fn push(&mut self, o: &Outputs) {
         self.time.push(o.time);
         self.dte.push(o.dte * 1e6);
@@ -380,97 +388,126 @@ impl Trace {
     }
 }
 
-/// Steady-state figures printed at the end and shown on the sheet.
-#[derive(Debug, Default)]
-struct Summary {
-    steady_rows: u64,
-    force_sum: f64,
-    dte_min: f64,
-    dte_max: f64,
-    last: Option<Outputs>,
-    at_transient: Option<(u64, u64)>,
+/// A time-series file being written: its temporary file and the writer on it.
+struct SeriesFile<'a> {
+    path: &'a Path,
+    writer: TimeSeriesWriter<&'a std::fs::File>,
+}
+
+impl<'a> SeriesFile<'a> {
+    fn new(
+        path: &'a Path,
+        file: &'a AtomicFile,
+        format: TimeSeriesFormat,
+        template: &Outputs,
+    ) -> Result<Self, CliError> {
+        let writer = TimeSeriesWriter::new(format, file.file(), template)
+            .map_err(|e| write_error(path, e))?;
+        Ok(SeriesFile { path, writer })
+    }
+
+    fn write(&mut self, o: &Outputs) -> Result<(), CliError> {
+        self.writer.write(o).map_err(|e| write_error(self.path, e))
+    }
+
+    fn finish(self) -> Result<(), CliError> {
+        self.writer.finish().map_err(|e| write_error(self.path, e))
+    }
+}
+
+fn write_error(path: &Path, e: std::io::Error) -> CliError {
+    CliError::Runtime(format!("cannot write {}: {e}", path.display()))
 }
 
 pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let run = resolve(args)?;
-    if let Some(plot) = &args.plot {
-        check_plot_dir(plot)?;
-    }
-    let mut csv = CsvWriter::new(create(&args.out, "output")?);
-    let mut strobe_csv = match &args.poincare {
-        Some(path) => Some(CsvWriter::new(create(path, "Poincaré")?)),
-        None => None,
-    };
-
     let mut sim = Simulator::new(run.params.clone())?;
     sim.set_inputs(run.omega, run.drive_torque, run.load_torque)
         .map_err(|e| usage(e.to_string()))?;
     let t0 = sim.time();
 
-    let total_rows = (run.duration / run.dt).floor() as u64 + 1;
-    let bar = progress_bar(total_rows);
-    let want_trace = args.plot.is_some();
-    let mut trace = Trace::default();
-    let mut poincare: Vec<(f64, f64)> = Vec::new();
-    let mut summary = Summary {
-        dte_min: f64::INFINITY,
-        dte_max: f64::NEG_INFINITY,
-        ..Default::default()
+    crate::install_ctrlc(
+        "interrupted: writing the rows simulated so far (Ctrl-C again to abort and keep the existing files)",
+    );
+    // Every output goes to a temporary file beside its target; the targets are replaced
+    // together at the end, so a failure anywhere before leaves all of them as they were.
+    let out_file = crate::create_output("--out", &args.out)?;
+    let strobe_file = match &args.poincare {
+        Some(path) => Some(crate::create_output("--poincare", path)?),
+        None => None,
     };
-    let steady_from = t0 + run.transient;
-    let write_err = |path: &Path, e: std::io::Error| {
-        CliError::Runtime(format!("cannot write {}: {e}", path.display()))
+    let plot_file = match &args.plot {
+        Some(path) => Some(crate::create_output("--plot", path)?),
+        None => None,
     };
 
+    let template = sim.outputs();
+    let mut out = SeriesFile::new(&args.out, &out_file, run.out_format, &template)?;
+    let mut strobe_out = match (&strobe_file, &args.poincare) {
+        (Some(file), Some(path)) => {
+            Some(SeriesFile::new(path, file, run.poincare_format, &template)?)
+        }
+        _ => None,
+    };
+
+    let bar = progress_bar(run.rows);
+    let want_trace = args.plot.is_some();
+    let mut trace = if want_trace {
+        Trace::with_capacity(run.rows as usize)
+    } else {
+        Trace::default()
+    };
+    // Fed by both the row and the strobe callback of `drive`.
+    let steady = std::cell::RefCell::new(SteadyState::new(
+        t0,
+        run.transient,
+        run.dt,
+        run.params.backlash,
+        want_trace,
+    ));
     let strobes: Box<dyn Iterator<Item = f64>> = match run.mesh_period {
         Some(t) => Box::new(strobe_times(t0, run.transient, run.duration, t)),
         None => Box::new(std::iter::empty()),
     };
     let started = std::time::Instant::now();
-    drive(
+    let mut rows = 0u64;
+    let mut last_time = t0;
+    let finished = drive(
         &mut sim,
         t0,
         output_times(t0, run.duration, run.dt),
         strobes,
+        &CANCEL,
         |o| {
-            csv.write(o).map_err(|e| write_err(&args.out, e))?;
-            if csv.rows.is_multiple_of(512) {
-                bar.set_position(csv.rows);
+            out.write(o)?;
+            rows += 1;
+            last_time = o.time;
+            if rows.is_multiple_of(512) {
+                bar.set_position(rows);
             }
             if want_trace {
                 trace.push(o);
             }
-            if o.time >= steady_from {
-                if summary.at_transient.is_none() {
-                    summary.at_transient = Some((o.contact_losses, o.back_flank_impacts));
-                }
-                summary.steady_rows += 1;
-                summary.force_sum += o.mesh_force;
-                summary.dte_min = summary.dte_min.min(o.dte);
-                summary.dte_max = summary.dte_max.max(o.dte);
-            }
-            summary.last = Some(*o);
+            steady.borrow_mut().push(o);
             Ok(())
         },
         |o| {
-            poincare.push((o.dte * 1e6, o.dte_rate * 1e3));
-            if let Some(w) = strobe_csv.as_mut() {
-                let path = args.poincare.as_deref().unwrap_or(Path::new("-"));
-                w.write(o).map_err(|e| write_err(path, e))?;
+            steady.borrow_mut().push_strobe(o);
+            match strobe_out.as_mut() {
+                Some(w) => w.write(o),
+                None => Ok(()),
             }
-            Ok(())
         },
     )?;
     let elapsed = started.elapsed();
     bar.finish_and_clear();
-    let rows = csv.rows;
-    let columns = csv.columns();
-    csv.finish().map_err(|e| write_err(&args.out, e))?;
-    if let (Some(w), Some(path)) = (strobe_csv, &args.poincare) {
-        w.finish().map_err(|e| write_err(path, e))?;
-    }
+    let columns = out.writer.columns();
+    out.finish()?;
+    strobe_out.map(SeriesFile::finish).transpose()?;
 
-    let info = summary_lines(&run, &summary, &poincare, &trace, want_trace);
+    let steady = steady.into_inner();
+    let summary = steady.summary();
+    let info = summary_lines(&run, &summary, want_trace);
     let mut text = format!(
         "wrote {} ({rows} rows × {columns} columns) in {:.2} s\n",
         args.out.display(),
@@ -480,24 +517,53 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
         text.push_str(&format!(
             "wrote {} ({} points)\n",
             path.display(),
-            poincare.len()
+            summary.poincare_points
         ));
     }
-    if let Some(path) = &args.plot {
+    let mut files = vec![out_file];
+    files.extend(strobe_file);
+    // An interrupted run may have too few rows for a sheet; its files are still written.
+    if let (Some(path), Some(file)) = (&args.plot, plot_file)
+        && (finished || trace.time.len() >= 2)
+    {
         let started = std::time::Instant::now();
-        draw_sheet(path, args.plot_size, &run, &trace, &poincare, &info)?;
+        // The sheet shows the Poincaré points in µm and mm/s.
+        let points: Vec<(f64, f64)> = steady
+            .poincare()
+            .iter()
+            .map(|&(d, r)| (d * 1e6, r * 1e3))
+            .collect();
+        draw_sheet(
+            file.temp_path(),
+            args.plot_size,
+            &run,
+            &trace,
+            &points,
+            &summary,
+            &info,
+        )?;
         text.push_str(&format!(
             "wrote {} in {:.2} s\n",
             path.display(),
             started.elapsed().as_secs_f64()
         ));
+        files.push(file);
     }
+    gearpair::analysis::output::commit_all(files).map_err(|(path, e)| write_error(&path, e))?;
     for line in &info {
         text.push_str("  ");
         text.push_str(line);
         text.push('\n');
     }
-    print_stdout(&text)
+    print_stdout(&text)?;
+    if !finished {
+        return Err(CliError::Runtime(format!(
+            "interrupted at t = {} s: {rows} of {} rows written",
+            format_number(last_time - t0),
+            run.rows
+        )));
+    }
+    Ok(())
 }
 
 fn progress_bar(total: u64) -> ProgressBar {
@@ -514,13 +580,7 @@ fn progress_bar(total: u64) -> ProgressBar {
     bar
 }
 
-fn summary_lines(
-    run: &Run,
-    s: &Summary,
-    poincare: &[(f64, f64)],
-    trace: &Trace,
-    have_trace: bool,
-) -> Vec<String> {
+fn summary_lines(run: &Run, s: &SteadySummary, with_spectrum: bool) -> Vec<String> {
     let p = &run.params;
     let mut lines = vec![
         format!(
@@ -544,8 +604,7 @@ fn summary_lines(
             ),
         },
     ];
-    if s.steady_rows > 0 {
-        let mean_force = s.force_sum / s.steady_rows as f64;
+    if let (Some(mean_force), Some((lo, hi))) = (s.mean_mesh_force, s.dte_range) {
         let static_force = run.drive_torque / run.geometry.r_bp;
         lines.push(format!(
             "steady mean mesh force {} N (T_p / r_bp = {} N)",
@@ -554,64 +613,38 @@ fn summary_lines(
         ));
         lines.push(format!(
             "steady DTE {} … {} µm (half backlash b0 = {} µm)",
-            format_number(s.dte_min * 1e6),
-            format_number(s.dte_max * 1e6),
+            format_number(lo * 1e6),
+            format_number(hi * 1e6),
             format_number(p.backlash * 1e6)
         ));
     }
-    if let (Some(last), Some((losses0, back0))) = (&s.last, s.at_transient) {
+    if let (Some((losses, losses_all)), Some((back, back_all))) =
+        (s.contact_losses, s.back_flank_impacts)
+    {
         lines.push(format!(
-            "contact losses {} in the steady state ({} in total), back-flank impacts {} ({})",
-            last.contact_losses - losses0,
-            last.contact_losses,
-            last.back_flank_impacts - back0,
-            last.back_flank_impacts
+            "contact losses {losses} in the steady state ({losses_all} in total), back-flank impacts {back} ({back_all})"
         ));
     }
-    if !poincare.is_empty() {
-        // Tolerance 1e-3 b0 (0.1 µm by default): far above the integrator's error and far
-        // below the spacing of the branches of a period-n orbit.
-        let tol_um = (p.backlash * 1e-3).max(1e-9) * 1e6;
-        let values: Vec<f64> = poincare.iter().map(|p| p.0).collect();
-        let n = distinct_points(&values, tol_um);
-        let period = analysis::sequence_period(&values, tol_um, 16);
+    if s.poincare_points > 0 {
         lines.push(format!(
-            "Poincaré: {} points, {n} distinct (tol {} µm){}",
-            poincare.len(),
-            format_number(tol_um),
-            match period {
+            "Poincaré: {} points, {} distinct (tol {} µm){}",
+            s.poincare_points,
+            s.distinct_poincare,
+            format_number(s.tolerance * 1e6),
+            match s.period {
                 Some(k) => format!(", period-{k}"),
-                None => ", no period ≤ 16".to_string(),
+                None => format!(", no period ≤ {}", gearpair::analysis::steady::MAX_PERIOD),
             }
         ));
     }
-    if have_trace && let Some(peak) = steady_spectrum(run, trace).and_then(|s| s.peak()) {
+    if with_spectrum && let Some(peak) = &s.spectrum_peak {
         lines.push(format!(
             "DTE spectrum peak {} Hz, amplitude {} µm",
             format_number(peak.frequency),
-            format_number(peak.amplitude)
+            format_number(peak.amplitude * 1e6)
         ));
     }
     lines
-}
-
-/// Spectrum of the steady DTE (µm). Only the uniformly spaced rows are used: the last row
-/// may sit at the end time off the grid.
-fn steady_spectrum(run: &Run, trace: &Trace) -> Option<analysis::Spectrum> {
-    let t0 = trace.time.first().copied()?;
-    let from = t0 + run.transient;
-    let values: Vec<f64> = trace
-        .time
-        .iter()
-        .zip(&trace.dte)
-        .filter(|(t, _)| **t >= from)
-        .filter(|(t, _)| {
-            let k = (**t - t0) / run.dt;
-            (k - k.round()).abs() < 1e-6
-        })
-        .map(|(_, v)| *v)
-        .collect();
-    amplitude_spectrum(&values, run.dt).ok()
 }
 
 fn draw_sheet(
@@ -620,14 +653,15 @@ fn draw_sheet(
     run: &Run,
     trace: &Trace,
     poincare: &[(f64, f64)],
+    summary: &SteadySummary,
     info: &[String],
 ) -> Result<(), CliError> {
-    let spectrum = steady_spectrum(run, trace);
     let f_mesh = run.mesh_period.map(|t| 1.0 / t);
     // Show the mesh harmonics and the coupled modes (up to ≈ 8 kHz) but not the empty top
     // of a finely sampled spectrum.
     let f_show = f_mesh.map_or(10e3, |f| (8.0 * f).max(10e3));
-    let spec: Vec<(f64, f64)> = spectrum
+    let spec: Vec<(f64, f64)> = summary
+        .spectrum
         .as_ref()
         .map(|s| {
             s.frequencies
@@ -635,7 +669,7 @@ fn draw_sheet(
                 .zip(&s.amplitudes)
                 .skip(1)
                 .filter(|(f, _)| **f <= f_show)
-                .map(|(&f, &a)| (f, a))
+                .map(|(&f, &a)| (f, a * 1e6))
                 .collect()
         })
         .unwrap_or_default();
@@ -732,11 +766,12 @@ mod tests {
         };
         let mut rows = vec![];
         let mut strobes = vec![];
-        drive(
+        let finished = drive(
             &mut fake,
             0.0,
             output_times(0.0, 0.1, 0.01),
             strobe_times(0.0, 0.05, 0.1, 0.0125),
+            &AtomicBool::new(false),
             |o| {
                 rows.push(o.time);
                 Ok(())
@@ -747,6 +782,7 @@ mod tests {
             },
         )
         .unwrap();
+        assert!(finished);
         assert_eq!(rows.len(), 11);
         for (s, e) in strobes.iter().zip([0.05, 0.0625, 0.075, 0.0875, 0.1]) {
             assert!((s - e).abs() < 1e-15, "{strobes:?}");
@@ -772,6 +808,7 @@ mod tests {
             0.0,
             output_times(0.0, 1.0, 0.1),
             std::iter::empty(),
+            &AtomicBool::new(false),
             |_| Ok(()),
             |_| Ok(()),
         )
@@ -783,33 +820,88 @@ mod tests {
     }
 
     #[test]
-    fn csv_has_the_documented_header_and_contact_codes() {
+    fn cancel_stops_after_the_current_row() {
         let mut fake = Fake {
             t: 0.0,
             visits: vec![],
         };
-        let mut w = CsvWriter::new(Vec::new());
+        let cancel = AtomicBool::new(false);
+        let mut rows = vec![];
+        let finished = drive(
+            &mut fake,
+            0.0,
+            output_times(0.0, 0.1, 0.01),
+            std::iter::empty(),
+            &cancel,
+            |o| {
+                rows.push(o.time);
+                if rows.len() == 3 {
+                    cancel.store(true, Ordering::SeqCst);
+                }
+                Ok(())
+            },
+            |_| Ok(()),
+        )
+        .unwrap();
+        assert!(!finished);
+        assert_eq!(rows.len(), 3, "{rows:?}");
+        assert_eq!(*fake.visits.last().unwrap(), rows[2]);
+    }
+
+    #[test]
+    fn output_count_is_the_number_of_output_times() {
+        for (duration, dt) in [
+            (1.0, 0.25),
+            (1.0, 0.3),
+            (0.2, 1e-5),
+            (0.1, 2e-5),
+            (0.05, 0.05),
+        ] {
+            assert_eq!(
+                output_count(duration, dt),
+                output_times(0.0, duration, dt).count() as u64,
+                "{duration} / {dt}"
+            );
+        }
+    }
+
+    #[test]
+    fn time_series_rows_have_the_contact_codes() {
+        let mut fake = Fake {
+            t: 0.0,
+            visits: vec![],
+        };
+        let mut w = TimeSeriesWriter::new(
+            TimeSeriesFormat::Csv,
+            std::io::Cursor::new(Vec::new()),
+            &template(),
+        )
+        .unwrap();
         drive(
             &mut fake,
             0.0,
             output_times(0.0, 0.02, 0.001),
             std::iter::empty(),
+            &AtomicBool::new(false),
             |o| w.write(o).map_err(|e| CliError::Runtime(e.to_string())),
             |_| Ok(()),
         )
         .unwrap();
-        let n_cols = w.columns();
-        let text = String::from_utf8(w.finish().unwrap()).unwrap();
+        let TimeSeriesWriter::Csv(w) = w else {
+            unreachable!()
+        };
+        let text = String::from_utf8(w.finish().unwrap().into_inner()).unwrap();
         let mut lines = text.lines();
         let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-        let names: Vec<&str> = fields(&template())
+        let json = serde_json::to_value(template()).unwrap();
+        let names: Vec<&str> = json
+            .as_object()
             .unwrap()
-            .iter()
-            .map(|(n, _)| *n)
+            .keys()
+            .map(String::as_str)
             .collect();
         assert_eq!(header, names);
         assert_eq!(header[0], "time");
-        assert_eq!(header.len(), n_cols);
         let i_contact = header.iter().position(|h| *h == "contact").unwrap();
         let i_dte = header.iter().position(|h| *h == "dte").unwrap();
         let i_losses = header.iter().position(|h| *h == "contact_losses").unwrap();
@@ -889,6 +981,20 @@ mod tests {
     }
 
     #[test]
+    fn memory_estimate_counts_the_kept_samples() {
+        // Without --plot only the Poincaré points are kept: 675 per simulated second.
+        let a = args(&["--duration", "400", "--dt", "1e-5"]);
+        let e = memory_estimate(&resolve(&a).unwrap(), &a);
+        assert!(e.total() < 1e7, "{}", e.total());
+        // With it, the sheet's traces and the spectrum of 1e7 rows: over a gigabyte.
+        let a = args(&["--duration", "100", "--dt", "1e-5", "--plot", "/tmp/p.png"]);
+        let e = memory_estimate(&resolve(&a).unwrap(), &a);
+        assert!(e.total() > 1e9, "{}", e.total());
+        let traces = e.items.iter().find(|i| i.what.contains("traces")).unwrap();
+        assert!(traces.options.contains("--dt"));
+    }
+
+    #[test]
     fn resolve_rejects_bad_values_with_the_argument_name() {
         for (argv, needle) in [
             (vec!["--duration", "-1"], "--duration"),
@@ -902,6 +1008,14 @@ mod tests {
             (vec!["--torque", "1e9"], "drive_torque"),
             (vec!["--dt", "1e-12", "--duration", "1"], "rows"),
             (vec!["--params", "/no/such/file.toml"], "/no/such/file.toml"),
+            (vec!["--plot", "/tmp/x.svg"], ".png"),
+            (
+                vec!["--poincare", "/tmp/never-written.csv"],
+                "--out and --poincare",
+            ),
+            (vec!["--poincare", "/tmp/p.xlsx"], ".xlsx"),
+            // 1e9 s at 1500 rpm: 6.75e11 Poincaré points, 21.6 TB.
+            (vec!["--duration", "1e9", "--dt", "1e3"], "--duration"),
         ] {
             match resolve(&args(&argv)) {
                 Err(CliError::Usage(m)) => assert!(m.contains(needle), "{argv:?}: {m}"),
