@@ -219,3 +219,159 @@ fn bad_options_exit_2_naming_the_option() {
         assert!(!err.contains("panicked"), "{err}");
     }
 }
+
+#[test]
+fn huge_speed_counts_are_refused_before_allocating() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("b.csv");
+    // Under a 1 GB address-space limit: the former code allocated the 8 GB speed list
+    // (and 24 GB in all) before any check, which aborts here instead of exiting with 2.
+    let cmd = format!(
+        "ulimit -v 1000000 && exec '{}' bifurcation --speeds 1000000000 --out '{}'",
+        env!("CARGO_BIN_EXE_gearpair"),
+        out.display()
+    );
+    let o = std::process::Command::new("sh")
+        .args(["-c", &cmd])
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--speeds") && err.contains("memory"), "{err}");
+    assert!(err.contains("limit"), "{err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("memory allocation"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    // The same for the other size options.
+    for (extra, needle) in [
+        (vec!["--record", "4000000000"], "--record"),
+        (vec!["--threads", "100000000"], "--threads"),
+    ] {
+        let mut args = vec!["bifurcation", "--out", out.to_str().unwrap()];
+        args.extend(&extra);
+        let o = gearpair(&args);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{extra:?}: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn outputs_naming_the_same_file_or_a_bad_plot_are_refused_before_the_sweep() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("b.csv");
+    let png = dir.path().join("b.png");
+    let out_s = out.to_str().unwrap();
+    for (extra, needle) in [
+        (vec!["--summary", out_s], "--out and --summary"),
+        (
+            vec!["--summary", png.to_str().unwrap()],
+            "--summary and --plot",
+        ),
+        (
+            vec!["--summary", dir.path().join("s.json").to_str().unwrap()],
+            "the summary JSON",
+        ),
+        (vec!["--plot", "b.jpg"], ".png"),
+    ] {
+        // The default sweep (1200 speed runs, seconds) would run if the checks came late.
+        let mut args = vec!["bifurcation", "--out", out_s];
+        args.extend(&extra);
+        let o = gearpair(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(needle), "{extra:?}: {err}");
+        assert!(o.stdout.is_empty(), "{extra:?}: the sweep ran");
+        assert!(
+            cli_common::files_starting_with(dir.path(), "").is_empty(),
+            "{extra:?}: a file was created"
+        );
+    }
+}
+
+/// Slow speeds (seconds each, one thread), so that a Ctrl-C finds a speed running.
+fn slow_sweep(out: &Path, extra: &[&str]) -> std::process::Child {
+    let mut args = vec![
+        "bifurcation",
+        "--rpm-min",
+        "100",
+        "--rpm-max",
+        "110",
+        "--speeds",
+        "3",
+        "--backlash",
+        "fixed",
+        "--record",
+        "2000",
+        "--threads",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    cli_common::spawn_gearpair(&args)
+}
+
+#[test]
+fn a_second_ctrl_c_aborts_and_keeps_the_existing_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("b.csv");
+    let names = ["b.csv", "b_summary.csv", "b_summary.json", "b.png"];
+    for n in names {
+        std::fs::write(dir.path().join(n), format!("old {n}")).unwrap();
+    }
+    let mut child = slow_sweep(&out, &[]);
+    // The temporary files exist once the checks passed and the sweep starts.
+    assert!(cli_common::wait_for_file(&mut child, dir.path(), ".b.csv."));
+    let mut err = cli_common::StderrWatch::new(&mut child);
+    cli_common::signal(&child, "INT");
+    // The first Ctrl-C was handled (the running speed goes on); the second aborts.
+    assert!(err.wait_for("interrupted"), "{}", err.seen);
+    cli_common::signal(&child, "INT");
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{}", err.rest());
+    for n in names {
+        let text = std::fs::read_to_string(dir.path().join(n)).unwrap();
+        assert_eq!(text, format!("old {n}"), "{n} was changed");
+    }
+    assert_eq!(
+        cli_common::files_starting_with(dir.path(), ""),
+        {
+            let mut v = names.map(String::from).to_vec();
+            v.sort();
+            v
+        },
+        "temporary files are removed"
+    );
+}
+
+#[test]
+fn a_first_ctrl_c_writes_the_finished_speeds_completely() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("b.csv");
+    std::fs::write(&out, "old").unwrap();
+    let mut child = slow_sweep(&out, &["--no-plot"]);
+    assert!(cli_common::wait_for_file(&mut child, dir.path(), ".b.csv."));
+    let mut err = cli_common::StderrWatch::new(&mut child);
+    cli_common::signal(&child, "INT");
+    let status = child.wait().unwrap();
+    let err = err.rest().to_string();
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(err.contains("speed runs finished and written"), "{err}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("b_summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["interrupted"], true);
+    let n = json["speeds"].as_array().unwrap().len();
+    assert!(n < 3, "{n} speeds: the interrupt stopped the sweep");
+    let summary = std::fs::read_to_string(dir.path().join("b_summary.csv")).unwrap();
+    assert_eq!(summary.lines().count(), 1 + n);
+    let long = std::fs::read_to_string(&out).unwrap();
+    assert!(long.starts_with("backlash_model,direction,speed_rpm,sample,value\n"));
+    assert!(long.lines().skip(1).all(|l| l.split(',').count() == 5));
+    assert_eq!(
+        cli_common::files_starting_with(dir.path(), "."),
+        Vec::<String>::new()
+    );
+}

@@ -251,3 +251,228 @@ fn bad_arguments_exit_2_with_a_message_naming_the_problem() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("/no/such/dir/run.csv"));
 }
+
+/// Files in `dir` other than those named: a temporary file left behind shows here.
+fn others(dir: &Path, known: &[&str]) -> Vec<String> {
+    cli_common::files_starting_with(dir, "")
+        .into_iter()
+        .filter(|n| !known.contains(&n.as_str()))
+        .collect()
+}
+
+#[test]
+fn existing_outputs_survive_a_failed_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("run.csv");
+    let png = dir.path().join("run.png");
+    std::fs::write(&csv, "old results\n").unwrap();
+    std::fs::write(&png, "old plot").unwrap();
+    // A fixed step far beyond the stability limit: the state blows up at t ≈ 7.5 ms,
+    // after hundreds of rows were written (the old writer left them, truncated mid-row).
+    let unstable = dir.path().join("unstable.toml");
+    std::fs::write(&unstable, "fixed_step = 2e-4\n").unwrap();
+    let o = gearpair(&[
+        "simulate",
+        "--duration",
+        "0.05",
+        "--params",
+        unstable.to_str().unwrap(),
+        "--out",
+        csv.to_str().unwrap(),
+        "--plot",
+        png.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("the simulation failed"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), "old results\n");
+    assert_eq!(std::fs::read_to_string(&png).unwrap(), "old plot");
+    let known = ["run.csv", "run.png", "unstable.toml"];
+    assert!(
+        others(dir.path(), &known).is_empty(),
+        "{:?}",
+        others(dir.path(), &known)
+    );
+
+    // Bad options after the file exists: refused before anything is opened.
+    for extra in [
+        &["--dt", "-1"][..],
+        &["--plot", "run.svg"],
+        &["--sped", "1"],
+    ] {
+        let mut args = vec![
+            "simulate",
+            "--duration",
+            "0.01",
+            "--out",
+            csv.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = gearpair(&args);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", stderr(&o));
+        assert_eq!(std::fs::read_to_string(&csv).unwrap(), "old results\n");
+    }
+}
+
+#[test]
+fn outputs_naming_the_same_file_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("sub")).unwrap();
+    let a = dir.path().join("a.csv");
+    let same = dir.path().join("sub").join("..").join("a.csv");
+    let o = gearpair(&[
+        "simulate",
+        "--duration",
+        "0.01",
+        "--out",
+        a.to_str().unwrap(),
+        "--poincare",
+        same.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("--out and --poincare name the same file"),
+        "{err}"
+    );
+    assert!(!a.exists(), "nothing is written");
+}
+
+#[test]
+fn a_bad_plot_extension_is_refused_before_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("run.csv");
+    // 1000 s would take minutes to simulate: the refusal comes first.
+    let o = gearpair(&[
+        "simulate",
+        "--duration",
+        "1000",
+        "--dt",
+        "1e-3",
+        "--out",
+        csv.to_str().unwrap(),
+        "--plot",
+        dir.path().join("run.svg").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains(".png"), "{}", stderr(&o));
+    assert!(o.stdout.is_empty());
+    assert!(others(dir.path(), &[]).is_empty(), "no file is created");
+}
+
+#[test]
+fn ctrl_c_writes_the_rows_done_and_a_crash_keeps_the_old_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("run.csv");
+    let args = [
+        "simulate",
+        "--duration",
+        "1000",
+        "--dt",
+        "1e-2",
+        "--out",
+        csv.to_str().unwrap(),
+    ];
+    // A crash (SIGKILL: no handler runs) while the run writes: the old file is intact.
+    std::fs::write(&csv, "old results\n").unwrap();
+    let mut child = cli_common::spawn_gearpair(&args);
+    assert!(cli_common::wait_for_file(
+        &mut child,
+        dir.path(),
+        ".run.csv."
+    ));
+    cli_common::signal(&child, "KILL");
+    child.wait().unwrap();
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), "old results\n");
+    for leftover in others(dir.path(), &["run.csv"]) {
+        // The temporary file of the killed run may remain; it never replaces anything.
+        assert!(
+            leftover.starts_with(".run.csv.") && leftover.contains(".tmp"),
+            "{leftover}"
+        );
+        std::fs::remove_file(dir.path().join(leftover)).unwrap();
+    }
+
+    // Ctrl-C: the run stops after the current row and writes a complete, shorter file.
+    let mut child = cli_common::spawn_gearpair(&args);
+    assert!(cli_common::wait_for_file(
+        &mut child,
+        dir.path(),
+        ".run.csv."
+    ));
+    let mut err = cli_common::StderrWatch::new(&mut child);
+    cli_common::signal(&child, "INT");
+    assert!(err.wait_for("interrupted"), "{}", err.seen);
+    let status = child.wait().unwrap();
+    let err = err.rest().to_string();
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(err.contains("rows written"), "{err}");
+    let data = Csv::read(&csv);
+    assert_eq!(data.header, documented_header());
+    let t = data.col("time");
+    assert!(
+        !t.is_empty() && *t.last().unwrap() < 1000.0,
+        "{} rows",
+        t.len()
+    );
+    assert!(t.windows(2).all(|w| ((w[1] - w[0]) - 1e-2).abs() < 1e-9));
+    assert!(others(dir.path(), &["run.csv"]).is_empty());
+}
+
+#[test]
+fn npy_output_holds_the_csv_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("run.csv");
+    let npy = dir.path().join("run.npy");
+    let strobe = dir.path().join("strobe.npy");
+    let common = ["simulate", "--speed", "4000", "--duration", "0.02"];
+    for (out, extra) in [(&csv, None), (&npy, Some(&strobe))] {
+        let mut args = common.to_vec();
+        args.extend(["--out", out.to_str().unwrap()]);
+        if let Some(p) = extra {
+            args.extend(["--poincare", p.to_str().unwrap()]);
+        }
+        let o = gearpair(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let data = Csv::read(&csv);
+    let bytes = std::fs::read(&npy).unwrap();
+    // NumPy format 1.0: magic, version, header length, a Python dict padded to 64 bytes.
+    assert_eq!(&bytes[..8], b"\x93NUMPY\x01\x00");
+    let len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    let header = std::str::from_utf8(&bytes[10..10 + len]).unwrap();
+    assert!(
+        header.contains(&format!("'shape': ({},)", data.rows.len())),
+        "{header}"
+    );
+    // Fields in the CSV's column order, each with its type.
+    let mut at = 0;
+    let mut types = Vec::new();
+    for name in &data.header {
+        let key = format!("('{name}', '");
+        let i = header[at..]
+            .find(&key)
+            .unwrap_or_else(|| panic!("{name} in {header}"));
+        at += i + key.len();
+        types.push(&header[at..at + 3]);
+    }
+    let records = &bytes[10 + len..];
+    let width = 8 * data.header.len();
+    assert_eq!(records.len(), width * data.rows.len());
+    for (record, row) in records.chunks_exact(width).zip(&data.rows) {
+        for ((field, ty), v) in record.chunks_exact(8).zip(&types).zip(row) {
+            let b: [u8; 8] = field.try_into().unwrap();
+            let got = match *ty {
+                "<f8" => f64::from_le_bytes(b),
+                "<u8" => u64::from_le_bytes(b) as f64,
+                "<i8" => i64::from_le_bytes(b) as f64,
+                other => panic!("type {other}"),
+            };
+            assert_eq!(got.to_bits(), v.to_bits());
+        }
+    }
+    assert!(std::fs::metadata(&strobe).unwrap().len() > 10 + len as u64);
+}

@@ -155,3 +155,32 @@ def test_start_values_reach_the_model(fmu_dir):
 def test_default_speed_is_1500_rpm(fmu_dir):
     res = simulate(fmu_dir, 0.01, 1e-4, output=["speed_out"])
     assert float(np.mean(res["speed_out"])) == pytest.approx(DEFAULT_SPEED * Z_P / Z_G, rel=1e-2)
+
+
+def test_npy_output_reads_with_numpy_as_the_csv(gearpair_cli, tmp_path):
+    # The same run written both ways: NumPy's own reader gives the CSV's columns, in order,
+    # with the same values bit for bit (the CSV numbers round-trip exactly).
+    args = [gearpair_cli, "simulate", "--speed", "4000", "--duration", "0.02", "--backlash", "time-varying"]
+    csv_path, npy_path, strobe_path = tmp_path / "run.csv", tmp_path / "run.npy", tmp_path / "strobe.npy"
+    for extra in (["--out", str(csv_path)], ["--out", str(npy_path), "--poincare", str(strobe_path)]):
+        proc = subprocess.run(args + extra, capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+    arr = np.load(npy_path)
+    with open(csv_path, newline="") as f:
+        rows = list(csv.reader(f))
+    header, data = rows[0], rows[1:]
+    assert arr.ndim == 1 and arr.dtype.names == tuple(header)
+    assert arr.shape == (len(data),)
+    assert arr.dtype["time"] == np.float64
+    assert arr.dtype["contact"] == np.int64
+    assert arr.dtype["contact_losses"] == np.uint64
+    for j, name in enumerate(header):
+        expected = np.array([float(r[j]) for r in data])
+        assert np.array_equal(arr[name].astype(np.float64), expected), name
+    # The separation near 4000 rpm shows in both: contact code 0 somewhere.
+    assert (arr["contact"] == 0).any()
+    # A 2-D float view for NumPy users who do not want records.
+    table = np.column_stack([arr[n].astype(np.float64) for n in arr.dtype.names])
+    assert table.shape == (len(data), len(header))
+    strobe = np.load(strobe_path)
+    assert strobe.dtype.names == tuple(header) and len(strobe) > 0
