@@ -417,7 +417,7 @@ pub fn run(args: &BifurcationArgs) -> Result<(), CliError> {
             "{failed} speed runs failed (see the `error` column)\n"
         ));
     }
-    text.push_str(&jump_report(&jumps));
+    text.push_str(&jump_report(&jumps, &cfg.variable));
     print_stdout(&text)?;
     if interrupted {
         return Err(CliError::Runtime(format!(
@@ -454,7 +454,12 @@ fn timing_line(t: &SweepTiming) -> String {
     }
 }
 
-fn jump_report(jumps: &[gearpair::analysis::bifurcation::Jump]) -> String {
+/// The jumps for the terminal: speeds in rpm, amplitudes in the display unit of the
+/// variable (µm for the DTE; the files keep SI), periods as labels.
+fn jump_report(
+    jumps: &[gearpair::analysis::bifurcation::Jump],
+    var: &gearpair::analysis::Variable,
+) -> String {
     if jumps.is_empty() {
         return "no jumps detected\n".into();
     }
@@ -463,16 +468,28 @@ fn jump_report(jumps: &[gearpair::analysis::bifurcation::Jump]) -> String {
         jumps.len()
     );
     const SHOW: usize = 40;
+    // Amplitudes are written in the shortest round-trip form, so parsing them back is exact.
+    let shown = |v: &str| match v.parse::<f64>() {
+        Ok(x) => format!(
+            "{} {}",
+            format_number(x * var.display_scale),
+            var.display_unit
+        ),
+        Err(_) => v.to_string(),
+    };
     for j in jumps.iter().take(SHOW) {
+        let (before, after) = if j.kind == "amplitude" {
+            (shown(&j.before), shown(&j.after))
+        } else {
+            (j.before.clone(), j.after.clone())
+        };
         s.push_str(&format!(
-            "  {:<24} {:<11} {:>8} → {:<8} rpm  {:<9} {} → {}\n",
+            "  {:<24} {:<11} {:>8} → {:<8} rpm  {:<9} {before} → {after}\n",
             j.backlash_model.name(),
             j.direction.name(),
             format_number(j.from_rpm),
             format_number(j.to_rpm),
             j.kind,
-            j.before,
-            j.after
         ));
     }
     if jumps.len() > SHOW {
@@ -636,6 +653,34 @@ mod tests {
         assert_eq!(parse_models("fixed, consistent").unwrap().len(), 2);
         assert!(parse_models("elastic").is_err());
         assert!(parse_models(",").is_err());
+    }
+
+    #[test]
+    fn jumps_are_printed_in_display_units() {
+        use gearpair::analysis::bifurcation::Jump;
+        let j = |kind: &'static str, before: &str, after: &str| Jump {
+            backlash_model: BacklashModel::Fixed,
+            direction: Direction::Up,
+            from_rpm: 3921.7,
+            to_rpm: 3931.55,
+            kind,
+            before: before.into(),
+            after: after.into(),
+        };
+        let text = jump_report(
+            &[
+                j(
+                    "amplitude",
+                    "0.00010300786997423634",
+                    "0.00010504917347948732",
+                ),
+                j("period", "period-1", "non-periodic"),
+            ],
+            variable("dte").unwrap(),
+        );
+        assert!(text.contains("3921.7 → 3931.55  rpm"), "{text}");
+        assert!(text.contains("103.008 µm → 105.049 µm"), "{text}");
+        assert!(text.contains("period-1 → non-periodic"), "{text}");
     }
 
     #[test]
