@@ -44,6 +44,16 @@ macro_rules! variables {
                 get: |o: &Outputs| o.contact.code() as f64,
             },
         ];
+
+        /// Number of [`VARIABLES`].
+        pub const N_VARIABLES: usize = [$(stringify!($field),)*].len() + 1;
+
+        /// Every variable of `o`, in the order of [`VARIABLES`], read in one pass: what
+        /// the file writers use per row instead of a call through each accessor.
+        #[inline]
+        pub fn values(o: &Outputs) -> [f64; N_VARIABLES] {
+            [$(o.$field as f64,)* o.contact.code() as f64]
+        }
     };
 }
 
@@ -124,6 +134,10 @@ mod tests {
                 other => panic!("{name}: unexpected {other}"),
             };
             assert_eq!(v.get(&o), expected, "{name}");
+        }
+        let all = values(&o);
+        for (v, x) in VARIABLES.iter().zip(all) {
+            assert_eq!(v.get(&o).to_bits(), x.to_bits(), "{}", v.name);
         }
         assert!(variable("no_such_output").is_none());
         assert_eq!(variable("dte").unwrap().display_unit, "µm");

@@ -6,7 +6,7 @@
 //! with plain field reads: no allocation and no serde per value.
 
 use super::number::NumberBuffer;
-use crate::analysis::variables::{Variable, variable};
+use crate::analysis::variables::{VARIABLES, values, variable};
 use crate::simulator::Outputs;
 use std::io::{self, Seek, Write};
 use std::path::Path;
@@ -55,10 +55,23 @@ pub enum ColumnKind {
 pub struct Column {
     pub name: &'static str,
     pub kind: ColumnKind,
-    var: Variable,
+    /// Position of the variable in [`values`].
+    index: usize,
+}
+
+fn index_of(name: &str) -> usize {
+    VARIABLES
+        .iter()
+        .position(|v| v.name == name)
+        .unwrap_or_else(|| unreachable!("columns are made from variables"))
 }
 
 impl Column {
+    /// The column's value in `o` (SI; the contact state as its code).
+    pub fn get(&self, o: &Outputs) -> f64 {
+        values(o)[self.index]
+    }
+
     /// The NumPy type string of the column.
     pub fn npy_type(&self) -> &'static str {
         match self.kind {
@@ -90,7 +103,7 @@ pub fn columns(template: &Outputs) -> Vec<Column> {
             Some(Column {
                 name: var.name,
                 kind,
-                var,
+                index: index_of(var.name),
             })
         })
         .collect()
@@ -137,11 +150,12 @@ impl<W: Write> CsvTimeSeries<W> {
     /// state machine, or a ByteRecord copied twice) took a third of the writing time.
     pub fn write(&mut self, o: &Outputs) -> io::Result<()> {
         self.line.clear();
+        let all = values(o);
         for (i, c) in self.columns.iter().enumerate() {
             if i > 0 {
                 self.line.push(b',');
             }
-            let v = c.var.get(o);
+            let v = all[c.index];
             let text = match c.kind {
                 ColumnKind::Float => self.number.format(v),
                 // Counters and codes are whole numbers stored exactly in an f64 (below 2^53).
@@ -176,10 +190,11 @@ impl npyz::TypeWrite for OutputsRowWriter {
         // One record is at most a few hundred bytes: assemble it on the stack, then one
         // write, instead of a call into the buffered writer per field.
         let mut record = [0u8; 8 * 64];
+        let all = values(&row.0);
         let mut chunks = self.columns.chunks(64);
         for chunk in &mut chunks {
             for (c, slot) in chunk.iter().zip(record.chunks_exact_mut(8)) {
-                let v = c.var.get(&row.0);
+                let v = all[c.index];
                 let bytes = match c.kind {
                     ColumnKind::Float => v.to_le_bytes(),
                     ColumnKind::Count => (v as u64).to_le_bytes(),
@@ -228,7 +243,7 @@ impl npyz::Serialize for OutputsRow {
                 Ok(Column {
                     name: var.name,
                     kind,
-                    var,
+                    index: index_of(var.name),
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
@@ -397,7 +412,7 @@ mod tests {
             assert_eq!(cells.len(), cols.len());
             for (cell, c) in cells.iter().zip(&cols) {
                 let v: f64 = cell.parse().unwrap();
-                assert_eq!(v.to_bits(), c.var.get(o).to_bits(), "{} = {cell}", c.name);
+                assert_eq!(v.to_bits(), c.get(o).to_bits(), "{} = {cell}", c.name);
                 if c.kind != ColumnKind::Float {
                     assert!(!cell.contains(['.', 'e']), "{}: {cell}", c.name);
                 }
@@ -457,7 +472,7 @@ mod tests {
         for (record, o) in data.chunks_exact(cols.len() * 8).zip(&rows) {
             for (field, c) in record.chunks_exact(8).zip(&cols) {
                 let b: [u8; 8] = field.try_into().unwrap();
-                let v = c.var.get(o);
+                let v = c.get(o);
                 match c.kind {
                     ColumnKind::Float => assert_eq!(f64::from_le_bytes(b).to_bits(), v.to_bits()),
                     ColumnKind::Count => assert_eq!(u64::from_le_bytes(b), v as u64),
