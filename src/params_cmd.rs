@@ -3,7 +3,7 @@
 use crate::{CliError, format_number, inputs, print_stdout};
 use clap::Args;
 use gearpair_core::Params;
-use gearpair_core::model::{Quantity, derived_quantities};
+use gearpair_core::derived::{Quantity, derived_quantities};
 use serde::Serialize;
 use std::path::PathBuf;
 

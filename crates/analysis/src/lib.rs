@@ -4,6 +4,7 @@
 
 pub mod bifurcation;
 pub mod cluster;
+pub mod contact;
 pub mod lyapunov;
 pub mod maxima;
 pub mod output;

@@ -34,7 +34,7 @@
 //! perturbation, not the mismatch between two step grids (which is of the order of the
 //! integration error and would swamp a strongly contracted `d`).
 
-use super::bifurcation::{ContactCheck, SpeedError};
+use crate::contact::{ContactCheck, SpeedError};
 use gearpair_core::model::Model;
 use gearpair_core::simulator::Simulator;
 use std::f64::consts::PI;

@@ -25,7 +25,7 @@ pub struct SteadyState {
     last: Option<(u64, u64)>,
     /// (δ, dδ/dt) [m, m/s] at each stroboscopic time.
     poincare: Vec<(f64, f64)>,
-    /// Steady DTE on the output grid [m], for the spectrum.
+    /// Steady DTE on the output grid (m), for the spectrum.
     dte: Vec<f64>,
 }
 
@@ -33,9 +33,9 @@ pub struct SteadyState {
 #[derive(Debug, Clone)]
 pub struct SteadySummary {
     pub steady_rows: u64,
-    /// Mean mesh force over the steady rows [N].
+    /// Mean mesh force over the steady rows (N).
     pub mean_mesh_force: Option<f64>,
-    /// Smallest and largest DTE in the steady rows [m].
+    /// Smallest and largest DTE in the steady rows (m).
     pub dte_range: Option<(f64, f64)>,
     /// Contact losses and back-flank impacts: (in the steady state, since t = 0).
     pub contact_losses: Option<(u64, u64)>,
@@ -45,10 +45,10 @@ pub struct SteadySummary {
     pub distinct_poincare: usize,
     /// Smallest n ≤ [`MAX_PERIOD`] with every n-th Poincaré point within `tolerance`.
     pub period: Option<usize>,
-    /// Tolerance of the two above [m]: 1e-3 b0 (at least 1 nm), far above the
+    /// Tolerance of the two above (m): 1e-3 b0 (at least 1 nm), far above the
     /// integrator's error and far below the spacing of the branches of a period-n orbit.
     pub tolerance: f64,
-    /// Amplitude spectrum of the steady DTE [m] (only when asked for).
+    /// Amplitude spectrum of the steady DTE (m) (only when asked for).
     pub spectrum: Option<Spectrum>,
     pub spectrum_peak: Option<Peak>,
 }
@@ -56,7 +56,7 @@ pub struct SteadySummary {
 impl SteadyState {
     /// Rows from `t0 + transient` on are steady; `dt` is the output step from `t0` (rows
     /// off that grid, like a shorter last step, are left out of the spectrum, which needs
-    /// uniform samples); `backlash` is b0 [m].
+    /// uniform samples); `backlash` is b0 (m).
     pub fn new(t0: f64, transient: f64, dt: f64, backlash: f64, keep_spectrum: bool) -> Self {
         SteadyState {
             t0,

@@ -6,6 +6,7 @@
 //! (`gearpair-fmu`) are built on its [`Simulator`]. `docs/model.md` states every equation
 //! exactly as implemented here.
 
+pub mod derived;
 pub mod geometry;
 pub mod modal;
 pub mod model;

@@ -123,7 +123,7 @@ impl MemoryLimit {
     }
 }
 
-/// `MemTotal` from /proc/meminfo [bytes].
+/// `MemTotal` from /proc/meminfo (bytes).
 pub fn physical_memory() -> Option<f64> {
     let text = std::fs::read_to_string("/proc/meminfo").ok()?;
     parse_mem_total(&text)

@@ -281,9 +281,9 @@ pub fn write_summary_json<W: Write>(out: W, json: &SummaryJson) -> io::Result<()
 #[cfg(test)]
 mod tests {
     use super::*;
-    use gearpair_core::BacklashModel;
     use crate::bifurcation::Direction;
     use crate::variable;
+    use gearpair_core::BacklashModel;
 
     fn result(speed: f64, maxima: Vec<f64>, error: Option<&str>) -> SpeedResult {
         SpeedResult {
