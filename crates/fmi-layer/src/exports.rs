@@ -933,3 +933,251 @@ pub unsafe fn fmi2GetStringStatus<E: Exported>(
 // The signatures follow the standard's function types. They are checked against fmi-rs's
 // declarations where it matters, at the ABI: the integration tests (tests/fmu_*.rs) load
 // this library and call every function through fmi-rs's function-pointer types.
+
+#[cfg(test)]
+mod tests {
+    //! The generic layer on a model of a few lines: a gain `y = k u` with one parameter,
+    //! one input and one output, and a `panic` input that makes the model panic.
+    use super::*;
+    use crate::codec::{Reader, Writer};
+    use crate::{
+        Causality, Context, ModelInfo, Start, StateFormat, UnitDef, VarInfo, VarType, Variability,
+    };
+
+    #[derive(Clone)]
+    struct Gain {
+        k: f64,
+        u: f64,
+    }
+
+    fn var(vr: u32, name: &'static str, causality: Causality) -> VarInfo {
+        VarInfo {
+            name,
+            vr,
+            var_type: VarType::Real,
+            causality,
+            variability: if causality == Causality::Parameter {
+                Variability::Fixed
+            } else {
+                Variability::Continuous
+            },
+            start: (causality != Causality::Output).then_some(Start::Real(1.0)),
+            unit: None,
+            display_unit: None,
+            range: None,
+            description: "test",
+        }
+    }
+
+    static NO_UNITS: &[UnitDef] = &[];
+
+    impl Model for Gain {
+        fn info() -> &'static ModelInfo {
+            static INFO: std::sync::OnceLock<ModelInfo> = std::sync::OnceLock::new();
+            INFO.get_or_init(|| {
+                ModelInfo::new(
+                    "Gain",
+                    "y = k u",
+                    "0",
+                    "MIT",
+                    "test",
+                    (0.0, 1.0, 0.1),
+                    vec![
+                        var(0, "k", Causality::Parameter),
+                        var(1, "u", Causality::Input),
+                        var(2, "y", Causality::Output),
+                    ],
+                    NO_UNITS,
+                    &[],
+                    "none",
+                    StateFormat {
+                        magic: *b"GAINTEST",
+                        version: 1,
+                    },
+                )
+            })
+        }
+        fn new() -> Self {
+            Gain { k: 1.0, u: 1.0 }
+        }
+        fn get_real(&mut self, vr: u32, _: &Context) -> Result<f64, Failure> {
+            Ok([self.k, self.u, self.k * self.u][vr as usize])
+        }
+        fn get_integer(&mut self, _: u32, _: &Context) -> Result<i32, Failure> {
+            Err(Failure::rejected("no integers"))
+        }
+        fn get_boolean(&mut self, _: u32, _: &Context) -> Result<bool, Failure> {
+            Err(Failure::rejected("no booleans"))
+        }
+        fn set_real(&mut self, values: &[(u32, f64)], _: &Context) -> Result<(), Failure> {
+            for &(vr, x) in values {
+                if vr == 0 {
+                    self.k = x;
+                } else {
+                    assert!(x != 13.0, "unlucky input");
+                    self.u = x;
+                }
+            }
+            Ok(())
+        }
+        fn set_integer(&mut self, _: &[(u32, i32)], _: &Context) -> Result<(), Failure> {
+            Ok(())
+        }
+        fn set_boolean(&mut self, _: &[(u32, bool)], _: &Context) -> Result<(), Failure> {
+            Ok(())
+        }
+        fn exit_initialization_mode(&mut self, _: &Context) -> Result<(), Failure> {
+            Ok(())
+        }
+        fn do_step(&mut self, _: f64, _: &Context) -> Result<(), Failure> {
+            Ok(())
+        }
+        fn encode(&self, body: &mut Writer) -> u64 {
+            body.f64(self.k);
+            body.f64(self.u);
+            0
+        }
+        fn decode(&self, r: &mut Reader, _: u64, _: &Context) -> Result<Self, String> {
+            Ok(Gain {
+                k: r.f64()?,
+                u: r.f64()?,
+            })
+        }
+        fn check_restored(&self, _: &Self, _: &Context, _: bool) -> Result<(), String> {
+            Ok(())
+        }
+    }
+
+    static REGISTRY: Registry<Gain> = Registry::new();
+    struct GainExports;
+    impl Exported for GainExports {
+        type Model = Gain;
+        fn registry() -> &'static Registry<Gain> {
+            &REGISTRY
+        }
+    }
+
+    fn registered() -> fmi2Component {
+        register::<GainExports>(
+            Instance::new(c"t".into(), Sink::Memory(vec![]), false, None),
+            None,
+        ) as fmi2Component
+    }
+
+    fn phase_and_messages(c: fmi2Component) -> (Phase, Vec<String>) {
+        let e = REGISTRY.instances.get(c as usize).unwrap();
+        let i = e.inst.lock().unwrap();
+        (i.phase(), i.messages())
+    }
+
+    #[test]
+    fn a_panic_in_the_model_becomes_an_error_and_the_error_state() {
+        let c = registered();
+        let vr = [1u32];
+        // SAFETY: arrays of one element; the handle is live.
+        let s = unsafe { fmi2SetReal::<GainExports>(c, vr.as_ptr(), 1, [13.0].as_ptr()) };
+        assert_eq!(s, fmi2Status::Error);
+        let (phase, msgs) = phase_and_messages(c);
+        assert_eq!(phase, Phase::Error);
+        assert!(
+            msgs.iter()
+                .any(|m| m.contains("fmi2SetReal: internal error (unlucky input)")),
+            "{msgs:?}"
+        );
+        // In the Error state only reset/free/get/state functions are allowed.
+        assert_eq!(
+            with_instance::<GainExports>(c, "fmi2DoStep", mask::DO_STEP, |_| Ok(fmi2Status::Ok)),
+            fmi2Status::Error
+        );
+        // SAFETY: the live handle.
+        unsafe {
+            assert_eq!(fmi2Reset::<GainExports>(c), fmi2Status::Ok);
+            fmi2FreeInstance::<GainExports>(c);
+        }
+    }
+
+    #[test]
+    fn the_description_decides_what_may_be_set() {
+        let c = registered();
+        // SAFETY: arrays of the given lengths; the handle is live.
+        unsafe {
+            assert_eq!(
+                fmi2EnterInitializationMode::<GainExports>(c),
+                fmi2Status::Ok
+            );
+            assert_eq!(fmi2ExitInitializationMode::<GainExports>(c), fmi2Status::Ok);
+            // The output cannot be set, the fixed parameter not after initialisation, the
+            // input can; NaN never.
+            for (vr, x, ok) in [
+                (2u32, 1.0, false),
+                (0, 2.0, false),
+                (1, 3.0, true),
+                (1, f64::NAN, false),
+            ] {
+                let s = fmi2SetReal::<GainExports>(c, [vr].as_ptr(), 1, [x].as_ptr());
+                assert_eq!(s == fmi2Status::Ok, ok, "vr {vr} = {x}");
+            }
+            let mut y = [0.0];
+            assert_eq!(
+                fmi2GetReal::<GainExports>(c, [2u32].as_ptr(), 1, y.as_mut_ptr()),
+                fmi2Status::Ok
+            );
+            assert_eq!(y[0], 3.0);
+            // An unknown value reference and an Integer get are refused by the layer.
+            let mut i = [0];
+            assert_eq!(
+                fmi2GetInteger::<GainExports>(c, [0u32].as_ptr(), 1, i.as_mut_ptr()),
+                fmi2Status::Error
+            );
+            assert_eq!(
+                fmi2GetReal::<GainExports>(c, [7u32].as_ptr(), 1, y.as_mut_ptr()),
+                fmi2Status::Error
+            );
+            fmi2FreeInstance::<GainExports>(c);
+        }
+        let msgs = {
+            let c = registered();
+            let m = phase_and_messages(c).1;
+            // SAFETY: the live handle.
+            unsafe { fmi2FreeInstance::<GainExports>(c) };
+            m
+        };
+        assert!(msgs.is_empty());
+    }
+
+    #[test]
+    fn foreign_freed_and_reentrant_handles_are_rejected() {
+        let mut junk = [0u64; 64];
+        let c = junk.as_mut_ptr() as fmi2Component;
+        assert_eq!(
+            with_instance::<GainExports>(c, "fmi2Test", mask::ANY, |_| Ok(fmi2Status::Ok)),
+            fmi2Status::Error
+        );
+        assert!(
+            junk.iter().all(|&w| w == 0),
+            "foreign memory is not touched"
+        );
+        let c = registered();
+        // SAFETY: handles only.
+        unsafe {
+            fmi2FreeInstance::<GainExports>(c);
+            // Use after free and double free: unknown handle.
+            assert_eq!(
+                fmi2EnterInitializationMode::<GainExports>(c),
+                fmi2Status::Error
+            );
+            fmi2FreeInstance::<GainExports>(c);
+        }
+        // A call from inside another call on the same instance (e.g. from the logger)
+        // gets fmi2Error instead of a second &mut to the instance.
+        let c = registered();
+        let outer = with_instance::<GainExports>(c, "fmi2Outer", mask::ANY, |_| {
+            let s = with_instance::<GainExports>(c, "fmi2Inner", mask::ANY, |_| Ok(fmi2Status::Ok));
+            assert_eq!(s, fmi2Status::Error);
+            Ok(fmi2Status::Ok)
+        });
+        assert_eq!(outer, fmi2Status::Ok);
+        // SAFETY: the instance made above.
+        unsafe { fmi2FreeInstance::<GainExports>(c) };
+    }
+}
