@@ -82,7 +82,8 @@ impl Geometry {
         if loa_start <= 0.0 {
             return Err(ParamError::Inconsistent(format!(
                 "the pinion with {} teeth is undercut at α0 = {}° (contact starts below its base circle)",
-                p.teeth_pinion, p.pressure_angle_deg
+                p.teeth_pinion,
+                crate::params::Compact(p.pressure_angle_deg)
             )));
         }
         Ok(Geometry {

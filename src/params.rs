@@ -302,6 +302,24 @@ impl Default for Params {
     }
 }
 
+/// A number as messages print it: Rust's `{}` writes a float's whole fixed-point form
+/// (309 digits for 1e308, 324 for 5e-324), so magnitudes of 1e6 and more or below 1e-4 are
+/// written in exponent form (`1e308`, `-1e-6`), the rest as `{}` does. Both forms give the
+/// shortest digits that read back to the same value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Compact(pub f64);
+
+impl std::fmt::Display for Compact {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let x = self.0;
+        if x == 0.0 || !x.is_finite() || (1e-4..1e6).contains(&x.abs()) {
+            write!(f, "{x}")
+        } else {
+            write!(f, "{x:e}")
+        }
+    }
+}
+
 /// A parameter that is out of its allowed range, or a file that cannot be read.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ParamError {
@@ -328,7 +346,7 @@ fn check(
     } else {
         Err(ParamError::OutOfRange {
             field,
-            value: format!("{value}"),
+            value: Compact(value).to_string(),
             allowed,
         })
     }
@@ -475,15 +493,15 @@ impl Params {
         if self.bore_diameter_pinion >= self.module * (self.teeth_pinion as f64 - 2.5) {
             return Err(ParamError::Inconsistent(format!(
                 "bore_diameter_pinion = {} m reaches the root circle (diameter {} m)",
-                self.bore_diameter_pinion,
-                self.module * (self.teeth_pinion as f64 - 2.5)
+                Compact(self.bore_diameter_pinion),
+                Compact(self.module * (self.teeth_pinion as f64 - 2.5))
             )));
         }
         if self.bore_diameter_gear >= self.module * (self.teeth_gear as f64 - 2.5) {
             return Err(ParamError::Inconsistent(format!(
                 "bore_diameter_gear = {} m reaches the root circle (diameter {} m)",
-                self.bore_diameter_gear,
-                self.module * (self.teeth_gear as f64 - 2.5)
+                Compact(self.bore_diameter_gear),
+                Compact(self.module * (self.teeth_gear as f64 - 2.5))
             )));
         }
         Ok(())

@@ -3,7 +3,7 @@
 
 pub use crate::model::Contact;
 use crate::model::{Model, N_CONTROLLED, N_STATE, Segment, State};
-use crate::params::{InitialState, ParamError, Params};
+use crate::params::{Compact, InitialState, ParamError, Params};
 use crate::solver::{Counters, Integrator, SolverOptions, StepError, zone_end_after};
 use serde::Serialize;
 use std::f64::consts::PI;
@@ -74,7 +74,7 @@ pub struct Outputs {
 
 /// An input value that the model cannot take.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("input `{name}` = {value} is invalid: {reason}")]
+#[error("input `{name}` = {} is invalid: {reason}", Compact(*.value))]
 pub struct InputError {
     pub name: &'static str,
     pub value: f64,
@@ -84,15 +84,20 @@ pub struct InputError {
 /// The integration could not proceed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
-    #[error("cannot advance to t = {target}: it is before the current time {now}")]
+    #[error(
+        "cannot advance to t = {}: it is before the current time {}",
+        Compact(*.target),
+        Compact(*.now)
+    )]
     TimeBackwards { now: f64, target: f64 },
-    #[error("requested time {0} is not finite")]
+    #[error("requested time {} is not finite", Compact(*.0))]
     NonFiniteTime(f64),
     #[error(
-        "step size underflow at t = {0} (the solution diverges or the tolerances are too tight)"
+        "step size underflow at t = {} (the solution diverges or the tolerances are too tight)",
+        Compact(*.0)
     )]
     StepUnderflow(f64),
-    #[error("the state became non-finite at t = {0}")]
+    #[error("the state became non-finite at t = {}", Compact(*.0))]
     NonFinite(f64),
 }
 

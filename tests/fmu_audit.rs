@@ -440,3 +440,149 @@ fn fork_while_another_thread_steps_leaves_the_child_a_working_fmu() {
     });
     assert!(steps.load(Ordering::Relaxed) > 0);
 }
+
+// ---------------------------------------------------------------------------------------
+// 7. The work limit of one step, its message, numbers in messages, the resource location
+// ---------------------------------------------------------------------------------------
+
+/// The number after `prefix` in `msg`.
+fn number_after(msg: &str, prefix: &str) -> f64 {
+    let rest = &msg[msg
+        .find(prefix)
+        .unwrap_or_else(|| panic!("no `{prefix}` in {msg}"))
+        + prefix.len()..];
+    let end = rest
+        .find(|c: char| !(c.is_ascii_digit() || "+-.e".contains(c)))
+        .unwrap_or(rest.len());
+    rest[..end].parse().unwrap_or_else(|e| panic!("{e}: {msg}"))
+}
+
+#[test]
+fn the_work_limit_is_where_the_documentation_says() {
+    // docs/fmu.md: at the defaults (1500 rpm) communication steps up to ≈ 28 s pass; the
+    // integrator's steps average ≈ 2.9e-5 s there, half its largest step.
+    let a = api();
+    let f = a.instantiate("limit");
+    f.initialize();
+    assert_eq!(f.do_step(0.0, 25.0), fmi2Status::Ok, "{:?}", f.messages());
+    let before = f.all_reals();
+    f.clear_log();
+    let started = Instant::now();
+    assert_eq!(f.do_step(25.0, 32.0), fmi2Status::Error);
+    let refused_after = started.elapsed();
+    let msg = f.last_message();
+    // It says what happened (the steps it takes and what the step would need), not a
+    // guess about stiff parameters, and the longest step that fits.
+    assert!(!msg.contains("stiff"), "{msg}");
+    let avg = number_after(&msg, "integrator steps of ");
+    assert!((2.5e-5..3.3e-5).contains(&avg), "{msg}");
+    assert!(number_after(&msg, "takes about ") > 1e6, "{msg}");
+    let fits = number_after(&msg, "up to about ");
+    assert!((25.0..32.0).contains(&fits), "{msg}");
+    // Refused early (after the first chunk), and nothing changed.
+    assert!(refused_after < Duration::from_secs(5), "{refused_after:?}");
+    assert_eq!(f.time(), 25.0);
+    assert_eq!(f.all_reals(), before);
+    assert_eq!(f.do_step(25.0, 1e-3), fmi2Status::Ok);
+    // Beyond the largest step's bound (≈ 56 s) it is refused before integrating at all.
+    f.clear_log();
+    assert_eq!(f.do_step(25.001, 100.0), fmi2Status::Error);
+    assert!(
+        f.last_message().contains("needs at least"),
+        "{}",
+        f.last_message()
+    );
+}
+
+/// The longest run of decimal digits in `s`.
+fn longest_digit_run(s: &str) -> usize {
+    s.split(|c: char| !c.is_ascii_digit())
+        .map(str::len)
+        .max()
+        .unwrap_or(0)
+}
+
+#[test]
+fn numbers_in_messages_are_compact() {
+    let a = api();
+    let mut seen = vec![];
+    let mut check = |f: &Fmu, needle: &str| {
+        let msg = f.last_message();
+        assert!(msg.contains(needle), "`{needle}` not in {msg}");
+        assert!(longest_digit_run(&msg) < 25, "{msg}");
+        seen.push(msg);
+    };
+    // A parameter the core rejects, through its validation.
+    let f = a.instantiate("huge");
+    assert_eq!(f.set_real(&["backlash_nominal"], &[1e308]), fmi2Status::Ok);
+    assert_eq!(f.setup(0.0, None), fmi2Status::Ok);
+    assert_eq!(f.enter_init(), fmi2Status::Ok);
+    assert_eq!(f.exit_init(), fmi2Status::Error);
+    check(&f, "`backlash` = 1e308");
+    // Times of fmi2SetupExperiment.
+    let f = a.instantiate("times");
+    assert_eq!(f.setup(1.5e300, Some(-1e300)), fmi2Status::Error);
+    check(
+        &f,
+        "stopTime = -1e300 must be finite and >= startTime = 1.5e300",
+    );
+    // Step arguments and an input the core rejects.
+    let f = a.instantiate("steps");
+    f.initialize();
+    assert_eq!(f.do_step(1e300, 1e-3), fmi2Status::Error);
+    check(&f, "currentCommunicationPoint = 1e300");
+    assert_eq!(f.do_step(0.0, f64::MAX), fmi2Status::Error);
+    check(&f, "communicationStepSize = 1.7976931348623157e308 s");
+    assert_eq!(f.set_real(&["speed_in"], &[1e308]), fmi2Status::Error);
+    check(&f, "input `speed_in` = 1e308 is invalid");
+    assert_eq!(f.set_real(&["torque_in"], &[-2.5e-300]), fmi2Status::Ok);
+    assert_eq!(f.set_real(&["torque_in"], &[3e7]), fmi2Status::Error);
+    check(&f, "`torque_in` = 3e7");
+    assert_eq!(seen.len(), 6);
+}
+
+#[test]
+fn a_resource_location_that_is_not_utf8_is_refused_naming_the_byte() {
+    let a = api();
+    let log: Box<fmu_common::Log> = Box::new(Mutex::new(vec![]));
+    let callbacks = fmi2CallbackFunctions {
+        logger: collect_log,
+        allocateMemory: None,
+        freeMemory: None,
+        stepFinished: None,
+        componentEnvironment: &*log as *const fmu_common::Log as *mut c_void,
+    };
+    let name = CString::new("latin1").unwrap();
+    let guid = CString::new(xml::guid()).unwrap();
+    // "café" in Latin-1: not UTF-8, and a URI would spell the byte as %E9.
+    let location = CString::new(b"file:///tmp/caf\xe9/resources".to_vec()).unwrap();
+    // SAFETY: valid strings; callbacks and log outlive the instance.
+    let c = unsafe {
+        (a.fmi2Instantiate)(
+            name.as_ptr(),
+            fmi2Type::CoSimulation,
+            guid.as_ptr(),
+            location.as_ptr(),
+            &callbacks,
+            0,
+            0,
+        )
+    };
+    // The FMU needs no resources: the instance is made, the location refused with a
+    // warning that names the problem (it was silently turned into another path).
+    assert!(!c.is_null());
+    let msgs: Vec<(fmi2Status, String)> = log
+        .lock()
+        .unwrap()
+        .iter()
+        .map(|(s, _, m)| (*s, m.clone()))
+        .collect();
+    assert!(
+        msgs.iter().any(|(s, m)| *s == fmi2Status::Warning
+            && m.contains("not valid UTF-8")
+            && m.contains("0xE9 at offset 15")),
+        "{msgs:?}"
+    );
+    // SAFETY: our instance.
+    unsafe { (a.fmi2FreeInstance)(c) };
+}

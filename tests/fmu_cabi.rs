@@ -246,7 +246,7 @@ fn negative_backlash_fails_initialisation_naming_the_parameter() {
     assert_eq!(fmu.exit_init(), fmi2Status::Error);
     let msgs = fmu.messages();
     assert!(
-        contains(&msgs, "backlash_nominal") && contains(&msgs, "-0.000001"),
+        contains(&msgs, "backlash_nominal") && contains(&msgs, "-1e-6"),
         "{msgs:?}"
     );
     // Still in initialisation mode: stepping is illegal, correcting the value is allowed.

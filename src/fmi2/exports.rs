@@ -315,10 +315,13 @@ pub unsafe extern "C" fn fmi2Instantiate(
                 ));
             }
         }
-        // SAFETY: FMI string.
-        let resource_dir = match unsafe { opt_str(fmuResourceLocation) } {
+        // Read as bytes: a lossy conversion would silently name another directory.
+        let location = (!fmuResourceLocation.is_null())
+            // SAFETY: a NUL-terminated FMI string.
+            .then(|| unsafe { CStr::from_ptr(fmuResourceLocation) }.to_bytes());
+        let resource_dir = match location {
             None => None,
-            Some(loc) => match uri::resource_path(&loc) {
+            Some(loc) => match uri::resource_path_bytes(loc) {
                 Ok(p) => Some(p),
                 Err(e) => {
                     // The FMU ships no resources, so this is not fatal.

@@ -5,7 +5,7 @@
 use super::codec::{self, Reader, Writer};
 use super::variables::{self, Binding, Input, VarType, Variable};
 use super::xml::LOG_CATEGORIES;
-use crate::params::{ParamError, Params};
+use crate::params::{Compact, ParamError, Params};
 use crate::simulator::{InputError, Outputs, Simulator};
 use fmi_rs::fmi2::types::{fmi2ComponentEnvironment, fmi2Status, fmi2String};
 use std::collections::HashMap;
@@ -366,7 +366,11 @@ pub fn describe_input_error(e: &InputError) -> String {
         "load_torque" => "torque_load",
         other => other,
     };
-    format!("input `{name}` = {} is invalid: {}", e.value, e.reason)
+    format!(
+        "input `{name}` = {} is invalid: {}",
+        Compact(e.value),
+        e.reason
+    )
 }
 
 /// " (parameters set away from their start values: `a`, `b`)", or "" if none.
@@ -541,21 +545,25 @@ impl Instance {
     ) -> Res {
         if !start.is_finite() {
             return Err(Failure::rejected(format!(
-                "fmi2SetupExperiment: startTime = {start} is not finite"
+                "fmi2SetupExperiment: startTime = {start} is not finite",
+                start = Compact(start)
             )));
         }
         if let Some(stop) = stop
             && !(stop.is_finite() && stop >= start)
         {
             return Err(Failure::rejected(format!(
-                "fmi2SetupExperiment: stopTime = {stop} must be finite and >= startTime = {start}"
+                "fmi2SetupExperiment: stopTime = {stop} must be finite and >= startTime = {start}",
+                stop = Compact(stop),
+                start = Compact(start)
             )));
         }
         if let Some(tol) = tolerance {
             // The integrator's tolerances are the parameters rel_tol/abs_tol: a master's
             // default tolerance must not make the FMU differ from the native library.
             self.log_event(&format!(
-                "fmi2SetupExperiment: tolerance {tol} ignored; set the parameter rel_tol instead"
+                "fmi2SetupExperiment: tolerance {tol} ignored; set the parameter rel_tol instead",
+                tol = Compact(tol)
             ));
         }
         self.core.start_time = start;
@@ -600,7 +608,8 @@ impl Instance {
             .as_ref()
             .map_or("none".to_owned(), |p| p.display().to_string());
         self.log_event(&format!(
-            "initialised at t = {t} s (resources: {resources})"
+            "initialised at t = {t} s (resources: {resources})",
+            t = Compact(t)
         ));
         Ok(fmi2Status::Ok)
     }
@@ -637,7 +646,7 @@ impl Instance {
         if let Some((name, x)) = first_non_finite(&o) {
             let msg = format!(
                 "{func}: output `{name}` = {x} is not finite at t = {}: the parameters give no finite state{}",
-                self.core.time,
+                Compact(self.core.time),
                 changed_parameters(&self.core.params)
             );
             // Before initialisation ends the master can still change the parameters;
@@ -747,7 +756,8 @@ impl Instance {
                     if !x.is_finite() {
                         return Err(Failure::rejected(format!(
                             "{F}: input `{}` = {x} is invalid: must be finite",
-                            v.name
+                            v.name,
+                            x = Compact(x)
                         )));
                     }
                     inputs.get_or_insert(self.core.inputs)[i as usize] = x;
@@ -757,7 +767,8 @@ impl Instance {
                     if !x.is_finite() {
                         return Err(Failure::rejected(format!(
                             "{F}: parameter `{}` = {x} is invalid: must be finite",
-                            v.name
+                            v.name,
+                            x = Compact(x)
                         )));
                     }
                     set(params.get_or_insert_with(|| self.core.params.clone()), x);
@@ -818,7 +829,8 @@ impl Instance {
         const F: &str = "fmi2DoStep";
         if !(h.is_finite() && h > 0.0) {
             return Err(Failure::rejected(format!(
-                "{F}: communicationStepSize = {h} must be finite and > 0"
+                "{F}: communicationStepSize = {h} must be finite and > 0",
+                h = Compact(h)
             )));
         }
         let now = self.core.time;
@@ -828,7 +840,9 @@ impl Instance {
         let tol = 1e-9 * now.abs().max(h);
         if !t.is_finite() || (t - now).abs() > tol {
             return Err(Failure::rejected(format!(
-                "{F}: currentCommunicationPoint = {t} is not the FMU's time {now}"
+                "{F}: currentCommunicationPoint = {t} is not the FMU's time {now}",
+                t = Compact(t),
+                now = Compact(now)
             )));
         }
         let target = t + h;
@@ -836,7 +850,9 @@ impl Instance {
             && target > stop + 1e-9 * stop.abs().max(h)
         {
             return Err(Failure::rejected(format!(
-                "{F}: t + h = {target} is beyond the stop time {stop} set in fmi2SetupExperiment"
+                "{F}: t + h = {target} is beyond the stop time {stop} set in fmi2SetupExperiment",
+                target = Compact(target),
+                stop = Compact(stop)
             )));
         }
         if target <= now {
@@ -858,18 +874,32 @@ impl Instance {
             return Err(Failure::rejected(format!(
                 "{F}: communicationStepSize = {h} s needs at least {needed:.3e} integrator steps (largest step {:.3e} s, {:.3e} mesh periods); this FMU takes at most {MAX_STEPS_PER_CALL:.0e} per call, so that one call cannot block the master for minutes: use a smaller communication step (if the largest step is absurdly small, check the parameters)",
                 step_bound(sim),
-                h / sim.mesh_period()
+                h / sim.mesh_period(),
+                h = Compact(h)
             )));
         }
         let estimate = self.core.step_estimate;
+        let largest = step_bound(sim);
+        let start_time = self.core.start_time;
         self.core.step_estimate = advance_with_limit(sim, sim_target, estimate).map_err(|e| {
             match e {
                 Advance::Failed(e) => Failure::model(format!(
-                    "{F}: integration from t = {now} to {target} failed: {e}"
+                    "{F}: integration from t = {now} to {target} failed: {e}",
+                    now = Compact(now),
+                    target = Compact(target)
                 )),
-                Advance::TooMuchWork { steps, avg, reached } => Failure::rejected(format!(
-                    "{F}: refused after {steps} integrator steps of {avg:.2e} s on average up to t = {reached}: reaching t + h = {target} would take more than {MAX_STEPS_PER_CALL:.0e}; the parameters make the model very stiff (masses, inertias or densities far below physical values?); nothing changed: use a smaller communication step or other parameters",
-                    reached = reached + self.core.start_time
+                // What happened, in numbers: the steps the integrator actually takes (set by
+                // its error control and the step caps), and what they make of this step.
+                Advance::TooMuchWork {
+                    steps,
+                    avg,
+                    reached,
+                    predicted,
+                } => Failure::rejected(format!(
+                    "{F}: refused after {steps} integrator steps of {avg:.2e} s on average (largest allowed {largest:.2e} s) up to t = {reached}: at that rate reaching t + h = {target} takes about {predicted:.2e} steps, more than the {MAX_STEPS_PER_CALL:.0e} one call takes at most (so that a call cannot block the master for long); nothing changed: use communication steps up to about {limit:.2e} s",
+                    reached = Compact(reached + start_time),
+                    target = Compact(target),
+                    limit = MAX_STEPS_PER_CALL * avg,
                 )),
             }
         })?;
@@ -935,7 +965,10 @@ impl Instance {
         })?;
         self.phase = s.phase;
         self.core.clone_from(&s.core);
-        self.log_event(&format!("FMU state restored (t = {} s)", self.core.time));
+        self.log_event(&format!(
+            "FMU state restored (t = {} s)",
+            Compact(self.core.time)
+        ));
         Ok(fmi2Status::Ok)
     }
 
@@ -1000,10 +1033,14 @@ impl Instance {
     }
 }
 
-/// At most this many integrator steps in one fmi2DoStep: ≈ 0.5 s in a release build on
-/// the project machine (a debug build is ~10 times slower). At the default parameters the
-/// integrator's largest step is ≈ 6.1e-5 s (the single-contact zone's cap), so communication
-/// steps up to ≈ 56 s pass (with the two zone-end steps per mesh period at 1500 rpm).
+/// At most this many integrator steps in one fmi2DoStep: ≈ 0.5–0.8 s in a release build on
+/// the project machine (a debug build is ~10 times slower). Two checks enforce it: the
+/// a-priori bound [`min_integrator_steps`], from the largest step (≈ 6.1e-5 s at the
+/// defaults, the single-contact zone's cap; it refuses h > ≈ 56 s at 1500 rpm at once), and
+/// the prediction in [`advance_with_limit`] from the steps actually taken, which is the one
+/// that binds: at the defaults the error control and the double-contact zone's smaller cap
+/// keep the steps at ≈ 2.9e-5 s on average, so communication steps up to ≈ 28 s pass
+/// (test `the_work_limit_is_where_the_documentation_says` in tests/fmu_audit.rs).
 const MAX_STEPS_PER_CALL: f64 = 1e6;
 
 /// The integrator's largest step: `fixed_step`, or `max_step` (given, or derived by the
@@ -1035,6 +1072,8 @@ enum Advance {
         steps: u64,
         avg: f64,
         reached: f64,
+        /// Integrator steps the whole call would take at the measured rate.
+        predicted: f64,
     },
 }
 
@@ -1103,6 +1142,7 @@ fn advance_with_limit(sim: &mut Simulator, target: f64, estimate: f64) -> Result
                 steps: done,
                 avg,
                 reached,
+                predicted,
             });
         }
     }
@@ -1175,12 +1215,16 @@ fn check_consistency(
         && !(stop.is_finite() && stop >= start_time)
     {
         return Err(format!(
-            "serialised state holds stop time {stop} before its start time {start_time}"
+            "serialised state holds stop time {stop} before its start time {start_time}",
+            stop = Compact(stop),
+            start_time = Compact(start_time)
         ));
     }
     if time < start_time {
         return Err(format!(
-            "serialised state holds time {time} before its start time {start_time}"
+            "serialised state holds time {time} before its start time {start_time}",
+            time = Compact(time),
+            start_time = Compact(start_time)
         ));
     }
     use Phase::*;
@@ -1210,7 +1254,9 @@ fn check_consistency(
         if sim.time() != time - start_time {
             return Err(format!(
                 "serialised state: simulator time {} does not match time {time} - start time {start_time}",
-                sim.time()
+                Compact(sim.time()),
+                time = Compact(time),
+                start_time = Compact(start_time)
             ));
         }
         if !sim_stale {

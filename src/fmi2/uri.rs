@@ -27,6 +27,23 @@ fn percent_decode(s: &str) -> Result<Vec<u8>, String> {
     Ok(out)
 }
 
+/// The directory named by a resource location as the master passed it (bytes of a C
+/// string). A URI is ASCII; a bare path might not be, but one that is not UTF-8 cannot be
+/// read unambiguously (the master's encoding is unknown), and replacing its bytes would
+/// name another directory: it is refused, naming the first bad byte.
+pub fn resource_path_bytes(location: &[u8]) -> Result<PathBuf, String> {
+    let text = std::str::from_utf8(location).map_err(|e| {
+        let at = e.valid_up_to();
+        format!(
+            "resource location `{}` is not valid UTF-8 (byte {:#04X} at offset {at}); a file URI spells such bytes as percent-escapes (%{:02X})",
+            location.escape_ascii(),
+            location[at],
+            location[at]
+        )
+    })?;
+    resource_path(text)
+}
+
 /// The directory named by a resource location.
 pub fn resource_path(location: &str) -> Result<PathBuf, String> {
     let lower = location.to_ascii_lowercase();
@@ -102,6 +119,21 @@ mod tests {
             resource_path("file:///a%2Fb%25c/").unwrap(),
             PathBuf::from("/a/b%c/")
         );
+    }
+
+    #[test]
+    fn a_location_that_is_not_utf8_is_refused_naming_the_byte() {
+        let err = resource_path_bytes(b"file:///tmp/caf\xe9/resources").unwrap_err();
+        assert!(err.contains("not valid UTF-8"), "{err}");
+        assert!(err.contains("0xE9 at offset 15"), "{err}");
+        assert!(err.contains("%E9"), "{err}");
+        // The same directory spelled with a percent-escape is taken byte for byte.
+        #[cfg(unix)]
+        {
+            use std::os::unix::ffi::OsStrExt;
+            let p = resource_path_bytes(b"file:///tmp/caf%E9/resources").unwrap();
+            assert_eq!(p.as_os_str().as_bytes(), b"/tmp/caf\xe9/resources");
+        }
     }
 
     #[test]

@@ -4,7 +4,7 @@
 //! fit to measurements and FE results, not a derivation from the same beam model).
 
 use crate::geometry::Geometry;
-use crate::params::ParamError;
+use crate::params::{Compact, ParamError};
 
 /// Young's modulus of steel the ISO coefficients refer to [Pa].
 pub const ISO_STEEL_MODULUS: f64 = 206e9;
@@ -38,7 +38,7 @@ pub fn iso6336_mesh_stiffness(
     if !(youngs_modulus.is_finite() && youngs_modulus > 0.0) {
         return Err(ParamError::OutOfRange {
             field: "youngs_modulus",
-            value: format!("{youngs_modulus}"),
+            value: Compact(youngs_modulus).to_string(),
             allowed: "finite and > 0",
         });
     }
@@ -47,7 +47,8 @@ pub fn iso6336_mesh_stiffness(
         Some(w) if w.is_finite() && w > 0.0 => (w / 100.0).min(1.0).powf(0.25),
         Some(w) => {
             return Err(ParamError::Inconsistent(format!(
-                "ISO 6336 line load F_t K_A / b = {w} N/mm must be finite and > 0"
+                "ISO 6336 line load F_t K_A / b = {} N/mm must be finite and > 0",
+                Compact(w)
             )));
         }
     };
@@ -72,7 +73,9 @@ pub fn iso6336_mesh_stiffness(
     let mean = c_gamma_alpha * b_mm * 1e6;
     if !(mean.is_finite() && mean > 0.0 && single_pair.is_finite() && single_pair > 0.0) {
         return Err(ParamError::Inconsistent(format!(
-            "ISO 6336 mesh stiffness is not finite and positive (c′ = {c_prime}, c_γα = {c_gamma_alpha})"
+            "ISO 6336 mesh stiffness is not finite and positive (c′ = {}, c_γα = {})",
+            Compact(c_prime),
+            Compact(c_gamma_alpha)
         )));
     }
     Ok(Iso6336Stiffness {

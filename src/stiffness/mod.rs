@@ -22,7 +22,7 @@ pub use potential_energy::{
 pub use quadrature::GaussLegendre;
 
 use crate::geometry::Geometry;
-use crate::params::{ParamError, Params, StiffnessModel};
+use crate::params::{Compact, ParamError, Params, StiffnessModel};
 use std::f64::consts::PI;
 
 /// Intervals of the cubic Hermite table in each contact zone. With 64 the interpolant
@@ -107,7 +107,8 @@ impl MeshStiffness {
         let eps = geom.contact_ratio;
         if !(eps > 1.0 && eps < 2.0) {
             return Err(ParamError::Inconsistent(format!(
-                "contact ratio {eps} is outside (1, 2)"
+                "contact ratio {} is outside (1, 2)",
+                Compact(eps)
             )));
         }
         let boundary = eps - 1.0;
@@ -172,10 +173,12 @@ impl MeshStiffness {
                         }
                     };
                     return Err(ParamError::Inconsistent(format!(
-                        "mesh_stiffness_single = {single} N/m ({}) exceeds mesh_stiffness_double \
-                         = {double} N/m ({}); the double-contact stiffness must be at least the \
+                        "mesh_stiffness_single = {} N/m ({}) exceeds mesh_stiffness_double \
+                         = {} N/m ({}); the double-contact stiffness must be at least the \
                          single-contact one",
+                        Compact(single),
                         how(s_derived),
+                        Compact(double),
                         how(d_derived)
                     )));
                 }
@@ -241,8 +244,9 @@ impl MeshStiffness {
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(ParamError::Inconsistent(format!(
-                    "the {} mesh stiffness has {what} {v} N/m (must be finite and > 0)",
-                    model.name()
+                    "the {} mesh stiffness has {what} {} N/m (must be finite and > 0)",
+                    model.name(),
+                    Compact(v)
                 )));
             }
         }
@@ -388,7 +392,7 @@ fn check_params(p: &Params) -> Result<(), ParamError> {
         if !(v.is_finite() && v >= 0.0) {
             return Err(ParamError::OutOfRange {
                 field,
-                value: format!("{v}"),
+                value: Compact(v).to_string(),
                 allowed: "finite and >= 0 (0 = derive from the potential-energy curve)",
             });
         }
@@ -397,7 +401,7 @@ fn check_params(p: &Params) -> Result<(), ParamError> {
     if !(kappa.is_finite() && (0.0..1.0).contains(&kappa)) {
         return Err(ParamError::OutOfRange {
             field: "mesh_stiffness_harmonic_ratio",
-            value: format!("{kappa}"),
+            value: Compact(kappa).to_string(),
             allowed: "in [0, 1)",
         });
     }
@@ -461,7 +465,8 @@ impl PeTable {
                 ];
                 if !c.iter().all(|v| v.is_finite()) {
                     return Err(ParamError::Inconsistent(format!(
-                        "the potential-energy mesh stiffness is not finite near phase {x1}"
+                        "the potential-energy mesh stiffness is not finite near phase {}",
+                        Compact(x1)
                     )));
                 }
                 integral[z] += h * (c[0] + c[1] / 2.0 + c[2] / 3.0 + c[3] / 4.0);
@@ -477,7 +482,8 @@ impl PeTable {
         }
         if !potential_energy::positive(min) {
             return Err(ParamError::Inconsistent(format!(
-                "the potential-energy mesh stiffness is not positive (minimum {min} N/m)"
+                "the potential-energy mesh stiffness is not positive (minimum {} N/m)",
+                Compact(min)
             )));
         }
         let mut max_pair = 0.0f64;
@@ -521,10 +527,12 @@ fn check_terms(pair: &ToothPair, geom: &Geometry) -> Result<(), ParamError> {
             ] {
                 if !(v.is_finite() && v >= 0.0) {
                     return Err(ParamError::Inconsistent(format!(
-                        "the {which}'s {term} compliance is {v} m/N at phase {phi:.3} (Sainsot \
+                        "the {which}'s {term} compliance is {} m/N at phase {phi:.3} (Sainsot \
                          fit: h_fi = r_f/r_bore = {:.3}, θ_f = {:.4} rad); check the bore \
                          diameter and tooth numbers",
-                        f.h_fi, f.theta_f
+                        Compact(v),
+                        f.h_fi,
+                        f.theta_f
                     )));
                 }
             }

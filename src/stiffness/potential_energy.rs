@@ -18,7 +18,7 @@
 
 use super::quadrature::GaussLegendre;
 use crate::geometry::{Geometry, involute};
-use crate::params::{ParamError, Params};
+use crate::params::{Compact, ParamError, Params};
 use std::f64::consts::PI;
 
 /// Linear-elastic isotropic material of both gears.
@@ -48,7 +48,7 @@ impl Material {
         if !(e.is_finite() && e > 0.0) {
             return Err(ParamError::OutOfRange {
                 field: "youngs_modulus",
-                value: format!("{e}"),
+                value: Compact(e).to_string(),
                 allowed: "finite and > 0",
             });
         }
@@ -56,7 +56,7 @@ impl Material {
         if !(nu.is_finite() && nu > -1.0 && nu < 0.5) {
             return Err(ParamError::OutOfRange {
                 field: "poisson_ratio",
-                value: format!("{nu}"),
+                value: Compact(nu).to_string(),
                 allowed: "in (-1, 0.5)",
             });
         }
@@ -366,7 +366,7 @@ impl ToothPair {
         if !(geom.face_width.is_finite() && geom.face_width > 0.0) {
             return Err(ParamError::OutOfRange {
                 field: "face_width",
-                value: format!("{}", geom.face_width),
+                value: Compact(geom.face_width).to_string(),
                 allowed: "finite and > 0",
             });
         }
@@ -464,8 +464,10 @@ pub fn pair_stiffness(geom: &Geometry, material: Material, s: f64) -> Result<f64
     let tol = 1e-9 * geom.base_pitch;
     if !(s >= pair.start - tol && s <= pair.end + tol) {
         return Err(ParamError::Inconsistent(format!(
-            "contact position {s} m is outside the path of contact [{}, {}] m",
-            pair.start, pair.end
+            "contact position {} m is outside the path of contact [{}, {}] m",
+            Compact(s),
+            Compact(pair.start),
+            Compact(pair.end)
         )));
     }
     let k = pair.stiffness(s);
@@ -473,7 +475,9 @@ pub fn pair_stiffness(geom: &Geometry, material: Material, s: f64) -> Result<f64
         Ok(k)
     } else {
         Err(ParamError::Inconsistent(format!(
-            "the potential-energy pair stiffness at s = {s} m is {k} (not finite and positive)"
+            "the potential-energy pair stiffness at s = {} m is {} (not finite and positive)",
+            Compact(s),
+            Compact(k)
         )))
     }
 }

@@ -186,7 +186,8 @@ fn plan(args: &BifurcationArgs) -> Result<Plan, CliError> {
     for (name, v) in [("rpm-min", args.rpm_min), ("rpm-max", args.rpm_max)] {
         if !(v.is_finite() && v > 0.0) {
             return Err(usage(format!(
-                "--{name} = {v} is invalid: must be finite and > 0 rpm"
+                "--{name} = {v} is invalid: must be finite and > 0 rpm",
+                v = gearpair::params::Compact(v)
             )));
         }
     }
@@ -196,12 +197,16 @@ fn plan(args: &BifurcationArgs) -> Result<Plan, CliError> {
     if args.speeds > 1 && args.rpm_max <= args.rpm_min {
         return Err(usage(format!(
             "empty speed range: --rpm-max = {} must exceed --rpm-min = {}",
-            args.rpm_max, args.rpm_min
+            gearpair::params::Compact(args.rpm_max),
+            gearpair::params::Compact(args.rpm_min)
         )));
     }
     if let Some(t) = args.torque {
         if !t.is_finite() {
-            return Err(usage(format!("--torque = {t} is invalid: must be finite")));
+            return Err(usage(format!(
+                "--torque = {t} is invalid: must be finite",
+                t = gearpair::params::Compact(t)
+            )));
         }
         p.drive_torque = t;
     }

@@ -118,7 +118,8 @@ fn check_arg(name: &str, v: f64, ok: bool, allowed: &str) -> Result<(), CliError
         Ok(())
     } else {
         Err(usage(format!(
-            "--{name} = {v} is invalid: must be {allowed}"
+            "--{name} = {v} is invalid: must be {allowed}",
+            v = gearpair::params::Compact(v)
         )))
     }
 }
