@@ -11,8 +11,8 @@ mod fmu_harness;
 use fmi_rs::fmi2::types::*;
 use fmu_common::{Api, Fmu, cdylib_path, vr};
 use fmu_harness::{RawCallbacks, St, contains, phase_of, printf_safe, reach, real_vrs};
-use gearpair::fmi2::variables::{self, Binding, Causality, VarType};
-use gearpair::fmi2::xml;
+use gearpair_fmu::variables::{self, Binding, Causality, VarType};
+use gearpair_fmu::xml;
 use std::ffi::{CString, c_int, c_void};
 use std::sync::OnceLock;
 
@@ -571,7 +571,9 @@ fn outputs_time_and_fixed_parameters_cannot_be_set() {
             let settable = match v.causality() {
                 Causality::Input => true,
                 Causality::Parameter => st != St::StepComplete,
-                Causality::Output => false,
+                Causality::Output | Causality::Independent | Causality::CalculatedParameter => {
+                    false
+                }
             };
             if settable {
                 assert_eq!(s, fmi2Status::Ok, "{} in {st:?}: {msgs:?}", v.name);

@@ -6,7 +6,7 @@
 //! (or `GEARPAIR_WRITE_GENERATED=1 cargo test --test fmu_model_description`).
 
 use fmi_rs::model_description::fmi2::{Causality, ModelDescription, VariableType};
-use gearpair::fmi2::{self, docs, variables, xml};
+use gearpair_fmu::{self as fmi2, docs, variables, xml};
 use std::path::Path;
 
 fn root() -> &'static Path {
@@ -129,7 +129,7 @@ fn parsed_description_matches_the_table() {
         "rel_tol",
     ] {
         md.variable_by_name(name)
-            .unwrap_or_else(|_| panic!("the issue's interface names `{name}`"));
+            .unwrap_or_else(|_| panic!("the required interface names `{name}`"));
     }
     // Units carry display units where natural. (fmi-rs 0.3.4 looks for a misspelt
     // `UnitDefintions` element, so its parsed unit list is empty: check the text.)
@@ -169,6 +169,43 @@ fn html_documentation_describes_every_variable() {
         );
     }
     assert!(html.contains(&xml::guid()));
+}
+
+/// The second model on the FMI layer: its checked-in model description and docs table are
+/// current, and fmi-rs parses the description as valid FMI 2.0 with the declared
+/// interface.
+#[test]
+fn torsional_shaft_files_are_current_and_valid() {
+    let xml = torsional_shaft_fmu::model_description();
+    let on_disk = std::fs::read_to_string(root().join("modelDescription/TorsionalShaft.xml"))
+        .unwrap_or_else(|e| panic!("modelDescription/TorsionalShaft.xml: {e}; {HOW}"));
+    assert!(
+        on_disk == xml,
+        "modelDescription/TorsionalShaft.xml is stale; {HOW}"
+    );
+    let doc = std::fs::read_to_string(root().join("docs/fmu-shaft.md")).unwrap();
+    assert!(
+        torsional_shaft_fmu::with_current_table(&doc).as_deref() == Some(doc.as_str()),
+        "the table in docs/fmu-shaft.md is stale; {HOW}"
+    );
+    let md = ModelDescription::from_string(&xml)
+        .unwrap_or_else(|e| panic!("fmi-rs rejects TorsionalShaft.xml: {e:?}"));
+    let problems: Vec<String> = md.validate().into_iter().map(|p| p.message).collect();
+    assert!(problems.is_empty(), "{problems:#?}");
+    assert_eq!(md.guid, torsional_shaft_fmu::guid());
+    let names: Vec<&str> = md.modelVariables.iter().map(|v| v.name.as_str()).collect();
+    for n in [
+        "stiffness",
+        "damping",
+        "angle_a",
+        "speed_a",
+        "angle_b",
+        "speed_b",
+        "torque_a",
+        "torque_b",
+    ] {
+        assert!(names.contains(&n), "{n} missing from {names:?}");
+    }
 }
 
 /// Names in value-reference order (1, 2, …) as masters were configured with them before

@@ -2,8 +2,10 @@
 //! the code cannot fake: static equilibrium, eigen-analysis, energy balance, convergence
 //! order, chunk independence, event location, and the fixed ↔ time-varying limits.
 
-use gearpair::modal::natural_modes;
-use gearpair::{BacklashModel, Contact, InitialState, Outputs, Params, Simulator, StiffnessModel};
+use gearpair_core::modal::natural_modes;
+use gearpair_core::{
+    BacklashModel, Contact, InitialState, Outputs, Params, Simulator, StiffnessModel,
+};
 use rustfft::{FftPlanner, num_complex::Complex};
 use std::f64::consts::PI;
 
@@ -194,8 +196,8 @@ fn the_linearisation_is_the_jacobian_of_the_equations_of_motion() {
         };
         let sim = Simulator::new(p.clone()).unwrap();
         let m = sim.model();
-        let lin = gearpair::modal::linearise(m);
-        let seg = gearpair::model::Segment {
+        let lin = gearpair_core::modal::linearise(m);
+        let seg = gearpair_core::model::Segment {
             t0: 0.0,
             phase0: 0.0,
             zone_end: 1.0,
@@ -204,7 +206,7 @@ fn the_linearisation_is_the_jacobian_of_the_equations_of_motion() {
             drive_torque: p.drive_torque,
             load_torque: m.default_load_torque(),
         };
-        let mut y = [0.0; gearpair::model::N_STATE];
+        let mut y = [0.0; gearpair_core::model::N_STATE];
         y[..6].copy_from_slice(&lin.equilibrium);
         let at_rest = m.rhs(0.0, &y, &seg, lin.contact);
         let force = p.drive_torque / m.geom.r_bp;
@@ -574,7 +576,7 @@ fn state_serialisation_round_trips_and_rejects_bad_buffers() {
     .unwrap();
     assert_eq!(
         different.restore_state(&saved),
-        Err(gearpair::StateError::OtherParameters)
+        Err(gearpair_core::StateError::OtherParameters)
     );
     assert_eq!(
         sim.outputs(),
@@ -666,7 +668,7 @@ fn a_restart_within_rounding_of_a_zone_end_does_not_panic() {
     assert!(sim.outputs().mesh_force.is_finite());
 }
 
-/// How far [m] the reported contact state is from what δ and b_t imply (≤ 0 when they
+/// How far (m) the reported contact state is from what δ and b_t imply (≤ 0 when they
 /// agree): a missed or late switch shows as a positive value.
 fn contact_violation(o: &Outputs) -> f64 {
     match o.contact {
@@ -817,11 +819,11 @@ fn the_automatic_step_cap_follows_the_damping_of_the_stiffest_mode() {
             .enumerate()
             .map(|(i, &zone)| {
                 let k = model.stiffness.zone_max(zone);
-                let f_high = gearpair::modal::natural_modes_at(model, k)
+                let f_high = gearpair_core::modal::natural_modes_at(model, k)
                     .last()
                     .unwrap()
                     .frequency_hz;
-                let eigenvalues = gearpair::modal::damped_eigenvalues(model, k).unwrap();
+                let eigenvalues = gearpair_core::modal::damped_eigenvalues(model, k).unwrap();
                 (
                     opts.zone_max_step[i],
                     opts.zone_max_step[i] * f_high,
@@ -837,7 +839,7 @@ fn the_automatic_step_cap_follows_the_damping_of_the_stiffest_mode() {
     for (h, periods, eigenvalues) in &default {
         assert!(*periods > 0.40 && *periods <= 0.45 + 1e-12, "{periods}");
         // Every mode stays inside the stability region at the cap, with the 10 % margin.
-        assert!(gearpair::solver::stable_step(eigenvalues) >= h / 0.9 * (1.0 - 1e-12));
+        assert!(gearpair_core::solver::stable_step(eigenvalues) >= h / 0.9 * (1.0 - 1e-12));
     }
     // The double-contact zone holds the stiffest mesh: its heavily damped mesh mode,
     // ζ ≈ 0.29 at k_max, is the fastest of all.

@@ -68,7 +68,14 @@ macro_rules! table {
             /// code as the cdylib; used where the process is instrumented as a whole:
             /// libFuzzer, valgrind).
             pub fn in_process() -> Fns {
-                Fns {$($name: gearpair::fmi2::exports::$name,)*}
+                // SAFETY: the library declares its own FMI C types with the layout of
+                // fmi-rs's (its unit test `c_types_match_fmi_rs`), so each exported
+                // function has the ABI of the fmi-rs function type it is cast to.
+                Fns {$($name: unsafe {
+                    std::mem::transmute::<*const c_void, $ty>(
+                        gearpair_fmu::functions::$name as *const c_void,
+                    )
+                },)*}
             }
         }
     };
@@ -139,22 +146,20 @@ fn time_in(buf: &[u8]) -> f64 {
 impl Model {
     /// From the FMU's variable table.
     pub fn new() -> Model {
-        use gearpair::fmi2::variables::{Binding, VARIABLES, VarType};
-        let p = gearpair::Params::default();
+        use gearpair_fmu::variables::{Binding, VARIABLES, VarType};
+        let p = gearpair_core::Params::default();
         let mut m = Model {
-            guid: std::ffi::CString::new(gearpair::fmi2::xml::guid()).unwrap(),
+            guid: std::ffi::CString::new(gearpair_fmu::xml::guid()).unwrap(),
             reals: vec![],
             integers: vec![],
             booleans: vec![],
-            n_vr: VARIABLES.len() as u32 + gearpair::fmi2::variables::FIRST_VR,
+            n_vr: VARIABLES.len() as u32 + gearpair_fmu::variables::FIRST_VR,
         };
         for v in VARIABLES {
             match v.var_type() {
                 VarType::Real => {
                     let start = match v.binding {
-                        Binding::Input(i) => {
-                            gearpair::fmi2::variables::default_inputs()[i as usize]
-                        }
+                        Binding::Input(i) => gearpair_fmu::variables::default_inputs()[i as usize],
                         Binding::RealParam(get, _) => get(&p),
                         _ => 1.0,
                     };
@@ -822,7 +827,7 @@ impl<'a> Runner<'a> {
                     ("SetDebugLogging", Some(s))
                 }
                 37 => {
-                    let vr = [gearpair::fmi2::variables::by_name("mesh_force").map_or(0, |v| v.vr)];
+                    let vr = [gearpair_fmu::variables::by_name("mesh_force").map_or(0, |v| v.vr)];
                     let mut v = [0.0];
                     match b.u8() % 4 {
                         0 => (

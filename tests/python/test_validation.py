@@ -1,4 +1,4 @@
-"""The packaged FMU passes third-party validators and has the interface the FMU issue names."""
+"""The packaged FMU passes third-party validators and has the required interface."""
 
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ def test_archive_layout(fmu_path):
     assert "documentation/index.html" in names
 
 
-def test_model_is_cosimulation_with_the_issue_identifier(model_description):
+def test_model_is_cosimulation_with_the_required_identifier(model_description):
     md = model_description
     assert md.fmiVersion == "2.0"
     assert md.coSimulation is not None, "no CoSimulation element"
@@ -48,7 +48,7 @@ def test_model_is_cosimulation_with_the_issue_identifier(model_description):
     assert md.defaultExperiment is not None and md.defaultExperiment.stopTime is not None
 
 
-def test_inputs_and_outputs_match_the_issue(variables):
+def test_inputs_and_outputs_match_the_required_interface(variables):
     problems = []
     for names, causality in ((INPUTS, "input"), (OUTPUTS, "output")):
         for name, type_ in names.items():
@@ -71,10 +71,10 @@ def test_input_start_values(variables):
 
 
 def _params_fields() -> list[str]:
-    """Field names of `pub struct Params` in src/params.rs (the FMU's parameter names)."""
-    text = (REPO / "src" / "params.rs").read_text()
+    """Field names of `pub struct Params` in crates/core/src/params.rs (the FMU's parameter names)."""
+    text = (REPO / "crates" / "core" / "src" / "params.rs").read_text()
     body = re.search(r"pub struct Params \{(.*?)\n\}", text, re.S)
-    assert body, "could not find `pub struct Params` in src/params.rs"
+    assert body, "could not find `pub struct Params` in crates/core/src/params.rs"
     return re.findall(r"^\s*pub (\w+):", body.group(1), re.M)
 
 

@@ -1,0 +1,834 @@
+//! Equations of motion of the 6-DOF gear pair: paper eqs. 4–11 with the pressure angle α
+//! replaced by the line-of-action angle ψ and the radii R by the base radii r_b, the mesh
+//! force entering as the generalised forces −F_m ∂δ/∂q.
+//! `docs/model.md` states each equation exactly as written here.
+//!
+//! State vector (N_STATE = 14, SI units):
+//!  0 x_p, 1 y_p, 2 θ_p, 3 x_g, 4 y_g, 5 θ_g      displacements (θ: vibratory rotation about
+//!                                                the nominal rotation set by the pinion speed)
+//!  6..12                                         their time derivatives
+//!  12 W_T = ∫ (T_p θ̇_p − T_g θ̇_g) dt             work of the external torques
+//!  13 D   = ∫ (Σ c_b v² + c_m f₁²) dt             energy dissipated by bearing and mesh damping
+//! The two quadrature states exist for the energy balance (test and outputs); they are
+//! excluded from error control.
+
+use crate::geometry::{Geometry, disc};
+use crate::params::{BacklashModel, ParamError, Params};
+use crate::stiffness::MeshStiffness;
+use serde::Serialize;
+use std::f64::consts::PI;
+
+pub const N_STATE: usize = 14;
+/// Components under error control (the 12 mechanical states).
+pub const N_CONTROLLED: usize = 12;
+pub type State = [f64; N_STATE];
+
+/// Which flank carries the load: the mode of the piecewise-smooth equations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Contact {
+    /// δ > b_t: the drive flanks touch (normal operation).
+    Drive,
+    /// |δ| ≤ b_t: the teeth are apart (inside the backlash).
+    Separated,
+    /// δ < −b_t: the back flanks touch.
+    Back,
+}
+
+impl Contact {
+    /// 1 drive flank, 0 separated, −1 back flank (FMU output `contact`).
+    pub fn code(self) -> i32 {
+        match self {
+            Contact::Drive => 1,
+            Contact::Separated => 0,
+            Contact::Back => -1,
+        }
+    }
+
+    pub fn from_code(code: i32) -> Option<Contact> {
+        match code {
+            1 => Some(Contact::Drive),
+            0 => Some(Contact::Separated),
+            -1 => Some(Contact::Back),
+            _ => None,
+        }
+    }
+
+    /// The contact state that the sign of δ against ±b implies.
+    pub fn classify(delta: f64, backlash: f64) -> Contact {
+        if delta > backlash {
+            Contact::Drive
+        } else if delta < -backlash {
+            Contact::Back
+        } else {
+            Contact::Separated
+        }
+    }
+}
+
+/// What is held constant between two restarts of the integrator: the inputs and the
+/// stiffness zone. The mesh phase is φ(t) = phase0 + mesh_freq (t − t0), and the stiffness is
+/// evaluated as the smooth continuation of the zone [phase0, zone_end] (so that rounding at
+/// a switch time can never pick the neighbouring zone's value).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Segment {
+    pub t0: f64,
+    /// Mesh phase at t0, in [0, 1).
+    pub phase0: f64,
+    /// End of the current stiffness zone (phase, ≤ 1).
+    pub zone_end: f64,
+    /// Mesh frequency (Hz): z_p Ω_p / 2π.
+    pub mesh_freq: f64,
+    /// Pinion speed Ω_p (rad/s).
+    pub speed: f64,
+    pub drive_torque: f64,
+    pub load_torque: f64,
+}
+
+impl Segment {
+    /// Mesh phase at time t, unwrapped (may exceed 1 only through rounding at the zone end).
+    #[inline]
+    pub fn phase(&self, t: f64) -> f64 {
+        self.phase0 + self.mesh_freq * (t - self.t0)
+    }
+
+    /// The time at which the current stiffness zone ends (∞ at standstill).
+    pub fn zone_end_time(&self) -> f64 {
+        if self.mesh_freq > 0.0 {
+            self.t0 + (self.zone_end - self.phase0) / self.mesh_freq
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+/// Kinematics of the mesh at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeshKinematics {
+    pub delta: f64,
+    pub delta_rate: f64,
+    pub backlash: f64,
+    pub backlash_rate: f64,
+    /// Operating pressure angle α(t).
+    pub alpha: f64,
+    /// Operating centre distance a(t).
+    pub center_distance: f64,
+    pub stiffness: f64,
+    /// Static transmission error e(t).
+    pub ste: f64,
+    pub phase: f64,
+    // Pieces reused for the generalised forces.
+    sin_psi: f64,
+    cos_psi: f64,
+    /// ∂a/∂x_g = −∂a/∂x_p and ∂a/∂y_g = −∂a/∂y_p (consistent model only).
+    da_dx: f64,
+    da_dy: f64,
+    sin_alpha: f64,
+}
+
+/// Derived model constants: everything the right-hand side needs, computed once.
+#[derive(Debug, Clone)]
+pub struct Model {
+    pub params: Params,
+    pub geom: Geometry,
+    pub stiffness: MeshStiffness,
+    pub mass_p: f64,
+    pub mass_g: f64,
+    pub inertia_p: f64,
+    pub inertia_g: f64,
+    /// Equivalent torsional mass m_e = I_p I_g / (I_p r_bg² + I_g r_bp²).
+    pub mass_equivalent: f64,
+    /// Bearing stiffness and damping [x_p, y_p, x_g, y_g].
+    pub bearing_k: [f64; 4],
+    pub bearing_c: [f64; 4],
+    /// Mesh damping c_m = 2 ξ_m √(k̄ m_e).
+    pub mesh_damping: f64,
+    sin_alpha0: f64,
+    cos_alpha0: f64,
+    /// ℓ0² = a0² − L0² and ℓ0: the line of action between the base-circle tangents at the
+    /// nominal centre distance, computed exactly as the hot path computes ℓ at a = a0, so
+    /// that α − α0 and b_t − b0 are exactly 0 there.
+    los0_squared: f64,
+    los0: f64,
+    /// Taylor coefficients of α − α0 in powers of ℓ − ℓ0 (see `dalpha_series`).
+    dalpha_coef: [f64; DALPHA_TERMS],
+    /// 1 / mass or inertia of (x_p, y_p, θ_p, x_g, y_g, θ_g): the right-hand side
+    /// multiplies (divisions sit on its critical path).
+    inv_mass: [f64; 6],
+}
+
+impl MeshKinematics {
+    /// Line-of-action angle ψ used in δ and in the force projection (the hot path keeps only
+    /// its sine and cosine).
+    pub fn psi(&self) -> f64 {
+        if self.da_dx != 0.0 || self.da_dy != 0.0 {
+            // Consistent variant: δ projects y with cos α0 and no x; report α0.
+            self.cos_psi.acos()
+        } else {
+            self.sin_psi.atan2(self.cos_psi)
+        }
+    }
+}
+
+impl Model {
+    pub fn new(params: &Params) -> Result<Model, ParamError> {
+        params.validate()?;
+        let geom = Geometry::new(params)?;
+        let stiffness = MeshStiffness::new(params, &geom)?;
+        let (disc_mp, disc_ip) = disc(params.density, params.face_width, geom.r_bore_p, geom.r_p);
+        let (disc_mg, disc_ig) = disc(params.density, params.face_width, geom.r_bore_g, geom.r_g);
+        let or = |v: f64, derived: f64| if v > 0.0 { v } else { derived };
+        let mass_p = or(params.mass_pinion, disc_mp);
+        let mass_g = or(params.mass_gear, disc_mg);
+        let inertia_p = or(params.inertia_pinion, disc_ip);
+        let inertia_g = or(params.inertia_gear, disc_ig);
+        let mass_equivalent =
+            inertia_p * inertia_g / (inertia_p * geom.r_bg.powi(2) + inertia_g * geom.r_bp.powi(2));
+        let bearing_k = [
+            params.bearing_stiffness_pinion_x,
+            params.bearing_stiffness_pinion_y,
+            params.bearing_stiffness_gear_x,
+            params.bearing_stiffness_gear_y,
+        ];
+        let masses = [mass_p, mass_p, mass_g, mass_g];
+        let mut bearing_c = [0.0; 4];
+        for i in 0..4 {
+            bearing_c[i] = 2.0 * params.bearing_damping_ratio * (bearing_k[i] * masses[i]).sqrt();
+        }
+        let mesh_damping =
+            2.0 * params.mesh_damping_ratio * (stiffness.mean() * mass_equivalent).sqrt();
+        let alpha0 = geom.alpha0;
+        let los0_squared = geom.a0 * geom.a0 - geom.l0 * geom.l0;
+        let los0 = los0_squared.max(0.0).sqrt();
+        let model = Model {
+            params: params.clone(),
+            stiffness,
+            mass_p,
+            mass_g,
+            inertia_p,
+            inertia_g,
+            mass_equivalent,
+            bearing_k,
+            bearing_c,
+            mesh_damping,
+            sin_alpha0: alpha0.sin(),
+            cos_alpha0: alpha0.cos(),
+            los0_squared,
+            los0,
+            dalpha_coef: dalpha_series(geom.l0, los0),
+            inv_mass: [
+                1.0 / mass_p,
+                1.0 / mass_p,
+                1.0 / inertia_p,
+                1.0 / mass_g,
+                1.0 / mass_g,
+                1.0 / inertia_g,
+            ],
+            geom,
+        };
+        if !(model.mesh_damping.is_finite() && model.mass_equivalent > 0.0) {
+            return Err(ParamError::Inconsistent(
+                "derived mesh damping or equivalent mass is not finite".into(),
+            ));
+        }
+        Ok(model)
+    }
+
+    /// Balanced load torque (N·m): T_p r_bg / r_bp.
+    pub fn balanced_load_torque(&self, drive_torque: f64) -> f64 {
+        drive_torque * self.geom.r_bg / self.geom.r_bp
+    }
+
+    /// The load torque the parameters ask for (explicit, or balanced).
+    pub fn default_load_torque(&self) -> f64 {
+        self.params
+            .load_torque
+            .unwrap_or_else(|| self.balanced_load_torque(self.params.drive_torque))
+    }
+
+    /// (sin, cos) of the static transmission error's angle 2π φ(t).
+    #[inline(always)]
+    pub fn ste_sin_cos(&self, t: f64, seg: &Segment) -> (f64, f64) {
+        (2.0 * PI * seg.phase(t)).sin_cos()
+    }
+
+    /// Mesh kinematics δ, δ̇, b_t, ḃ_t, ψ, α, a, k_m, e at time t and state y.
+    #[inline(always)]
+    pub fn kinematics(&self, t: f64, y: &State, seg: &Segment) -> MeshKinematics {
+        self.kinematics_with_ste(t, y, seg, self.ste_sin_cos(t, seg))
+    }
+
+    /// `kinematics` with the transmission error's (sin, cos) 2π φ(t) given: the integrator
+    /// has them from one rotation per stage instead of a libm call (see
+    /// `solver::SteRotation`).
+    // Always inlined: the right-hand side is latency-bound, and inlining into the stages
+    // lets the compiler keep the state in registers (measured −9 % per simulated second).
+    #[inline(always)]
+    pub fn kinematics_with_ste(
+        &self,
+        t: f64,
+        y: &State,
+        seg: &Segment,
+        (s2, c2): (f64, f64),
+    ) -> MeshKinematics {
+        let g = &self.geom;
+        let phase = seg.phase(t);
+        // Stiffness: smooth continuation of the current zone (see `Segment`).
+        const INSIDE: f64 = 1e-12;
+        // max/min, not clamp: a segment may start within INSIDE of its zone end (inputs
+        // changed at a phase a rounding error below a switch), where clamp would panic.
+        let k_phase = phase.max(seg.phase0 + INSIDE).min(seg.zone_end - INSIDE);
+        let stiffness = self.stiffness.at(k_phase);
+        let e_a = self.params.transmission_error_amplitude;
+        let ste = e_a * s2;
+        let ste_rate = e_a * 2.0 * PI * seg.mesh_freq * c2;
+
+        let (dx, dy) = (y[0] - y[3], y[1] - y[4]); // pinion minus gear
+        let (dvx, dvy) = (y[6] - y[9], y[7] - y[10]);
+        let torsion = g.r_bp * y[2] - g.r_bg * y[5];
+        let torsion_rate = g.r_bp * y[8] - g.r_bg * y[11];
+
+        match self.params.backlash_model {
+            BacklashModel::Fixed => {
+                let (sp, cp) = (self.sin_alpha0, self.cos_alpha0);
+                MeshKinematics {
+                    delta: dx * sp + dy * cp + torsion - ste,
+                    delta_rate: dvx * sp + dvy * cp + torsion_rate - ste_rate,
+                    backlash: self.params.backlash,
+                    backlash_rate: 0.0,
+                    alpha: g.alpha0,
+                    center_distance: g.a0,
+                    stiffness,
+                    ste,
+                    phase,
+                    sin_psi: sp,
+                    cos_psi: cp,
+                    da_dx: 0.0,
+                    da_dy: 0.0,
+                    sin_alpha: sp,
+                }
+            }
+            BacklashModel::TimeVarying | BacklashModel::TimeVaryingConsistent => {
+                // Centre line from pinion to gear: X along x, Y along y.
+                let big_x = g.a0 - dx;
+                let big_y = -dy;
+                // Everything below follows from a² and the length of the line of action
+                // between the base-circle tangents, ℓ = √(a² − L0²) = a sin α, so that the
+                // chain from the state to the force has one square root and no inverse
+                // trigonometric call (the right-hand side is latency-bound: each stage of
+                // a step waits for the previous one; libm's acos alone was a quarter of
+                // the run time).
+                let a2 = big_x * big_x + big_y * big_y;
+                let inv_a2 = 1.0 / a2;
+                // a² − a0² without cancellation; ℓ² = (a0² − L0²) + (a² − a0²). ℓ = 0
+                // (clamped) if a < L0 would put the base circles through each other.
+                let da2 = dx * (dx - 2.0 * g.a0) + dy * dy;
+                let los = (self.los0_squared + da2).max(0.0).sqrt();
+                let a = a2.sqrt();
+                let sin_alpha = los / a;
+                // α = atan(ℓ / L0); α − α0 from its series in ℓ − ℓ0 (see `dalpha_series`).
+                let dlos = los - self.los0;
+                let dalpha = self.pressure_angle_change(dlos);
+                let alpha = g.alpha0 + dalpha;
+                // b_t − b0 = L0 (inv α − inv α0) = (ℓ − ℓ0) − L0 (α − α0), as L0 tan α = ℓ.
+                let tv_backlash = self.params.backlash + (dlos - g.l0 * dalpha);
+                // The rates are gradients (from the positions) dotted with the velocities:
+                // the velocities, which each stage waits on, then reach the force through
+                // one multiply-add per component instead of a chain of products.
+                // ḃ_t = sin α ȧ = ℓ (X Ẋ + Y Ẏ)/a² (= L0 tan²α α̇), Ẋ = −dẋ, Ẏ = −dẏ.
+                // b_t cannot be negative: clamp (and freeze its rate) if a huge approach
+                // of the centres would close the backlash entirely.
+                let (backlash, backlash_grad) = if tv_backlash > 0.0 {
+                    let los_inv_a2 = los * inv_a2;
+                    (tv_backlash, (-los_inv_a2 * big_x, -los_inv_a2 * big_y))
+                } else {
+                    (0.0, (0.0, 0.0))
+                };
+                let backlash_rate = dvx * backlash_grad.0 + dvy * backlash_grad.1;
+                if self.params.backlash_model == BacklashModel::TimeVarying {
+                    // ψ = α − β without trigonometric calls: with cos α = L0/a,
+                    // sin α = ℓ/a, cos β = X/a, sin β = Y/a.
+                    let sp = (los * big_x - g.l0 * big_y) * inv_a2;
+                    let cp = (g.l0 * big_x + los * big_y) * inv_a2;
+                    // ψ̇ = α̇ − β̇ with α̇ = L0 (X Ẋ + Y Ẏ)/(a² ℓ), β̇ = (X Ẏ − Y Ẋ)/a²,
+                    // as ψ̇ = ψ_x dẋ + ψ_y dẏ; then δ̇ = δ_x dẋ + δ_y dẏ + τ̇ − ė with
+                    // δ_x = sin ψ + ψ_x u, δ_y = cos ψ + ψ_y u, u = dx cos ψ − dy sin ψ.
+                    let l0_over_los = if los > 0.0 { g.l0 / los } else { 0.0 };
+                    let psi_x = -(l0_over_los * big_x + big_y) * inv_a2;
+                    let psi_y = (big_x - l0_over_los * big_y) * inv_a2;
+                    let lever = dx * cp - dy * sp;
+                    let (delta_x, delta_y) = (sp + psi_x * lever, cp + psi_y * lever);
+                    MeshKinematics {
+                        delta: dx * sp + dy * cp + torsion - ste,
+                        delta_rate: (dvx * delta_x + dvy * delta_y) + (torsion_rate - ste_rate),
+                        backlash,
+                        backlash_rate,
+                        alpha,
+                        center_distance: a,
+                        stiffness,
+                        ste,
+                        phase,
+                        sin_psi: sp,
+                        cos_psi: cp,
+                        da_dx: 0.0,
+                        da_dy: 0.0,
+                        sin_alpha,
+                    }
+                } else {
+                    // Consistent variant: δ projects only y and θ (ψ = α0); the radial
+                    // effect enters through b_t(a) alone.
+                    let cp = self.cos_alpha0;
+                    MeshKinematics {
+                        delta: dy * cp + torsion - ste,
+                        delta_rate: dvy * cp + torsion_rate - ste_rate,
+                        backlash,
+                        backlash_rate,
+                        alpha,
+                        center_distance: a,
+                        stiffness,
+                        ste,
+                        phase,
+                        sin_psi: 0.0,
+                        cos_psi: cp,
+                        da_dx: big_x / a,
+                        da_dy: big_y / a,
+                        sin_alpha,
+                    }
+                }
+            }
+        }
+    }
+
+    /// Mesh force F_m = k f(δ, b) + c_m f₁(δ, b) in the given contact mode (paper eqs. 4–5),
+    /// and the penetration rate f₁.
+    #[inline]
+    pub fn mesh_force(&self, kin: &MeshKinematics, contact: Contact) -> (f64, f64) {
+        let sign = match contact {
+            Contact::Drive => 1.0,
+            Contact::Back => -1.0,
+            Contact::Separated => return (0.0, 0.0),
+        };
+        let f = kin.delta - sign * kin.backlash;
+        let f1 = kin.delta_rate - sign * kin.backlash_rate;
+        (kin.stiffness * f + self.mesh_damping * f1, f1)
+    }
+
+    /// Generalised mesh forces on (x_p, y_p, θ_p, x_g, y_g, θ_g) for mesh force `force`.
+    #[inline]
+    pub fn generalized_forces(&self, kin: &MeshKinematics, force: f64) -> [f64; 6] {
+        let g = &self.geom;
+        let fs = force * kin.sin_psi;
+        let fc = force * kin.cos_psi;
+        let mut q = [-fs, -fc, -force * g.r_bp, fs, fc, force * g.r_bg];
+        if self.params.backlash_model == BacklashModel::TimeVaryingConsistent {
+            // −∂E/∂q of E = ½ k (|δ| − b(a))²: |F| ∂b/∂q with ∂b/∂a = sin α always pushes
+            // the centres apart, on either flank.
+            let radial = force.abs() * kin.sin_alpha;
+            q[0] -= radial * kin.da_dx;
+            q[1] -= radial * kin.da_dy;
+            q[3] += radial * kin.da_dx;
+            q[4] += radial * kin.da_dy;
+        }
+        q
+    }
+
+    /// Right-hand side dy/dt in contact mode `contact`.
+    #[inline]
+    pub fn rhs(&self, t: f64, y: &State, seg: &Segment, contact: Contact) -> State {
+        self.rhs_with_kinematics(t, y, seg, contact).0
+    }
+
+    /// The right-hand side and the mesh kinematics it was computed from (the integrator
+    /// reuses the latter for the contact-switch test at the step end).
+    #[inline(always)]
+    pub fn rhs_with_kinematics(
+        &self,
+        t: f64,
+        y: &State,
+        seg: &Segment,
+        contact: Contact,
+    ) -> (State, MeshKinematics) {
+        self.rhs_with_ste(t, y, seg, contact, self.ste_sin_cos(t, seg))
+    }
+
+    /// `rhs_with_kinematics` with the transmission error's (sin, cos) 2π φ(t) given.
+    #[inline(always)]
+    pub fn rhs_with_ste(
+        &self,
+        t: f64,
+        y: &State,
+        seg: &Segment,
+        contact: Contact,
+        ste_sin_cos: (f64, f64),
+    ) -> (State, MeshKinematics) {
+        let kin = self.kinematics_with_ste(t, y, seg, ste_sin_cos);
+        let (force, f1) = self.mesh_force(&kin, contact);
+        let q = self.generalized_forces(&kin, force);
+        let mut d = [0.0; N_STATE];
+        d[..6].copy_from_slice(&y[6..12]);
+        let mut bearing_power = 0.0;
+        if !self.params.bearings_locked {
+            for (j, &i) in [0usize, 1, 3, 4].iter().enumerate() {
+                let damping = self.bearing_c[j] * y[6 + i];
+                // The mesh force, at the end of the longest chain, is added last.
+                d[6 + i] = (q[i] - (self.bearing_k[j] * y[i] + damping)) * self.inv_mass[i];
+                bearing_power += damping * y[6 + i];
+            }
+        } else {
+            for i in [0usize, 1, 3, 4] {
+                d[i] = 0.0;
+            }
+        }
+        d[8] = (q[2] + seg.drive_torque) * self.inv_mass[2];
+        d[11] = (q[5] - seg.load_torque) * self.inv_mass[5];
+        d[12] = seg.drive_torque * y[8] - seg.load_torque * y[11];
+        d[13] = bearing_power + self.mesh_damping * f1 * f1;
+        (d, kin)
+    }
+
+    /// Static equilibrium of the loaded pair under the mean stiffness, mesh phase 0: the
+    /// mesh force balances the drive torque (F = T_p / r_bp), the bearings carry its
+    /// components, the gear's vibratory rotation is zero by convention; the torsional
+    /// velocities make δ̇ = 0 against the transmission error.
+    pub fn equilibrium(&self, seg: &Segment) -> State {
+        let g = &self.geom;
+        let force = seg.drive_torque / g.r_bp;
+        let k_mean = self.stiffness.mean();
+        let mut y = [0.0; N_STATE];
+        // δ that carries `force`: on the drive flank for F > 0, the back flank for F < 0.
+        // The geometry (ψ, b_t) depends on the bearing deflections: fixed-point iteration,
+        // which contracts fast because the deflections are microns against a0.
+        for _ in 0..100 {
+            let kin = self.kinematics(seg.t0, &y, seg);
+            let q = self.generalized_forces(&kin, force);
+            let mut next = y;
+            if !self.params.bearings_locked {
+                for (j, &i) in [0usize, 1, 3, 4].iter().enumerate() {
+                    next[i] = q[i] / self.bearing_k[j];
+                }
+            }
+            let delta = if force > 0.0 {
+                kin.backlash + force / k_mean
+            } else if force < 0.0 {
+                -kin.backlash + force / k_mean
+            } else {
+                0.0
+            };
+            // δ is affine in θ_p: set θ_p so that δ takes the required value.
+            next[2] = 0.0;
+            next[5] = 0.0;
+            let kin_next = self.kinematics(seg.t0, &next, seg);
+            next[2] = (delta - kin_next.delta) / g.r_bp;
+            let change = (0..6).map(|i| (next[i] - y[i]).abs()).fold(0.0, f64::max);
+            y = next;
+            if change < 1e-18 {
+                break;
+            }
+        }
+        // Velocities: the mesh follows the transmission error, δ̇ = 0, without moving the
+        // rigid-body rotation (its momentum I_p θ̇_p / r_bp + I_g θ̇_g / r_bg stays 0):
+        // θ̇_p = ė m_e r_bp / I_p, θ̇_g = −ė m_e r_bg / I_g.
+        let ste_rate = self.params.transmission_error_amplitude
+            * 2.0
+            * PI
+            * seg.mesh_freq
+            * (2.0 * PI * seg.phase0).cos();
+        y[8] = ste_rate * self.mass_equivalent * g.r_bp / self.inertia_p;
+        y[11] = -ste_rate * self.mass_equivalent * g.r_bg / self.inertia_g;
+        y
+    }
+
+    /// Kinetic energy of the vibratory motion (J).
+    pub fn kinetic_energy(&self, y: &State) -> f64 {
+        0.5 * (self.mass_p * (y[6] * y[6] + y[7] * y[7])
+            + self.mass_g * (y[9] * y[9] + y[10] * y[10])
+            + self.inertia_p * y[8] * y[8]
+            + self.inertia_g * y[11] * y[11])
+    }
+
+    /// Elastic energy of bearings and mesh (J): ½ Σ k x² + ½ k_m f².
+    pub fn elastic_energy(&self, y: &State, kin: &MeshKinematics, contact: Contact) -> f64 {
+        let bearings = if self.params.bearings_locked {
+            0.0
+        } else {
+            0.5 * (self.bearing_k[0] * y[0] * y[0]
+                + self.bearing_k[1] * y[1] * y[1]
+                + self.bearing_k[2] * y[3] * y[3]
+                + self.bearing_k[3] * y[4] * y[4])
+        };
+        let f = match contact {
+            Contact::Drive => kin.delta - kin.backlash,
+            Contact::Back => kin.delta + kin.backlash,
+            Contact::Separated => 0.0,
+        };
+        bearings + 0.5 * kin.stiffness * f * f
+    }
+
+    /// Event function whose sign change ends the contact mode `contact`, and the mode
+    /// entered. In separation there are two: towards the drive and the back flank.
+    #[inline]
+    pub fn switch_functions(kin: &MeshKinematics) -> (f64, f64) {
+        (kin.delta - kin.backlash, kin.delta + kin.backlash)
+    }
+}
+
+/// One derived quantity, for `gearpair params` and the documentation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Quantity {
+    pub name: String,
+    pub value: f64,
+    pub unit: String,
+    pub description: String,
+}
+
+fn quantity(name: &str, value: f64, unit: &str, description: &str) -> Quantity {
+    Quantity {
+        name: name.into(),
+        value,
+        unit: unit.into(),
+        description: description.into(),
+    }
+}
+
+/// Every derived quantity of a parameter set, with units.
+pub fn derived_quantities(params: &Params) -> Result<Vec<Quantity>, ParamError> {
+    let m = Model::new(params)?;
+    let g = &m.geom;
+    let speed = params.speed_rpm * PI / 30.0;
+    let mut q = vec![
+        quantity("pitch_radius_pinion", g.r_p, "m", "r_p = m z_p / 2"),
+        quantity("pitch_radius_gear", g.r_g, "m", "r_g = m z_g / 2"),
+        quantity("base_radius_pinion", g.r_bp, "m", "r_bp = r_p cos α0"),
+        quantity("base_radius_gear", g.r_bg, "m", "r_bg = r_g cos α0"),
+        quantity("tip_radius_pinion", g.r_ap, "m", "r_ap = r_p + m"),
+        quantity("tip_radius_gear", g.r_ag, "m", "r_ag = r_g + m"),
+        quantity("root_radius_pinion", g.r_fp, "m", "r_fp = r_p − 1.25 m"),
+        quantity("root_radius_gear", g.r_fg, "m", "r_fg = r_g − 1.25 m"),
+        quantity("center_distance_nominal", g.a0, "m", "a0 = r_p + r_g"),
+        quantity("base_pitch", g.base_pitch, "m", "p_b = π m cos α0"),
+        quantity(
+            "contact_ratio",
+            g.contact_ratio,
+            "-",
+            "transverse contact ratio ε",
+        ),
+        quantity(
+            "backlash_lever",
+            g.l0,
+            "m",
+            "L0 = r_bp + r_bg (paper eq. 2)",
+        ),
+        quantity("mass_pinion", m.mass_p, "kg", "pinion mass"),
+        quantity("mass_gear", m.mass_g, "kg", "gear mass"),
+        quantity(
+            "inertia_pinion",
+            m.inertia_p,
+            "kg m^2",
+            "pinion polar inertia",
+        ),
+        quantity("inertia_gear", m.inertia_g, "kg m^2", "gear polar inertia"),
+        quantity(
+            "mass_equivalent",
+            m.mass_equivalent,
+            "kg",
+            "m_e = I_p I_g / (I_p r_bg² + I_g r_bp²)",
+        ),
+        quantity(
+            "mesh_stiffness_mean",
+            m.stiffness.mean(),
+            "N/m",
+            "k̄, mean over one mesh period",
+        ),
+        quantity(
+            "mesh_damping",
+            m.mesh_damping,
+            "N s/m",
+            "c_m = 2 ξ_m √(k̄ m_e)",
+        ),
+        quantity(
+            "bearing_damping_pinion_x",
+            m.bearing_c[0],
+            "N s/m",
+            "2 ζ_b √(k m_p)",
+        ),
+        quantity(
+            "bearing_damping_pinion_y",
+            m.bearing_c[1],
+            "N s/m",
+            "2 ζ_b √(k m_p)",
+        ),
+        quantity(
+            "bearing_damping_gear_x",
+            m.bearing_c[2],
+            "N s/m",
+            "2 ζ_b √(k m_g)",
+        ),
+        quantity(
+            "bearing_damping_gear_y",
+            m.bearing_c[3],
+            "N s/m",
+            "2 ζ_b √(k m_g)",
+        ),
+        quantity(
+            "load_torque",
+            m.default_load_torque(),
+            "N m",
+            "load torque on the gear (balanced unless given)",
+        ),
+        quantity(
+            "static_mesh_force",
+            params.drive_torque / g.r_bp,
+            "N",
+            "T_p / r_bp",
+        ),
+        quantity(
+            "static_dte",
+            params.backlash + params.drive_torque / g.r_bp / m.stiffness.mean(),
+            "m",
+            "δ = b0 + F/k̄ at equilibrium",
+        ),
+        quantity(
+            "mesh_frequency",
+            g.z_p * speed / (2.0 * PI),
+            "Hz",
+            "z_p Ω_p / 2π at speed_rpm",
+        ),
+    ];
+    let modes = crate::modal::natural_modes(&m);
+    for (i, mode) in modes.iter().enumerate() {
+        q.push(quantity(
+            &format!("natural_frequency_{}", i + 1),
+            mode.frequency_hz,
+            "Hz",
+            "linearised, teeth in contact, mean stiffness, undamped (the backlash model's own equations about the static equilibrium)",
+        ));
+    }
+    Ok(q)
+}
+
+/// Terms kept of the series of α − α0 in ℓ − ℓ0.
+const DALPHA_TERMS: usize = 6;
+/// |ℓ − ℓ0| / a0 up to which the series is used (its radius of convergence is a0, so the
+/// first omitted term is then below 1e-18 of the sum). Beyond, libm's atan (a change of the
+/// centre distance by tens of microns or more: not reached with physical parameters).
+const DALPHA_SERIES_LIMIT: f64 = 1e-3;
+
+/// Taylor coefficients c₁…c_N of α(ℓ) − α0 = Σ c_k (ℓ − ℓ0)^k for α = atan(ℓ / L0):
+/// α′(ℓ) = L0 / (L0² + ℓ²) = L0 / (A + 2ℓ0 d + d²) with d = ℓ − ℓ0, A = L0² + ℓ0²; the series
+/// 1/(A + 2ℓ0 d + d²) = Σ r_n dⁿ follows from r_n = −(2ℓ0 r_{n−1} + r_{n−2}) / A, and
+/// c_k = L0 r_{k−1} / k. Hand-written: the pressure angle only ever moves by micro-radians,
+/// and a short polynomial is much cheaper on the critical path than acos or atan.
+fn dalpha_series(l0: f64, los0: f64) -> [f64; DALPHA_TERMS] {
+    let big_a = l0 * l0 + los0 * los0;
+    let mut r = [0.0; DALPHA_TERMS];
+    r[0] = 1.0 / big_a;
+    for n in 1..DALPHA_TERMS {
+        let r2 = if n >= 2 { r[n - 2] } else { 0.0 };
+        r[n] = -(2.0 * los0 * r[n - 1] + r2) / big_a;
+    }
+    let mut c = [0.0; DALPHA_TERMS];
+    for k in 1..=DALPHA_TERMS {
+        c[k - 1] = l0 * r[k - 1] / k as f64;
+    }
+    c
+}
+
+impl Model {
+    /// α − α0 for a change dlos = ℓ − ℓ0 of the line of action (exactly 0 for dlos = 0).
+    #[inline]
+    fn pressure_angle_change(&self, dlos: f64) -> f64 {
+        let g = &self.geom;
+        if dlos.abs() < DALPHA_SERIES_LIMIT * g.a0 {
+            // Estrin's scheme: three multiply-add levels instead of six (latency).
+            let c = &self.dalpha_coef;
+            let d2 = dlos * dlos;
+            let p01 = c[0] + c[1] * dlos;
+            let p23 = c[2] + c[3] * dlos;
+            let p45 = c[4] + c[5] * dlos;
+            dlos * (p01 + d2 * (p23 + d2 * p45))
+        } else {
+            // tan(α − α0) = L0 d / (L0² + ℓ ℓ0), free of cancellation.
+            (g.l0 * dlos / (g.l0 * g.l0 + (self.los0 + dlos) * self.los0)).atan()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pressure_angle_series_matches_libm_on_both_sides_of_its_limit() {
+        let model = Model::new(&Params::default()).unwrap();
+        let g = &model.geom;
+        for &d in &[
+            1e-12,
+            -3e-7,
+            2.5e-5,
+            -8e-5,
+            0.99e-3 * g.a0,
+            1.01e-3 * g.a0,
+            -2e-3,
+        ] {
+            let los = model.los0 + d;
+            // tan(α − α0) = L0 d / (L0² + ℓ ℓ0): no cancellation for small d.
+            let exact = (g.l0 * d / (g.l0 * g.l0 + los * model.los0)).atan();
+            let ours = model.pressure_angle_change(d);
+            assert!(
+                (ours - exact).abs() <= 1e-15 * exact.abs().max(1e-12),
+                "d = {d}: {ours} vs {exact}"
+            );
+        }
+        assert_eq!(model.pressure_angle_change(0.0), 0.0);
+    }
+
+    #[test]
+    fn time_varying_pressure_angle_and_backlash_follow_the_centre_distance() {
+        // Pull the gear 20 µm away along x: a = a0 + 20 µm exactly, so cos α = L0 / a and
+        // b_t − b0 = L0 (inv α − inv α0) can be checked against libm's acos and tan.
+        let params = Params {
+            backlash_model: BacklashModel::TimeVarying,
+            ..Params::default()
+        };
+        let model = Model::new(&params).unwrap();
+        let seg = Segment {
+            t0: 0.0,
+            phase0: 0.0,
+            zone_end: 0.5,
+            mesh_freq: 0.0,
+            speed: 0.0,
+            drive_torque: 0.0,
+            load_torque: 0.0,
+        };
+        let g = &model.geom;
+        let nominal = model.kinematics(0.0, &[0.0; N_STATE], &seg);
+        assert_eq!(
+            nominal.backlash, params.backlash,
+            "b_t = b0 exactly at a = a0"
+        );
+        assert_eq!(nominal.alpha, g.alpha0);
+        let mut y = [0.0; N_STATE];
+        y[3] = 20e-6;
+        let kin = model.kinematics(0.0, &y, &seg);
+        let a = g.a0 + 20e-6;
+        let alpha = (g.l0 / a).acos();
+        let inv = |x: f64| x.tan() - x;
+        let alpha0 = (g.l0 / g.a0).acos();
+        let backlash = params.backlash + g.l0 * (inv(alpha) - inv(alpha0));
+        assert!(
+            (kin.alpha - alpha).abs() < 1e-13,
+            "{} vs {alpha}",
+            kin.alpha
+        );
+        assert!(
+            (kin.backlash - backlash).abs() < 1e-15,
+            "{} vs {backlash}",
+            kin.backlash
+        );
+        assert!(
+            kin.backlash > params.backlash,
+            "pulling the centres apart opens the gap"
+        );
+        // The line of action turns with the centre line: ψ = α − β, here β = 0.
+        assert!((kin.psi() - alpha).abs() < 1e-13);
+    }
+}

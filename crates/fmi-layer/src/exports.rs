@@ -1,0 +1,938 @@
+//! The FMI 2.0 functions (common + Co-Simulation), generic over the model: each is
+//! `fmi2X::<M>`, and [`crate::fmi2_export!`] exports them from a model's cdylib under the
+//! standard's names.
+//!
+//! Each function checks its pointers, runs its body inside `catch_unwind` (a panic becomes
+//! fmi2Error and the Error state, never an unwind into C), checks the state machine mask
+//! ("Illegal call sequence" → fmi2Error) and logs the reason of every error through the
+//! master's logger.
+//!
+//! # Safety
+//! `fmi2Component` and `fmi2FMUstate` values are handles, not pointers (see `registry`):
+//! any value can be passed — NULL, freed, from another instance, garbage — and is looked
+//! up, never dereferenced; an unknown one gives fmi2Error (and for fmi2FreeInstance,
+//! nothing). What cannot be checked are the other pointers the standard prescribes:
+//! arrays of at least `nvr` elements, NUL-terminated strings, writable out-pointers. NULL
+//! is detected and rejected there; a dangling or too short array is the master's bug.
+//!
+//! `fmuType` and the `fmi2StatusKind` arguments are taken as `c_int`, not as Rust
+//! enums: an out-of-range value from C would be undefined behaviour in a Rust enum, and
+//! here it is a clean error. The ABI is the same (C enums are `int`).
+#![allow(non_snake_case, clippy::missing_safety_doc)]
+
+use crate::Model;
+use crate::instance::Instance;
+use crate::logging::{Callbacks, LoggerFn, Sink, log_to_c, logger_depth};
+use crate::machine::{Failure, Phase, Res, mask};
+use crate::registry::{ForkGuard, Table};
+use crate::types::*;
+use crate::uri;
+use std::cell::UnsafeCell;
+use std::ffi::{CStr, CString, c_int};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::ptr;
+use std::sync::{Mutex, TryLockError};
+
+/// A live instance as the registry holds it: the instance behind its mutex, and a copy of
+/// what is needed to report a call that cannot get the mutex (a concurrent or re-entrant
+/// call, which FMI 2.0 does not allow).
+pub struct Entry<M> {
+    name: CString,
+    logger: Option<(LoggerFn, fmi2ComponentEnvironment)>,
+    inst: Mutex<Instance<M>>,
+}
+
+// SAFETY: `logger` holds the master's componentEnvironment, which the FMU never
+// dereferences (see the `Send` note on `Sink`); the instance is behind a mutex.
+unsafe impl<M: Send> Send for Entry<M> {}
+// SAFETY: as above; shared access only reads `name` and `logger` and locks `inst`.
+unsafe impl<M: Send> Sync for Entry<M> {}
+
+/// Every live instance of one model in the process, by handle (see `registry`), and the
+/// bookkeeping of its fork handlers. One static per exported model, made by
+/// [`crate::fmi2_export!`] (Rust has no generic statics).
+pub struct Registry<M: 'static> {
+    instances: Table<Entry<M>>,
+    fork_slot: ForkSlot<M>,
+    fork_handlers: std::sync::Once,
+}
+
+impl<M: 'static> Registry<M> {
+    pub const fn new() -> Registry<M> {
+        Registry {
+            instances: Table::new(),
+            fork_slot: ForkSlot(UnsafeCell::new(None)),
+            fork_handlers: std::sync::Once::new(),
+        }
+    }
+}
+
+impl<M: 'static> Default for Registry<M> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// One set of FMI functions for a model and the static registry behind them:
+/// [`crate::fmi2_export!`] and [`crate::fmi2_functions!`] implement this for a local marker
+/// type (a trait impl for a model type of another crate would break the orphan rule).
+pub trait Exported: 'static {
+    type Model: Model;
+    fn registry() -> &'static Registry<Self::Model>;
+}
+
+/// Number of live instances (tests: every free releases its instance).
+pub fn live_instances<E: Exported>() -> usize {
+    E::registry().instances.len()
+}
+
+/// Refuses a count no array can have (`n` elements of `T` beyond `isize::MAX` bytes):
+/// building such a slice would be undefined behaviour even before a read.
+fn check_len<T>(n: usize, what: &str, func: &str) -> Result<(), Failure> {
+    let max = isize::MAX as usize / std::mem::size_of::<T>().max(1);
+    if n > max {
+        Err(Failure::rejected(format!(
+            "{func}: {n} elements of {what} is larger than any array"
+        )))
+    } else {
+        Ok(())
+    }
+}
+
+/// # Safety
+/// `p` points to `n` readable elements unless `n == 0`.
+unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str, func: &str) -> Result<&'a [T], Failure> {
+    if n == 0 {
+        Ok(&[])
+    } else if p.is_null() {
+        Err(Failure::rejected(format!("{func}: {what} is NULL")))
+    } else {
+        check_len::<T>(n, what, func)?;
+        // SAFETY: the caller passes an array of n elements (FMI calling convention).
+        Ok(unsafe { std::slice::from_raw_parts(p, n) })
+    }
+}
+
+/// # Safety
+/// `p` points to `n` writable elements unless `n == 0`.
+unsafe fn slice_mut<'a, T>(
+    p: *mut T,
+    n: usize,
+    what: &str,
+    func: &str,
+) -> Result<&'a mut [T], Failure> {
+    if n == 0 {
+        Ok(&mut [])
+    } else if p.is_null() {
+        Err(Failure::rejected(format!("{func}: {what} is NULL")))
+    } else {
+        check_len::<T>(n, what, func)?;
+        // SAFETY: as above.
+        Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
+    }
+}
+
+/// Both arrays of a get/set call are checked for NULL before either is read, so that a
+/// NULL value array is reported as such whatever the count.
+fn check_arrays<T, U>(vr: *const T, value: *const U, n: usize, func: &str) -> Result<(), Failure> {
+    if n > 0 && vr.is_null() {
+        return Err(Failure::rejected(format!("{func}: vr[] is NULL")));
+    }
+    if n > 0 && value.is_null() {
+        return Err(Failure::rejected(format!("{func}: value[] is NULL")));
+    }
+    Ok(())
+}
+
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_owned()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "panic".to_owned()
+    }
+}
+
+/// Runs `body` on the instance behind `c` with the state-machine check, panic guard and
+/// error logging. `c` is a handle: anything that is not a live instance of this FMU
+/// (NULL, freed, foreign, garbage) is rejected without being dereferenced.
+fn with_instance<E: Exported>(
+    c: fmi2Component,
+    func: &'static str,
+    allowed: u16,
+    body: impl FnOnce(&mut Instance<E::Model>) -> Res,
+) -> fmi2Status {
+    let Some(entry) = E::registry().instances.get(c as usize) else {
+        return fmi2Status::Error;
+    };
+    let mut guard = match entry.inst.try_lock() {
+        Ok(g) => g,
+        // A panic inside a call is caught below while the lock is held, so poisoning
+        // cannot happen; should it, the instance is still consistent enough to report.
+        Err(TryLockError::Poisoned(p)) => p.into_inner(),
+        Err(TryLockError::WouldBlock) => {
+            // A call from inside a logger callback (the outer call holds the lock and is
+            // logging) is reported through that same logger once: a logger that calls back
+            // on every message would otherwise be re-entered by the report of its own
+            // refused call, and again by the next report, until the stack overflows.
+            // Nested deeper, the refusal is only the fmi2Error the logger gets back.
+            if let Some((logger, env)) = entry.logger
+                && logger_depth() <= 1
+            {
+                // SAFETY: the master's logger from fmi2Instantiate.
+                unsafe {
+                    log_to_c(
+                        logger,
+                        env,
+                        &entry.name,
+                        fmi2Status::Error,
+                        "logStatusError",
+                        &format!(
+                            "{func}: called while another call on this instance is running (from another thread, or from inside the logger); FMI 2.0 allows one call at a time per instance"
+                        ),
+                    )
+                };
+            }
+            return fmi2Status::Error;
+        }
+    };
+    let inst: &mut Instance<E::Model> = &mut guard;
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        let res = if inst.phase().allowed(allowed) {
+            body(inst)
+        } else {
+            Err(Failure::rejected(format!(
+                "{func}: Illegal call sequence (the instance is in state {:?})",
+                inst.phase()
+            )))
+        };
+        let status = match res {
+            Ok(s) => s,
+            Err(f) => {
+                if f.enter_error_state {
+                    inst.set_phase(Phase::Error);
+                }
+                inst.log_error(&f.msg);
+                fmi2Status::Error
+            }
+        };
+        if inst.log.calls {
+            inst.log(fmi2Status::Ok, "logCalls", &format!("{func} -> {status:?}"));
+        }
+        status
+    }));
+    match result {
+        Ok(s) => s,
+        Err(payload) => {
+            let msg = panic_message(payload.as_ref());
+            let _ = catch_unwind(AssertUnwindSafe(|| {
+                inst.set_phase(Phase::Error);
+                inst.log_error(&format!(
+                    "{func}: internal error ({msg}); the instance is in the Error state: call fmi2Reset or fmi2FreeInstance"
+                ));
+            }));
+            fmi2Status::Error
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Inquire version numbers and platform
+// ---------------------------------------------------------------------------------------
+
+pub fn fmi2GetTypesPlatform() -> fmi2String {
+    c"default".as_ptr()
+}
+
+pub fn fmi2GetVersion() -> fmi2String {
+    c"2.0".as_ptr()
+}
+
+pub unsafe fn fmi2SetDebugLogging<E: Exported>(
+    c: fmi2Component,
+    loggingOn: fmi2Boolean,
+    nCategories: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
+    const F: &str = "fmi2SetDebugLogging";
+    with_instance::<E>(c, F, mask::SET_DEBUG_LOGGING, |i| {
+        // SAFETY: FMI calling convention.
+        let cats = unsafe { slice(categories, nCategories, "categories[]", F) }?;
+        let mut names = Vec::with_capacity(cats.len());
+        for &p in cats {
+            if p.is_null() {
+                return Err(Failure::rejected(format!("{F}: a category is NULL")));
+            }
+            // SAFETY: non-null NUL-terminated string.
+            names.push(unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned());
+        }
+        i.set_debug_logging(loggingOn != fmi2False, &names)
+    })
+}
+
+// ---------------------------------------------------------------------------------------
+// Creation and destruction
+// ---------------------------------------------------------------------------------------
+
+/// # Safety
+/// `p` is NULL or a NUL-terminated string.
+unsafe fn opt_str(p: fmi2String) -> Option<String> {
+    // SAFETY: as documented.
+    (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
+}
+
+pub unsafe fn fmi2Instantiate<E: Exported>(
+    instanceName: fmi2String,
+    fmuType: c_int,
+    fmuGUID: fmi2String,
+    fmuResourceLocation: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    _visible: fmi2Boolean,
+    loggingOn: fmi2Boolean,
+) -> fmi2Component {
+    let r = catch_unwind(AssertUnwindSafe(|| {
+        if functions.is_null() {
+            return ptr::null_mut();
+        }
+        // SAFETY: the master passes a valid `fmi2CallbackFunctions` (NULL was checked);
+        // its logger field is nullable in our declaration.
+        let cb: &Callbacks = unsafe { &*functions };
+        let Some(logger) = cb.logger else {
+            return ptr::null_mut();
+        };
+        let env = cb.component_environment;
+        // The name is kept byte for byte (it need not be UTF-8): the logger gets back
+        // exactly what the master passed.
+        let cname = if instanceName.is_null() {
+            CString::default()
+        } else {
+            // SAFETY: a NUL-terminated FMI string.
+            unsafe { CStr::from_ptr(instanceName) }.to_owned()
+        };
+        let fail = |msg: &str| {
+            // SAFETY: the master's logger.
+            unsafe {
+                log_to_c(
+                    logger,
+                    env,
+                    &cname,
+                    fmi2Status::Error,
+                    "logStatusError",
+                    msg,
+                )
+            };
+            ptr::null_mut()
+        };
+        if cname.as_bytes().is_empty() {
+            return fail("fmi2Instantiate: instanceName must be a non-empty string");
+        }
+        if fmuType != fmi2_type::CO_SIMULATION {
+            return fail(&format!(
+                "fmi2Instantiate: fmuType = {fmuType}: {} supports Co-Simulation (fmi2CoSimulation = 1) only",
+                <E::Model as Model>::info().identifier
+            ));
+        }
+        let expected = <E::Model as Model>::info().guid();
+        // SAFETY: FMI string.
+        match unsafe { opt_str(fmuGUID) } {
+            Some(g) if g == expected => {}
+            other => {
+                return fail(&format!(
+                    "fmi2Instantiate: GUID {} does not match this binary's {expected}: the modelDescription.xml is from another build",
+                    other.map_or("NULL".to_owned(), |g| format!("`{g}`"))
+                ));
+            }
+        }
+        // Read as bytes: a lossy conversion would silently name another directory.
+        let location = (!fmuResourceLocation.is_null())
+            // SAFETY: a NUL-terminated FMI string.
+            .then(|| unsafe { CStr::from_ptr(fmuResourceLocation) }.to_bytes());
+        let resource_dir = match location {
+            None => None,
+            Some(loc) => match uri::resource_path_bytes(loc) {
+                Ok(p) => Some(p),
+                Err(e) => {
+                    // The FMU ships no resources, so this is not fatal.
+                    // SAFETY: the master's logger.
+                    unsafe {
+                        log_to_c(
+                            logger,
+                            env,
+                            &cname,
+                            fmi2Status::Warning,
+                            "logStatusWarning",
+                            &format!("fmi2Instantiate: {e}; continuing without resources"),
+                        )
+                    };
+                    None
+                }
+            },
+        };
+        let inst = Instance::<E::Model>::new(
+            cname.clone(),
+            Sink::C { logger, env },
+            loggingOn != fmi2False,
+            resource_dir,
+        );
+        install_fork_handlers::<E>();
+        register::<E>(inst, Some((logger, env))) as fmi2Component
+    }));
+    r.unwrap_or(ptr::null_mut())
+}
+
+/// The registry's write lock while the process forks, between the `pthread_atfork`
+/// prepare handler and the parent or child handler.
+struct ForkSlot<M: 'static>(UnsafeCell<Option<ForkGuard<Entry<M>>>>);
+
+// SAFETY: only the fork handlers touch the slot, and glibc runs them under its own
+// fork lock: one fork's prepare … parent/child sequence at a time, all in the forking
+// thread (in the child, its copy).
+unsafe impl<M: 'static> Sync for ForkSlot<M> {}
+
+extern "C" fn before_fork<E: Exported>() {
+    let r = E::registry();
+    let guard = r.instances.lock_for_fork();
+    // SAFETY: see `ForkSlot`.
+    unsafe { *r.fork_slot.0.get() = Some(guard) };
+}
+
+extern "C" fn after_fork<E: Exported>() {
+    // SAFETY: see `ForkSlot`; dropping the guard releases the lock.
+    drop(unsafe { (*E::registry().fork_slot.0.get()).take() });
+}
+
+#[cfg(unix)]
+unsafe extern "C" {
+    fn pthread_atfork(
+        prepare: Option<extern "C" fn()>,
+        parent: Option<extern "C" fn()>,
+        child: Option<extern "C" fn()>,
+    ) -> c_int;
+}
+
+/// Makes fork() safe for a child that uses the FMU: a child forked while another thread
+/// was inside the registry (looking up its instance for a call) would find the lock held
+/// by a thread that does not exist in it and block in its first fmi2Instantiate forever
+/// (4 of 100 forks under a stepping thread). The prepare handler takes the registry's
+/// lock, so that the table is consistent and unlocked in both processes after the fork.
+///
+/// Why atfork handlers rather than a lock-free registry: the lock is held only for a
+/// hash-map operation, so waiting for it in the prepare handler costs nothing, and the
+/// table stays a plain map. An instance that another thread of the parent was calling at
+/// the time of the fork stays locked in the child; calls on it there are refused with
+/// fmi2Error ("called while another call … is running"), never blocked.
+///
+/// glibc's `pthread_atfork` (from libc_nonshared) registers the handlers for this shared
+/// object, and `dlclose` unregisters them with it.
+fn install_fork_handlers<E: Exported>() {
+    E::registry().fork_handlers.call_once(|| {
+        // Initialised here rather than on first use in a child: a fork while another
+        // thread initialises them would leave the child waiting for the initialisation.
+        let _ = <E::Model as Model>::info().guid();
+        #[cfg(unix)]
+        // SAFETY: the handlers are plain functions of this library; registering cannot
+        // fail except for lack of memory, in which case fork simply stays as it was.
+        unsafe {
+            pthread_atfork(
+                Some(before_fork::<E>),
+                Some(after_fork::<E>),
+                Some(after_fork::<E>),
+            );
+        }
+    });
+}
+
+/// Registers an instance; returns its handle.
+fn register<E: Exported>(
+    inst: Instance<E::Model>,
+    logger: Option<(LoggerFn, fmi2ComponentEnvironment)>,
+) -> usize {
+    E::registry().instances.insert(Entry {
+        name: inst.name.clone(),
+        logger,
+        inst: Mutex::new(inst),
+    })
+}
+
+/// Frees the instance and every FMU state it still owns. A handle that is not a live
+/// instance (NULL, freed already, foreign) is ignored: the function returns nothing, and
+/// FMI 2.0 leaves a double free to the FMU.
+pub unsafe fn fmi2FreeInstance<E: Exported>(c: fmi2Component) {
+    let _ = catch_unwind(AssertUnwindSafe(|| {
+        let Some(entry) = E::registry().instances.remove(c as usize) else {
+            return;
+        };
+        // Not locked if another call is running on it (a master error): the instance is
+        // then dropped when that call returns and releases the last reference.
+        if let Ok(inst) = entry.inst.try_lock()
+            && inst.log.calls
+        {
+            let mut inst = inst;
+            inst.log(fmi2Status::Ok, "logCalls", "fmi2FreeInstance");
+        }
+        drop(entry);
+    }));
+}
+
+// ---------------------------------------------------------------------------------------
+// Initialisation, termination, reset
+// ---------------------------------------------------------------------------------------
+
+pub unsafe fn fmi2SetupExperiment<E: Exported>(
+    c: fmi2Component,
+    toleranceDefined: fmi2Boolean,
+    tolerance: fmi2Real,
+    startTime: fmi2Real,
+    stopTimeDefined: fmi2Boolean,
+    stopTime: fmi2Real,
+) -> fmi2Status {
+    with_instance::<E>(c, "fmi2SetupExperiment", mask::SETUP_EXPERIMENT, |i| {
+        i.setup_experiment(
+            (toleranceDefined != fmi2False).then_some(tolerance),
+            startTime,
+            (stopTimeDefined != fmi2False).then_some(stopTime),
+        )
+    })
+}
+
+pub unsafe fn fmi2EnterInitializationMode<E: Exported>(c: fmi2Component) -> fmi2Status {
+    with_instance::<E>(
+        c,
+        "fmi2EnterInitializationMode",
+        mask::ENTER_INITIALIZATION_MODE,
+        Instance::<E::Model>::enter_initialization_mode,
+    )
+}
+
+pub unsafe fn fmi2ExitInitializationMode<E: Exported>(c: fmi2Component) -> fmi2Status {
+    with_instance::<E>(
+        c,
+        "fmi2ExitInitializationMode",
+        mask::EXIT_INITIALIZATION_MODE,
+        Instance::<E::Model>::exit_initialization_mode,
+    )
+}
+
+pub unsafe fn fmi2Terminate<E: Exported>(c: fmi2Component) -> fmi2Status {
+    with_instance::<E>(
+        c,
+        "fmi2Terminate",
+        mask::TERMINATE,
+        Instance::<E::Model>::terminate,
+    )
+}
+
+pub unsafe fn fmi2Reset<E: Exported>(c: fmi2Component) -> fmi2Status {
+    with_instance::<E>(
+        c,
+        "fmi2Reset",
+        mask::NOT_IN_PROGRESS,
+        Instance::<E::Model>::reset,
+    )
+}
+
+// ---------------------------------------------------------------------------------------
+// Getting and setting values
+// ---------------------------------------------------------------------------------------
+
+macro_rules! getter {
+    ($fname:ident, $t:ty, $method:ident) => {
+        pub unsafe fn $fname<E: Exported>(
+            c: fmi2Component,
+            vr: *const fmi2ValueReference,
+            nvr: usize,
+            value: *mut $t,
+        ) -> fmi2Status {
+            const F: &str = stringify!($fname);
+            with_instance::<E>(c, F, mask::GET, |i| {
+                check_arrays(vr, value, nvr, F)?;
+                // SAFETY: FMI calling convention.
+                let vrs = unsafe { slice(vr, nvr, "vr[]", F) }?;
+                // SAFETY: FMI calling convention.
+                let out = unsafe { slice_mut(value, nvr, "value[]", F) }?;
+                i.$method(vrs, out)
+            })
+        }
+    };
+}
+
+macro_rules! setter {
+    ($fname:ident, $t:ty, $method:ident) => {
+        pub unsafe fn $fname<E: Exported>(
+            c: fmi2Component,
+            vr: *const fmi2ValueReference,
+            nvr: usize,
+            value: *const $t,
+        ) -> fmi2Status {
+            const F: &str = stringify!($fname);
+            with_instance::<E>(c, F, mask::SET, |i| {
+                check_arrays(vr, value, nvr, F)?;
+                // SAFETY: FMI calling convention.
+                let vrs = unsafe { slice(vr, nvr, "vr[]", F) }?;
+                // SAFETY: FMI calling convention.
+                let vals = unsafe { slice(value, nvr, "value[]", F) }?;
+                i.$method(vrs, vals)
+            })
+        }
+    };
+}
+
+getter!(fmi2GetReal, fmi2Real, get_real);
+getter!(fmi2GetInteger, fmi2Integer, get_integer);
+getter!(fmi2GetBoolean, fmi2Boolean, get_boolean);
+setter!(fmi2SetReal, fmi2Real, set_real);
+setter!(fmi2SetInteger, fmi2Integer, set_integer);
+setter!(fmi2SetBoolean, fmi2Boolean, set_boolean);
+
+fn no_strings<U>(nvr: usize, vr: *const fmi2ValueReference, value: *const U, func: &str) -> Res {
+    check_arrays(vr, value, nvr, func)?;
+    if nvr == 0 {
+        return Ok(fmi2Status::Ok);
+    }
+    // SAFETY: FMI calling convention: vr has nvr >= 1 elements; only the first is read.
+    let first = unsafe { *vr };
+    Err(Failure::rejected(format!(
+        "{func}: the FMU has no String variables (value reference {first})"
+    )))
+}
+
+pub unsafe fn fmi2GetString<E: Exported>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2String,
+) -> fmi2Status {
+    with_instance::<E>(c, "fmi2GetString", mask::GET, |_| {
+        no_strings(nvr, vr, value, "fmi2GetString")
+    })
+}
+
+pub unsafe fn fmi2SetString<E: Exported>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2String,
+) -> fmi2Status {
+    with_instance::<E>(c, "fmi2SetString", mask::SET, |_| {
+        no_strings(nvr, vr, value, "fmi2SetString")
+    })
+}
+
+// ---------------------------------------------------------------------------------------
+// FMU state
+// ---------------------------------------------------------------------------------------
+
+// FMU states are handles owned by their instance (see `registry` and
+// `Instance::states`): a state that is freed twice, used after free, used with another
+// instance or made up is an unknown handle, reported as an error without a dereference.
+
+/// The handle in a master's `fmi2FMUstate*` slot; `None` for NULL.
+///
+/// # Safety
+/// `slot` is a non-NULL pointer to a writable `fmi2FMUstate`.
+unsafe fn read_slot(slot: *mut fmi2FMUstate) -> Option<usize> {
+    // SAFETY: the caller's contract.
+    let h = unsafe { *slot };
+    (!h.is_null()).then_some(h as usize)
+}
+
+pub unsafe fn fmi2GetFMUstate<E: Exported>(
+    c: fmi2Component,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
+    const F: &str = "fmi2GetFMUstate";
+    with_instance::<E>(c, F, mask::NOT_IN_PROGRESS, |i| {
+        if FMUstate.is_null() {
+            return Err(Failure::rejected(format!("{F}: FMUstate is NULL")));
+        }
+        // SAFETY: non-null out-pointer (FMI calling convention).
+        let previous = unsafe { read_slot(FMUstate) };
+        let h = i.get_fmu_state(previous, F)?;
+        // SAFETY: as above.
+        unsafe { *FMUstate = h as fmi2FMUstate };
+        Ok(fmi2Status::Ok)
+    })
+}
+
+pub unsafe fn fmi2SetFMUstate<E: Exported>(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
+    const F: &str = "fmi2SetFMUstate";
+    with_instance::<E>(c, F, mask::NOT_IN_PROGRESS, |i| {
+        if FMUstate.is_null() {
+            return Err(Failure::rejected(format!("{F}: FMUstate is NULL")));
+        }
+        i.set_fmu_state(FMUstate as usize, F)
+    })
+}
+
+pub unsafe fn fmi2FreeFMUstate<E: Exported>(
+    c: fmi2Component,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
+    const F: &str = "fmi2FreeFMUstate";
+    with_instance::<E>(c, F, mask::NOT_IN_PROGRESS, |i| {
+        if FMUstate.is_null() {
+            return Err(Failure::rejected(format!("{F}: FMUstate is NULL")));
+        }
+        // SAFETY: non-null pointer to the master's slot.
+        let Some(h) = (unsafe { read_slot(FMUstate) }) else {
+            // Freeing NULL does nothing, as free(NULL) does.
+            return Ok(fmi2Status::Ok);
+        };
+        i.free_fmu_state(h, F)?;
+        // SAFETY: as above.
+        unsafe { *FMUstate = ptr::null_mut() };
+        Ok(fmi2Status::Ok)
+    })
+}
+
+pub unsafe fn fmi2SerializedFMUstateSize<E: Exported>(
+    c: fmi2Component,
+    FMUstate: fmi2FMUstate,
+    size: *mut usize,
+) -> fmi2Status {
+    const F: &str = "fmi2SerializedFMUstateSize";
+    with_instance::<E>(c, F, mask::NOT_IN_PROGRESS, |i| {
+        if size.is_null() {
+            return Err(Failure::rejected(format!("{F}: size is NULL")));
+        }
+        let n = i.serialized_state(FMUstate as usize, F)?.len();
+        // SAFETY: non-null out-pointer.
+        unsafe { *size = n };
+        Ok(fmi2Status::Ok)
+    })
+}
+
+pub unsafe fn fmi2SerializeFMUstate<E: Exported>(
+    c: fmi2Component,
+    FMUstate: fmi2FMUstate,
+    serializedState: *mut fmi2Byte,
+    size: usize,
+) -> fmi2Status {
+    const F: &str = "fmi2SerializeFMUstate";
+    with_instance::<E>(c, F, mask::NOT_IN_PROGRESS, |i| {
+        let bytes = i.serialized_state(FMUstate as usize, F)?;
+        if size < bytes.len() {
+            return Err(Failure::rejected(format!(
+                "{F}: buffer of {size} bytes is too small: fmi2SerializedFMUstateSize gives {}",
+                bytes.len()
+            )));
+        }
+        // SAFETY: FMI calling convention: a buffer of `size` bytes.
+        let out = unsafe { slice_mut(serializedState, bytes.len(), "serializedState", F) }?;
+        out.copy_from_slice(bytes);
+        Ok(fmi2Status::Ok)
+    })
+}
+
+pub unsafe fn fmi2DeSerializeFMUstate<E: Exported>(
+    c: fmi2Component,
+    serializedState: *const fmi2Byte,
+    size: usize,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
+    const F: &str = "fmi2DeSerializeFMUstate";
+    with_instance::<E>(c, F, mask::NOT_IN_PROGRESS, |i| {
+        if FMUstate.is_null() {
+            return Err(Failure::rejected(format!("{F}: FMUstate is NULL")));
+        }
+        if size == 0 || serializedState.is_null() {
+            return Err(Failure::rejected(format!(
+                "{F}: empty or NULL serialised state"
+            )));
+        }
+        // SAFETY: FMI calling convention.
+        let bytes = unsafe { slice(serializedState, size, "serializedState", F) }?;
+        // SAFETY: non-null out-pointer.
+        let previous = unsafe { read_slot(FMUstate) };
+        let h = i.deserialize_fmu_state(bytes, previous, F)?;
+        // SAFETY: as above.
+        unsafe { *FMUstate = h as fmi2FMUstate };
+        Ok(fmi2Status::Ok)
+    })
+}
+
+// ---------------------------------------------------------------------------------------
+// Not supported: directional derivatives, input/output derivatives, asynchronous steps
+// ---------------------------------------------------------------------------------------
+
+pub unsafe fn fmi2GetDirectionalDerivative<E: Exported>(
+    c: fmi2Component,
+    _vUnknown_ref: *const fmi2ValueReference,
+    _nUnknown: usize,
+    _vKnown_ref: *const fmi2ValueReference,
+    _nKnown: usize,
+    _dvKnown: *const fmi2Real,
+    _dvUnknown: *mut fmi2Real,
+) -> fmi2Status {
+    // The standard allows the call where fmi2GetReal is allowed (not in the instantiated
+    // state): outside those states it is an illegal call sequence like any other.
+    with_instance::<E>(c, "fmi2GetDirectionalDerivative", mask::GET, |_| {
+        Err(Failure::rejected(
+            "fmi2GetDirectionalDerivative: not supported (providesDirectionalDerivative=\"false\")",
+        ))
+    })
+}
+
+pub unsafe fn fmi2SetRealInputDerivatives<E: Exported>(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    _nvr: usize,
+    _order: *const fmi2Integer,
+    _value: *const fmi2Real,
+) -> fmi2Status {
+    with_instance::<E>(
+        c,
+        "fmi2SetRealInputDerivatives",
+        mask::SET_REAL_INPUT_DERIVATIVES,
+        |_| {
+            Err(Failure::rejected(
+                "fmi2SetRealInputDerivatives: not supported (canInterpolateInputs=\"false\"): inputs are held constant over a step",
+            ))
+        },
+    )
+}
+
+pub unsafe fn fmi2GetRealOutputDerivatives<E: Exported>(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    _nvr: usize,
+    _order: *const fmi2Integer,
+    _value: *mut fmi2Real,
+) -> fmi2Status {
+    with_instance::<E>(
+        c,
+        "fmi2GetRealOutputDerivatives",
+        mask::GET_REAL_OUTPUT_DERIVATIVES,
+        |_| {
+            Err(Failure::rejected(
+                "fmi2GetRealOutputDerivatives: not supported (maxOutputDerivativeOrder=\"0\")",
+            ))
+        },
+    )
+}
+
+// ---------------------------------------------------------------------------------------
+// Stepping and status
+// ---------------------------------------------------------------------------------------
+
+pub unsafe fn fmi2DoStep<E: Exported>(
+    c: fmi2Component,
+    currentCommunicationPoint: fmi2Real,
+    communicationStepSize: fmi2Real,
+    _noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
+) -> fmi2Status {
+    with_instance::<E>(c, "fmi2DoStep", mask::DO_STEP, |i| {
+        i.do_step(currentCommunicationPoint, communicationStepSize)
+    })
+}
+
+pub unsafe fn fmi2CancelStep<E: Exported>(c: fmi2Component) -> fmi2Status {
+    // fmi2DoStep never returns fmi2Pending, so the state StepInProgress never occurs and
+    // the mask rejects every call.
+    with_instance::<E>(c, "fmi2CancelStep", mask::CANCEL_STEP, |_| {
+        Err(Failure::rejected(
+            "fmi2CancelStep: asynchronous steps are not supported",
+        ))
+    })
+}
+
+const DO_STEP_STATUS: c_int = fmi2_status_kind::DO_STEP_STATUS;
+const PENDING_STATUS: c_int = fmi2_status_kind::PENDING_STATUS;
+const LAST_SUCCESSFUL_TIME: c_int = fmi2_status_kind::LAST_SUCCESSFUL_TIME;
+const TERMINATED: c_int = fmi2_status_kind::TERMINATED;
+
+/// The status kinds this FMU cannot answer: they concern asynchronous steps and
+/// fmi2Discard, which it never returns.
+fn status_not_available(func: &str, kind: c_int) -> Res {
+    let name = match kind {
+        DO_STEP_STATUS => "fmi2DoStepStatus",
+        PENDING_STATUS => "fmi2PendingStatus",
+        LAST_SUCCESSFUL_TIME => "fmi2LastSuccessfulTime",
+        TERMINATED => "fmi2Terminated",
+        _ => {
+            return Err(Failure::rejected(format!(
+                "{func}: {kind} is not an fmi2StatusKind"
+            )));
+        }
+    };
+    Err(Failure::rejected(format!(
+        "{func}: {name} is not available from this function (fmi2DoStep never returns fmi2Pending or fmi2Discard)"
+    )))
+}
+
+fn out_ptr<'a, T>(p: *mut T, func: &str) -> Result<&'a mut T, Failure> {
+    if p.is_null() {
+        Err(Failure::rejected(format!("{func}: value is NULL")))
+    } else {
+        // SAFETY: non-null out-pointer from the master.
+        Ok(unsafe { &mut *p })
+    }
+}
+
+pub unsafe fn fmi2GetStatus<E: Exported>(
+    c: fmi2Component,
+    s: c_int,
+    _value: *mut fmi2Status,
+) -> fmi2Status {
+    with_instance::<E>(c, "fmi2GetStatus", mask::GET_STATUS, |_| {
+        status_not_available("fmi2GetStatus", s)
+    })
+}
+
+pub unsafe fn fmi2GetRealStatus<E: Exported>(
+    c: fmi2Component,
+    s: c_int,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    const F: &str = "fmi2GetRealStatus";
+    with_instance::<E>(c, F, mask::GET_STATUS, |i| {
+        if s == LAST_SUCCESSFUL_TIME {
+            *out_ptr(value, F)? = i.time();
+            Ok(fmi2Status::Ok)
+        } else {
+            status_not_available(F, s)
+        }
+    })
+}
+
+pub unsafe fn fmi2GetIntegerStatus<E: Exported>(
+    c: fmi2Component,
+    s: c_int,
+    _value: *mut fmi2Integer,
+) -> fmi2Status {
+    with_instance::<E>(c, "fmi2GetIntegerStatus", mask::GET_STATUS, |_| {
+        status_not_available("fmi2GetIntegerStatus", s)
+    })
+}
+
+pub unsafe fn fmi2GetBooleanStatus<E: Exported>(
+    c: fmi2Component,
+    s: c_int,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    const F: &str = "fmi2GetBooleanStatus";
+    with_instance::<E>(c, F, mask::GET_STATUS, |_| {
+        if s == TERMINATED {
+            // The FMU never asks the master to stop.
+            *out_ptr(value, F)? = fmi2False;
+            Ok(fmi2Status::Ok)
+        } else {
+            status_not_available(F, s)
+        }
+    })
+}
+
+pub unsafe fn fmi2GetStringStatus<E: Exported>(
+    c: fmi2Component,
+    s: c_int,
+    _value: *mut fmi2String,
+) -> fmi2Status {
+    with_instance::<E>(c, "fmi2GetStringStatus", mask::GET_STATUS, |_| {
+        status_not_available("fmi2GetStringStatus", s)
+    })
+}
+
+// The signatures follow the standard's function types. They are checked against fmi-rs's
+// declarations where it matters, at the ABI: the integration tests (tests/fmu_*.rs) load
+// this library and call every function through fmi-rs's function-pointer types.

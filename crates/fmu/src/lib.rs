@@ -1,0 +1,67 @@
+//! The `SpurGearPair` FMU: the gear pair's adapter on the model-agnostic FMI layer
+//! (`fmi-layer`); `cdylib/` builds it into the binary that `fmu-build` packages.
+//!
+//! - [`variables`]: the variable table, single source of truth for value references,
+//!   get/set, the model description and the documentation;
+//! - [`model`]: the adapter — parameters and inputs, the simulator, the work limit of a
+//!   communication step, this model's part of the FMU state;
+//! - [`xml`], [`docs`]: `modelDescription.xml`, the GUID, `documentation/index.html` and the
+//!   table of `docs/fmu.md`, rendered by the layer from the table;
+//! - [`functions`]: the `fmi2*` functions for in-process use; the FMU binary itself is the
+//!   `spur-gear-pair-cdylib` crate in `cdylib/`, which exports them under the standard's
+//!   names.
+//!
+//! The FMU uses only the public [`gearpair_core::Simulator`] API. See `docs/fmu.md`.
+
+mod codec;
+pub mod docs;
+pub mod model;
+pub mod variables;
+pub mod xml;
+
+pub use variables::{STATE_FILE_MAGIC, STATE_LAYOUT_VERSION};
+
+/// The FMI 2.0 functions of this model with ordinary (mangled) names, for programs that link
+/// it in process (the fuzzer, the memory check, the call-sequence tests). The exported
+/// symbols of the FMU binary are made by the `spur-gear-pair-cdylib` crate (`cdylib/`).
+pub mod functions {
+    fmi_layer::fmi2_functions!(crate::model::GearPair);
+}
+
+pub use fmi_layer::FUNCTIONS;
+
+/// Generated files that are checked in, relative to the package root.
+pub const MODEL_DESCRIPTION_PATH: &str = "modelDescription/modelDescription.xml";
+pub const DOCS_PATH: &str = "docs/fmu.md";
+
+/// Rewrites the checked-in generated files under `root` (the `gearpair` package
+/// directory): `modelDescription/modelDescription.xml` and the table in `docs/fmu.md`.
+/// Returns the paths that changed.
+pub fn write_generated_files(root: &std::path::Path) -> std::io::Result<Vec<std::path::PathBuf>> {
+    let mut changed = vec![];
+    let md = root.join(MODEL_DESCRIPTION_PATH);
+    let xml_text = xml::model_description();
+    if std::fs::read_to_string(&md).ok().as_deref() != Some(xml_text.as_str()) {
+        if let Some(dir) = md.parent() {
+            std::fs::create_dir_all(dir)?;
+        }
+        std::fs::write(&md, xml_text)?;
+        changed.push(md);
+    }
+    let doc = root.join(DOCS_PATH);
+    if let Ok(text) = std::fs::read_to_string(&doc) {
+        let new = docs::with_current_table(&text).ok_or_else(|| {
+            std::io::Error::other(format!(
+                "{} lacks the markers {} / {}",
+                doc.display(),
+                docs::TABLE_BEGIN,
+                docs::TABLE_END
+            ))
+        })?;
+        if new != text {
+            std::fs::write(&doc, new)?;
+            changed.push(doc);
+        }
+    }
+    Ok(changed)
+}
