@@ -5,7 +5,7 @@
 
 use crate::codec::fnv1a_64;
 use crate::description::{Causality, VarInfo, VarType, Variability};
-use crate::logging::{LOG_CATEGORIES, LogFlags, Sink, log_to_c};
+use crate::logging::{Compact, LOG_CATEGORIES, LogFlags, Sink, log_to_c};
 use crate::machine::{Failure, Phase, Res};
 use crate::types::fmi2Status;
 use crate::{Context, Model, state};
@@ -189,14 +189,17 @@ impl<M: Model> Instance<M> {
     ) -> Res {
         if !start.is_finite() {
             return Err(Failure::rejected(format!(
-                "fmi2SetupExperiment: startTime = {start} is not finite"
+                "fmi2SetupExperiment: startTime = {start} is not finite",
+                start = Compact(start)
             )));
         }
         if let Some(stop) = stop
             && !(stop.is_finite() && stop >= start)
         {
             return Err(Failure::rejected(format!(
-                "fmi2SetupExperiment: stopTime = {stop} must be finite and >= startTime = {start}"
+                "fmi2SetupExperiment: stopTime = {stop} must be finite and >= startTime = {start}",
+                stop = Compact(stop),
+                start = Compact(start)
             )));
         }
         if let Some(tol) = tolerance {
@@ -204,7 +207,8 @@ impl<M: Model> Instance<M> {
             // tolerance must not make the FMU differ from the native library.
             let note = M::info().tolerance_note;
             self.log_event(&format!(
-                "fmi2SetupExperiment: tolerance {tol} ignored; {note}"
+                "fmi2SetupExperiment: tolerance {tol} ignored; {note}",
+                tol = Compact(tol)
             ));
         }
         self.core.start_time = start;
@@ -228,7 +232,8 @@ impl<M: Model> Instance<M> {
             .as_ref()
             .map_or("none".to_owned(), |p| p.display().to_string());
         self.log_event(&format!(
-            "initialised at t = {t} s (resources: {resources})"
+            "initialised at t = {t} s (resources: {resources})",
+            t = Compact(t)
         ));
         Ok(fmi2Status::Ok)
     }
@@ -316,7 +321,8 @@ impl<M: Model> Instance<M> {
                 };
                 return Err(Failure::rejected(format!(
                     "{F}: {what} `{}` = {x} is invalid: must be finite",
-                    v.name
+                    v.name,
+                    x = Compact(x)
                 )));
             }
             batch.push((*vr, x));
@@ -356,7 +362,8 @@ impl<M: Model> Instance<M> {
         const F: &str = "fmi2DoStep";
         if !(h.is_finite() && h > 0.0) {
             return Err(Failure::rejected(format!(
-                "{F}: communicationStepSize = {h} must be finite and > 0"
+                "{F}: communicationStepSize = {h} must be finite and > 0",
+                h = Compact(h)
             )));
         }
         let now = self.core.time;
@@ -366,7 +373,9 @@ impl<M: Model> Instance<M> {
         let tol = 1e-9 * now.abs().max(h);
         if !t.is_finite() || (t - now).abs() > tol {
             return Err(Failure::rejected(format!(
-                "{F}: currentCommunicationPoint = {t} is not the FMU's time {now}"
+                "{F}: currentCommunicationPoint = {t} is not the FMU's time {now}",
+                t = Compact(t),
+                now = Compact(now)
             )));
         }
         let target = t + h;
@@ -374,7 +383,9 @@ impl<M: Model> Instance<M> {
             && target > stop + 1e-9 * stop.abs().max(h)
         {
             return Err(Failure::rejected(format!(
-                "{F}: t + h = {target} is beyond the stop time {stop} set in fmi2SetupExperiment"
+                "{F}: t + h = {target} is beyond the stop time {stop} set in fmi2SetupExperiment",
+                target = Compact(target),
+                stop = Compact(stop)
             )));
         }
         if target <= now {
@@ -442,7 +453,10 @@ impl<M: Model> Instance<M> {
             ))
         })?;
         self.core.clone_from(&s.core);
-        self.log_event(&format!("FMU state restored (t = {} s)", self.core.time));
+        self.log_event(&format!(
+            "FMU state restored (t = {} s)",
+            Compact(self.core.time)
+        ));
         Ok(fmi2Status::Ok)
     }
 

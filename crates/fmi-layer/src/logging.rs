@@ -23,6 +23,25 @@ pub const LOG_CATEGORIES: [(&str, &str); 4] = [
     ("logCalls", "Every FMI function call and its status"),
 ];
 
+/// A number as messages print it: Rust's `{}` writes a float's whole fixed-point form
+/// (309 digits for 1e308), so magnitudes of 1e6 and more or below 1e-4 are written in
+/// exponent form (`1e308`, `-1e-6`), the rest as `{}` does; both give the shortest digits
+/// that read back to the value. (The layer depends on no model crate; the gear pair's core
+/// formats its own messages the same way, `gearpair_core::params::Compact`.)
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Compact(pub f64);
+
+impl std::fmt::Display for Compact {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let x = self.0;
+        if x == 0.0 || !x.is_finite() || (1e-4..1e6).contains(&x.abs()) {
+            write!(f, "{x}")
+        } else {
+            write!(f, "{x:e}")
+        }
+    }
+}
+
 /// Where log messages go.
 pub enum Sink {
     C {

@@ -16,6 +16,7 @@
 
 use crate::codec::{Reader, Writer, fnv1a_64};
 use crate::instance::{Core, interface_fingerprint};
+use crate::logging::Compact;
 use crate::machine::Phase;
 use crate::{Context, Model};
 
@@ -57,12 +58,16 @@ fn check_times(
         && !(stop.is_finite() && stop >= start_time)
     {
         return Err(format!(
-            "serialised state holds stop time {stop} before its start time {start_time}"
+            "serialised state holds stop time {stop} before its start time {start_time}",
+            stop = Compact(stop),
+            start_time = Compact(start_time)
         ));
     }
     if time < start_time {
         return Err(format!(
-            "serialised state holds time {time} before its start time {start_time}"
+            "serialised state holds time {time} before its start time {start_time}",
+            time = Compact(time),
+            start_time = Compact(start_time)
         ));
     }
     // fmi2DoStep never returns fmi2Pending, and Fatal is never entered.

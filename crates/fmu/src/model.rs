@@ -7,7 +7,7 @@ use crate::codec;
 use crate::variables::{self, Binding, Input};
 use fmi_layer::codec::{Reader, Writer, fnv1a_64};
 use fmi_layer::{Context, Failure, ModelInfo, Phase};
-use gearpair_core::params::{ParamError, Params};
+use gearpair_core::params::{Compact, ParamError, Params};
 use gearpair_core::simulator::{InputError, Outputs, Simulator};
 
 /// One instance's model: what `fmi2Reset` puts back and an FMU state holds, besides the
@@ -65,7 +65,11 @@ pub fn describe_input_error(e: &InputError) -> String {
         "load_torque" => "torque_load",
         other => other,
     };
-    format!("input `{name}` = {} is invalid: {}", e.value, e.reason)
+    format!(
+        "input `{name}` = {} is invalid: {}",
+        Compact(e.value),
+        e.reason
+    )
 }
 
 /// " (parameters set away from their start values: `a`, `b`)", or "" if none.
@@ -164,7 +168,7 @@ impl GearPair {
         if let Some((name, x)) = first_non_finite(&o) {
             let msg = format!(
                 "{func}: output `{name}` = {x} is not finite at t = {}: the parameters give no finite state{}",
-                cx.time,
+                Compact(cx.time),
                 changed_parameters(&self.params)
             );
             // Before initialisation ends the master can still change the parameters;
@@ -337,18 +341,31 @@ impl fmi_layer::Model for GearPair {
             return Err(Failure::rejected(format!(
                 "{F}: communicationStepSize = {h} s needs at least {needed:.3e} integrator steps (largest step {:.3e} s, {:.3e} mesh periods); this FMU takes at most {MAX_STEPS_PER_CALL:.0e} per call, so that one call cannot block the master for minutes: use a smaller communication step (if the largest step is absurdly small, check the parameters)",
                 step_bound(sim),
-                h / sim.mesh_period()
+                h / sim.mesh_period(),
+                h = Compact(h)
             )));
         }
         let estimate = self.step_estimate;
+        let largest = step_bound(sim);
         self.step_estimate = advance_with_limit(sim, sim_target, estimate).map_err(|e| {
             match e {
                 Advance::Failed(e) => Failure::model(format!(
-                    "{F}: integration from t = {now} to {target} failed: {e}"
+                    "{F}: integration from t = {now} to {target} failed: {e}",
+                    now = Compact(now),
+                    target = Compact(target)
                 )),
-                Advance::TooMuchWork { steps, avg, reached } => Failure::rejected(format!(
-                    "{F}: refused after {steps} integrator steps of {avg:.2e} s on average up to t = {reached}: reaching t + h = {target} would take more than {MAX_STEPS_PER_CALL:.0e}; the parameters make the model very stiff (masses, inertias or densities far below physical values?); nothing changed: use a smaller communication step or other parameters",
-                    reached = reached + cx.start_time
+                // What happened, in numbers: the steps the integrator actually takes (set by
+                // its error control and the step caps), and what they make of this step.
+                Advance::TooMuchWork {
+                    steps,
+                    avg,
+                    reached,
+                    predicted,
+                } => Failure::rejected(format!(
+                    "{F}: refused after {steps} integrator steps of {avg:.2e} s on average (largest allowed {largest:.2e} s) up to t = {reached}: at that rate reaching t + h = {target} takes about {predicted:.2e} steps, more than the {MAX_STEPS_PER_CALL:.0e} one call takes at most (so that a call cannot block the master for long); nothing changed: use communication steps up to about {limit:.2e} s",
+                    reached = Compact(reached + cx.start_time),
+                    target = Compact(target),
+                    limit = MAX_STEPS_PER_CALL * avg,
                 )),
             }
         })?;
@@ -443,10 +460,14 @@ impl fmi_layer::Model for GearPair {
     }
 }
 
-/// At most this many integrator steps in one fmi2DoStep: ≈ 0.5 s in a release build on
-/// the project machine (a debug build is ~10 times slower). At the default parameters the
-/// integrator's largest step is ≈ 6.1e-5 s (the single-contact zone's cap), so communication
-/// steps up to ≈ 56 s pass (with the two zone-end steps per mesh period at 1500 rpm).
+/// At most this many integrator steps in one fmi2DoStep: ≈ 0.5–0.8 s in a release build on
+/// the project machine (a debug build is ~10 times slower). Two checks enforce it: the
+/// a-priori bound [`min_integrator_steps`], from the largest step (≈ 6.1e-5 s at the
+/// defaults, the single-contact zone's cap; it refuses h > ≈ 56 s at 1500 rpm at once), and
+/// the prediction in [`advance_with_limit`] from the steps actually taken, which is the one
+/// that binds: at the defaults the error control and the double-contact zone's smaller cap
+/// keep the steps at ≈ 2.9e-5 s on average, so communication steps up to ≈ 28 s pass
+/// (test `the_work_limit_is_where_the_documentation_says` in tests/fmu_audit.rs).
 const MAX_STEPS_PER_CALL: f64 = 1e6;
 
 /// The integrator's largest step: `fixed_step`, or `max_step` (given, or derived by the
@@ -478,6 +499,8 @@ enum Advance {
         steps: u64,
         avg: f64,
         reached: f64,
+        /// Integrator steps the whole call would take at the measured rate.
+        predicted: f64,
     },
 }
 
@@ -546,6 +569,7 @@ fn advance_with_limit(sim: &mut Simulator, target: f64, estimate: f64) -> Result
                 steps: done,
                 avg,
                 reached,
+                predicted,
             });
         }
     }
@@ -589,7 +613,9 @@ fn check_consistency(cx: &Context, restored: &GearPair) -> Result<(), String> {
         if sim.time() != time - start_time {
             return Err(format!(
                 "serialised state: simulator time {} does not match time {time} - start time {start_time}",
-                sim.time()
+                Compact(sim.time()),
+                time = Compact(time),
+                start_time = Compact(start_time)
             ));
         }
         if !sim_stale {
