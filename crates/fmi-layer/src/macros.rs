@@ -2,8 +2,8 @@
 //! same functions without exported names, for a program that links the model in process
 //! (tests, fuzzing, memory checks) next to other models.
 //!
-//! The two macros have the same body but for the `no_mangle` attribute (`macro_rules!`
-//! cannot make an attribute optional per item without a helper macro for each function).
+//! Both expand the same body, [`__fmi2_functions_with_attributes!`], which puts the given
+//! attributes (`#[unsafe(no_mangle)]` or none) on every function.
 
 /// Exports the FMI 2.0 Co-Simulation functions for a model type from the crate that
 /// invokes it (a `cdylib`), under the names the standard gives them, and the static
@@ -18,396 +18,7 @@
 #[macro_export]
 macro_rules! fmi2_export {
     ($model:ty) => {
-        static REGISTRY: $crate::Registry<$model> = $crate::Registry::new();
-
-        /// The marker type of this set of functions (see `fmi_layer::exports::Exported`).
-        pub struct Exports;
-
-        impl $crate::exports::Exported for Exports {
-            type Model = $model;
-            fn registry() -> &'static $crate::Registry<$model> {
-                &REGISTRY
-            }
-        }
-
-        /// Number of live instances of this model (tests).
-        pub fn live_instances() -> usize {
-            $crate::exports::live_instances::<Exports>()
-        }
-
-        #[unsafe(no_mangle)]
-        pub extern "C" fn fmi2GetTypesPlatform() -> $crate::types::fmi2String {
-            $crate::exports::fmi2GetTypesPlatform()
-        }
-
-        #[unsafe(no_mangle)]
-        pub extern "C" fn fmi2GetVersion() -> $crate::types::fmi2String {
-            $crate::exports::fmi2GetVersion()
-        }
-
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2SetDebugLogging(
-            c: $crate::types::fmi2Component,
-            loggingOn: $crate::types::fmi2Boolean,
-            nCategories: usize,
-            categories: *const $crate::types::fmi2String,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe {
-                $crate::exports::fmi2SetDebugLogging::<Exports>(
-                    c,
-                    loggingOn,
-                    nCategories,
-                    categories,
-                )
-            }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2Instantiate(
-            instanceName: $crate::types::fmi2String,
-            fmuType: ::std::ffi::c_int,
-            fmuGUID: $crate::types::fmi2String,
-            fmuResourceLocation: $crate::types::fmi2String,
-            functions: *const $crate::types::fmi2CallbackFunctions,
-            _visible: $crate::types::fmi2Boolean,
-            loggingOn: $crate::types::fmi2Boolean,
-        ) -> $crate::types::fmi2Component {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe {
-                $crate::exports::fmi2Instantiate::<Exports>(
-                    instanceName,
-                    fmuType,
-                    fmuGUID,
-                    fmuResourceLocation,
-                    functions,
-                    _visible,
-                    loggingOn,
-                )
-            }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2FreeInstance(c: $crate::types::fmi2Component) {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2FreeInstance::<Exports>(c) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2SetupExperiment(
-            c: $crate::types::fmi2Component,
-            toleranceDefined: $crate::types::fmi2Boolean,
-            tolerance: $crate::types::fmi2Real,
-            startTime: $crate::types::fmi2Real,
-            stopTimeDefined: $crate::types::fmi2Boolean,
-            stopTime: $crate::types::fmi2Real,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe {
-                $crate::exports::fmi2SetupExperiment::<Exports>(
-                    c,
-                    toleranceDefined,
-                    tolerance,
-                    startTime,
-                    stopTimeDefined,
-                    stopTime,
-                )
-            }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2EnterInitializationMode(
-            c: $crate::types::fmi2Component,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2EnterInitializationMode::<Exports>(c) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2ExitInitializationMode(
-            c: $crate::types::fmi2Component,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2ExitInitializationMode::<Exports>(c) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2Terminate(
-            c: $crate::types::fmi2Component,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2Terminate::<Exports>(c) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2Reset(
-            c: $crate::types::fmi2Component,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2Reset::<Exports>(c) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2GetString(
-            c: $crate::types::fmi2Component,
-            vr: *const $crate::types::fmi2ValueReference,
-            nvr: usize,
-            value: *mut $crate::types::fmi2String,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetString::<Exports>(c, vr, nvr, value) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2SetString(
-            c: $crate::types::fmi2Component,
-            vr: *const $crate::types::fmi2ValueReference,
-            nvr: usize,
-            value: *const $crate::types::fmi2String,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2SetString::<Exports>(c, vr, nvr, value) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2GetFMUstate(
-            c: $crate::types::fmi2Component,
-            FMUstate: *mut $crate::types::fmi2FMUstate,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetFMUstate::<Exports>(c, FMUstate) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2SetFMUstate(
-            c: $crate::types::fmi2Component,
-            FMUstate: $crate::types::fmi2FMUstate,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2SetFMUstate::<Exports>(c, FMUstate) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2FreeFMUstate(
-            c: $crate::types::fmi2Component,
-            FMUstate: *mut $crate::types::fmi2FMUstate,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2FreeFMUstate::<Exports>(c, FMUstate) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
-            c: $crate::types::fmi2Component,
-            FMUstate: $crate::types::fmi2FMUstate,
-            size: *mut usize,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2SerializedFMUstateSize::<Exports>(c, FMUstate, size) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2SerializeFMUstate(
-            c: $crate::types::fmi2Component,
-            FMUstate: $crate::types::fmi2FMUstate,
-            serializedState: *mut $crate::types::fmi2Byte,
-            size: usize,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe {
-                $crate::exports::fmi2SerializeFMUstate::<Exports>(
-                    c,
-                    FMUstate,
-                    serializedState,
-                    size,
-                )
-            }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
-            c: $crate::types::fmi2Component,
-            serializedState: *const $crate::types::fmi2Byte,
-            size: usize,
-            FMUstate: *mut $crate::types::fmi2FMUstate,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe {
-                $crate::exports::fmi2DeSerializeFMUstate::<Exports>(
-                    c,
-                    serializedState,
-                    size,
-                    FMUstate,
-                )
-            }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
-            c: $crate::types::fmi2Component,
-            _vUnknown_ref: *const $crate::types::fmi2ValueReference,
-            _nUnknown: usize,
-            _vKnown_ref: *const $crate::types::fmi2ValueReference,
-            _nKnown: usize,
-            _dvKnown: *const $crate::types::fmi2Real,
-            _dvUnknown: *mut $crate::types::fmi2Real,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe {
-                $crate::exports::fmi2GetDirectionalDerivative::<Exports>(
-                    c,
-                    _vUnknown_ref,
-                    _nUnknown,
-                    _vKnown_ref,
-                    _nKnown,
-                    _dvKnown,
-                    _dvUnknown,
-                )
-            }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
-            c: $crate::types::fmi2Component,
-            _vr: *const $crate::types::fmi2ValueReference,
-            _nvr: usize,
-            _order: *const $crate::types::fmi2Integer,
-            _value: *const $crate::types::fmi2Real,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe {
-                $crate::exports::fmi2SetRealInputDerivatives::<Exports>(
-                    c, _vr, _nvr, _order, _value,
-                )
-            }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
-            c: $crate::types::fmi2Component,
-            _vr: *const $crate::types::fmi2ValueReference,
-            _nvr: usize,
-            _order: *const $crate::types::fmi2Integer,
-            _value: *mut $crate::types::fmi2Real,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe {
-                $crate::exports::fmi2GetRealOutputDerivatives::<Exports>(
-                    c, _vr, _nvr, _order, _value,
-                )
-            }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2DoStep(
-            c: $crate::types::fmi2Component,
-            currentCommunicationPoint: $crate::types::fmi2Real,
-            communicationStepSize: $crate::types::fmi2Real,
-            _noSetFMUStatePriorToCurrentPoint: $crate::types::fmi2Boolean,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe {
-                $crate::exports::fmi2DoStep::<Exports>(
-                    c,
-                    currentCommunicationPoint,
-                    communicationStepSize,
-                    _noSetFMUStatePriorToCurrentPoint,
-                )
-            }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2CancelStep(
-            c: $crate::types::fmi2Component,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2CancelStep::<Exports>(c) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2GetStatus(
-            c: $crate::types::fmi2Component,
-            s: ::std::ffi::c_int,
-            _value: *mut $crate::types::fmi2Status,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetStatus::<Exports>(c, s, _value) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2GetRealStatus(
-            c: $crate::types::fmi2Component,
-            s: ::std::ffi::c_int,
-            value: *mut $crate::types::fmi2Real,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetRealStatus::<Exports>(c, s, value) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2GetIntegerStatus(
-            c: $crate::types::fmi2Component,
-            s: ::std::ffi::c_int,
-            _value: *mut $crate::types::fmi2Integer,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetIntegerStatus::<Exports>(c, s, _value) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2GetBooleanStatus(
-            c: $crate::types::fmi2Component,
-            s: ::std::ffi::c_int,
-            value: *mut $crate::types::fmi2Boolean,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetBooleanStatus::<Exports>(c, s, value) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2GetStringStatus(
-            c: $crate::types::fmi2Component,
-            s: ::std::ffi::c_int,
-            _value: *mut $crate::types::fmi2String,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetStringStatus::<Exports>(c, s, _value) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2GetReal(
-            c: $crate::types::fmi2Component,
-            vr: *const $crate::types::fmi2ValueReference,
-            nvr: usize,
-            value: *mut $crate::types::fmi2Real,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetReal::<Exports>(c, vr, nvr, value) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2GetInteger(
-            c: $crate::types::fmi2Component,
-            vr: *const $crate::types::fmi2ValueReference,
-            nvr: usize,
-            value: *mut $crate::types::fmi2Integer,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetInteger::<Exports>(c, vr, nvr, value) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2GetBoolean(
-            c: $crate::types::fmi2Component,
-            vr: *const $crate::types::fmi2ValueReference,
-            nvr: usize,
-            value: *mut $crate::types::fmi2Boolean,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2GetBoolean::<Exports>(c, vr, nvr, value) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2SetReal(
-            c: $crate::types::fmi2Component,
-            vr: *const $crate::types::fmi2ValueReference,
-            nvr: usize,
-            value: *const $crate::types::fmi2Real,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2SetReal::<Exports>(c, vr, nvr, value) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2SetInteger(
-            c: $crate::types::fmi2Component,
-            vr: *const $crate::types::fmi2ValueReference,
-            nvr: usize,
-            value: *const $crate::types::fmi2Integer,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2SetInteger::<Exports>(c, vr, nvr, value) }
-        }
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn fmi2SetBoolean(
-            c: $crate::types::fmi2Component,
-            vr: *const $crate::types::fmi2ValueReference,
-            nvr: usize,
-            value: *const $crate::types::fmi2Boolean,
-        ) -> $crate::types::fmi2Status {
-            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
-            unsafe { $crate::exports::fmi2SetBoolean::<Exports>(c, vr, nvr, value) }
-        }
+        $crate::__fmi2_functions_with_attributes!($model; #[unsafe(no_mangle)]);
     };
 }
 
@@ -423,6 +34,16 @@ macro_rules! fmi2_export {
 #[macro_export]
 macro_rules! fmi2_functions {
     ($model:ty) => {
+        $crate::__fmi2_functions_with_attributes!($model;);
+    };
+}
+
+/// The body of [`fmi2_export!`] and [`fmi2_functions!`]: the registry, the marker type and
+/// the 34 functions, each with the given attributes. Not for direct use.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __fmi2_functions_with_attributes {
+    ($model:ty; $(#[$attr:meta])*) => {
         static REGISTRY: $crate::Registry<$model> = $crate::Registry::new();
 
         /// The marker type of this set of functions (see `fmi_layer::exports::Exported`).
@@ -440,14 +61,17 @@ macro_rules! fmi2_functions {
             $crate::exports::live_instances::<Exports>()
         }
 
+        $(#[$attr])*
         pub extern "C" fn fmi2GetTypesPlatform() -> $crate::types::fmi2String {
             $crate::exports::fmi2GetTypesPlatform()
         }
 
+        $(#[$attr])*
         pub extern "C" fn fmi2GetVersion() -> $crate::types::fmi2String {
             $crate::exports::fmi2GetVersion()
         }
 
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2SetDebugLogging(
             c: $crate::types::fmi2Component,
             loggingOn: $crate::types::fmi2Boolean,
@@ -464,6 +88,7 @@ macro_rules! fmi2_functions {
                 )
             }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2Instantiate(
             instanceName: $crate::types::fmi2String,
             fmuType: ::std::ffi::c_int,
@@ -486,10 +111,12 @@ macro_rules! fmi2_functions {
                 )
             }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2FreeInstance(c: $crate::types::fmi2Component) {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2FreeInstance::<Exports>(c) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2SetupExperiment(
             c: $crate::types::fmi2Component,
             toleranceDefined: $crate::types::fmi2Boolean,
@@ -510,30 +137,35 @@ macro_rules! fmi2_functions {
                 )
             }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2EnterInitializationMode(
             c: $crate::types::fmi2Component,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2EnterInitializationMode::<Exports>(c) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2ExitInitializationMode(
             c: $crate::types::fmi2Component,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2ExitInitializationMode::<Exports>(c) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2Terminate(
             c: $crate::types::fmi2Component,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2Terminate::<Exports>(c) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2Reset(
             c: $crate::types::fmi2Component,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2Reset::<Exports>(c) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2GetString(
             c: $crate::types::fmi2Component,
             vr: *const $crate::types::fmi2ValueReference,
@@ -543,6 +175,7 @@ macro_rules! fmi2_functions {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2GetString::<Exports>(c, vr, nvr, value) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2SetString(
             c: $crate::types::fmi2Component,
             vr: *const $crate::types::fmi2ValueReference,
@@ -552,6 +185,7 @@ macro_rules! fmi2_functions {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2SetString::<Exports>(c, vr, nvr, value) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2GetFMUstate(
             c: $crate::types::fmi2Component,
             FMUstate: *mut $crate::types::fmi2FMUstate,
@@ -559,6 +193,7 @@ macro_rules! fmi2_functions {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2GetFMUstate::<Exports>(c, FMUstate) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2SetFMUstate(
             c: $crate::types::fmi2Component,
             FMUstate: $crate::types::fmi2FMUstate,
@@ -566,6 +201,7 @@ macro_rules! fmi2_functions {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2SetFMUstate::<Exports>(c, FMUstate) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2FreeFMUstate(
             c: $crate::types::fmi2Component,
             FMUstate: *mut $crate::types::fmi2FMUstate,
@@ -573,6 +209,7 @@ macro_rules! fmi2_functions {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2FreeFMUstate::<Exports>(c, FMUstate) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
             c: $crate::types::fmi2Component,
             FMUstate: $crate::types::fmi2FMUstate,
@@ -581,6 +218,7 @@ macro_rules! fmi2_functions {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2SerializedFMUstateSize::<Exports>(c, FMUstate, size) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2SerializeFMUstate(
             c: $crate::types::fmi2Component,
             FMUstate: $crate::types::fmi2FMUstate,
@@ -597,6 +235,7 @@ macro_rules! fmi2_functions {
                 )
             }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
             c: $crate::types::fmi2Component,
             serializedState: *const $crate::types::fmi2Byte,
@@ -613,6 +252,7 @@ macro_rules! fmi2_functions {
                 )
             }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
             c: $crate::types::fmi2Component,
             _vUnknown_ref: *const $crate::types::fmi2ValueReference,
@@ -635,6 +275,7 @@ macro_rules! fmi2_functions {
                 )
             }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
             c: $crate::types::fmi2Component,
             _vr: *const $crate::types::fmi2ValueReference,
@@ -649,6 +290,7 @@ macro_rules! fmi2_functions {
                 )
             }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
             c: $crate::types::fmi2Component,
             _vr: *const $crate::types::fmi2ValueReference,
@@ -663,6 +305,7 @@ macro_rules! fmi2_functions {
                 )
             }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2DoStep(
             c: $crate::types::fmi2Component,
             currentCommunicationPoint: $crate::types::fmi2Real,
@@ -679,12 +322,14 @@ macro_rules! fmi2_functions {
                 )
             }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2CancelStep(
             c: $crate::types::fmi2Component,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2CancelStep::<Exports>(c) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2GetStatus(
             c: $crate::types::fmi2Component,
             s: ::std::ffi::c_int,
@@ -693,6 +338,7 @@ macro_rules! fmi2_functions {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2GetStatus::<Exports>(c, s, _value) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2GetRealStatus(
             c: $crate::types::fmi2Component,
             s: ::std::ffi::c_int,
@@ -701,6 +347,7 @@ macro_rules! fmi2_functions {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2GetRealStatus::<Exports>(c, s, value) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2GetIntegerStatus(
             c: $crate::types::fmi2Component,
             s: ::std::ffi::c_int,
@@ -709,6 +356,7 @@ macro_rules! fmi2_functions {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2GetIntegerStatus::<Exports>(c, s, _value) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2GetBooleanStatus(
             c: $crate::types::fmi2Component,
             s: ::std::ffi::c_int,
@@ -717,6 +365,7 @@ macro_rules! fmi2_functions {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2GetBooleanStatus::<Exports>(c, s, value) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2GetStringStatus(
             c: $crate::types::fmi2Component,
             s: ::std::ffi::c_int,
@@ -725,6 +374,7 @@ macro_rules! fmi2_functions {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2GetStringStatus::<Exports>(c, s, _value) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2GetReal(
             c: $crate::types::fmi2Component,
             vr: *const $crate::types::fmi2ValueReference,
@@ -734,6 +384,7 @@ macro_rules! fmi2_functions {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2GetReal::<Exports>(c, vr, nvr, value) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2GetInteger(
             c: $crate::types::fmi2Component,
             vr: *const $crate::types::fmi2ValueReference,
@@ -743,6 +394,7 @@ macro_rules! fmi2_functions {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2GetInteger::<Exports>(c, vr, nvr, value) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2GetBoolean(
             c: $crate::types::fmi2Component,
             vr: *const $crate::types::fmi2ValueReference,
@@ -752,6 +404,7 @@ macro_rules! fmi2_functions {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2GetBoolean::<Exports>(c, vr, nvr, value) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2SetReal(
             c: $crate::types::fmi2Component,
             vr: *const $crate::types::fmi2ValueReference,
@@ -761,6 +414,7 @@ macro_rules! fmi2_functions {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2SetReal::<Exports>(c, vr, nvr, value) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2SetInteger(
             c: $crate::types::fmi2Component,
             vr: *const $crate::types::fmi2ValueReference,
@@ -770,6 +424,7 @@ macro_rules! fmi2_functions {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::exports::fmi2SetInteger::<Exports>(c, vr, nvr, value) }
         }
+        $(#[$attr])*
         pub unsafe extern "C" fn fmi2SetBoolean(
             c: $crate::types::fmi2Component,
             vr: *const $crate::types::fmi2ValueReference,
