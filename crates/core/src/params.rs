@@ -365,6 +365,49 @@ fn non_negative(field: &'static str, v: f64) -> Result<(), ParamError> {
     check(field, v, v >= 0.0, "finite and >= 0")
 }
 
+/// Levenshtein distance between two short names (parameter names: a few dozen bytes, so
+/// the quadratic table costs nothing; no crate needed for one function of ten lines).
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diagonal = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let substitution = diagonal + usize::from(ca != cb);
+            diagonal = row[j + 1];
+            row[j + 1] = substitution.min(row[j] + 1).min(row[j + 1] + 1);
+        }
+    }
+    row[b.len()]
+}
+
+/// The field of [`Params`] closest to `name`, if it is close enough to be a typo.
+pub fn suggest_field(name: &str) -> Option<String> {
+    let fields = serde_json::to_value(Params::default()).ok()?;
+    let (best, distance) = fields
+        .as_object()?
+        .keys()
+        .map(|k| (k, edit_distance(name, k)))
+        .min_by_key(|&(_, d)| d)?;
+    (distance > 0 && distance <= (name.len() / 3).max(2)).then(|| best.clone())
+}
+
+/// A parser's "unknown field `x`" message with "did you mean `y`?" appended when a field
+/// is close.
+fn with_suggestion(message: String) -> String {
+    let Some(rest) = message.split("unknown field `").nth(1) else {
+        return message;
+    };
+    let Some(name) = rest.split('`').next() else {
+        return message;
+    };
+    match suggest_field(name) {
+        Some(field) => format!("{} (did you mean `{field}`?)", message.trim_end()),
+        None => message,
+    }
+}
+
 impl Params {
     /// Loads parameters from a `.toml` or `.json` file; missing fields take their defaults.
     pub fn from_file(path: &Path) -> Result<Params, ParamError> {
@@ -377,9 +420,9 @@ impl Params {
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("json"));
         let params: Params = if is_json {
-            serde_json::from_str(&text).map_err(|e| file_err(e.to_string()))?
+            serde_json::from_str(&text).map_err(|e| file_err(with_suggestion(e.to_string())))?
         } else {
-            toml::from_str(&text).map_err(|e| file_err(e.to_string()))?
+            toml::from_str(&text).map_err(|e| file_err(with_suggestion(e.to_string())))?
         };
         params.validate()?;
         Ok(params)
@@ -589,6 +632,16 @@ mod tests {
                 .to_string()
                 .contains("backlash")
         );
+        // A misspelt field is refused with the closest real one named, in both formats.
+        std::fs::write(&toml_path, "mesh_damping_ration = 0.3\n").unwrap();
+        let err = Params::from_file(&toml_path).unwrap_err().to_string();
+        assert!(err.contains("did you mean `mesh_damping_ratio`?"), "{err}");
+        std::fs::write(&json_path, r#"{"teeth_pinon": 30}"#).unwrap();
+        let err = Params::from_file(&json_path).unwrap_err().to_string();
+        assert!(err.contains("did you mean `teeth_pinion`?"), "{err}");
+        // Nothing close: no suggestion.
+        assert_eq!(suggest_field("colour_of_the_gearbox"), None);
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
         std::fs::write(&toml_path, "no_such_field = 1.0\n").unwrap();
         assert!(
             Params::from_file(&toml_path)
