@@ -177,13 +177,13 @@ fn html_documentation_describes_every_variable() {
 #[test]
 fn torsional_shaft_files_are_current_and_valid() {
     let xml = torsional_shaft_fmu::model_description();
-    let on_disk = std::fs::read_to_string(root().join("modelDescription/TorsionalShaft.xml"))
+    let on_disk = std::fs::read_to_string(root().join(torsional_shaft_fmu::MODEL_DESCRIPTION_PATH))
         .unwrap_or_else(|e| panic!("modelDescription/TorsionalShaft.xml: {e}; {HOW}"));
     assert!(
         on_disk == xml,
         "modelDescription/TorsionalShaft.xml is stale; {HOW}"
     );
-    let doc = std::fs::read_to_string(root().join("docs/fmu-shaft.md")).unwrap();
+    let doc = std::fs::read_to_string(root().join(torsional_shaft_fmu::DOCS_PATH)).unwrap();
     assert!(
         torsional_shaft_fmu::with_current_table(&doc).as_deref() == Some(doc.as_str()),
         "the table in docs/fmu-shaft.md is stale; {HOW}"

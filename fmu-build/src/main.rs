@@ -50,30 +50,6 @@ struct Fmu {
     write_generated: fn(&Path) -> std::io::Result<Vec<PathBuf>>,
 }
 
-fn write_shaft_files(root: &Path) -> std::io::Result<Vec<PathBuf>> {
-    let mut changed = vec![];
-    let md = root.join(SHAFT_MODEL_DESCRIPTION);
-    let text = torsional_shaft_fmu::model_description();
-    if std::fs::read_to_string(&md).ok().as_deref() != Some(text.as_str()) {
-        std::fs::write(&md, text)?;
-        changed.push(md);
-    }
-    let doc = root.join(SHAFT_DOCS);
-    if let Ok(text) = std::fs::read_to_string(&doc) {
-        let new = torsional_shaft_fmu::with_current_table(&text).ok_or_else(|| {
-            std::io::Error::other(format!("{} lacks the table markers", doc.display()))
-        })?;
-        if new != text {
-            std::fs::write(&doc, new)?;
-            changed.push(doc);
-        }
-    }
-    Ok(changed)
-}
-
-const SHAFT_MODEL_DESCRIPTION: &str = "modelDescription/TorsionalShaft.xml";
-const SHAFT_DOCS: &str = "docs/fmu-shaft.md";
-
 const FMUS: [Fmu; 2] = [
     Fmu {
         identifier: "SpurGearPair",
@@ -92,8 +68,8 @@ const FMUS: [Fmu; 2] = [
         model_description: torsional_shaft_fmu::model_description,
         guid: torsional_shaft_fmu::guid,
         index_html: torsional_shaft_fmu::index_html,
-        checked_in: SHAFT_MODEL_DESCRIPTION,
-        write_generated: write_shaft_files,
+        checked_in: torsional_shaft_fmu::MODEL_DESCRIPTION_PATH,
+        write_generated: torsional_shaft_fmu::write_generated_files,
     },
 ];
 

@@ -106,3 +106,39 @@ pub fn with_current_table(info: &ModelInfo, text: &str) -> Option<String> {
         &text[e..]
     ))
 }
+
+/// Rewrites a model's checked-in generated files under `root`: its `modelDescription.xml`
+/// at `model_description` and the interface table (between [`TABLE_BEGIN`] and
+/// [`TABLE_END`]) of its docs page at `docs_page`, if that page exists. Returns the paths
+/// that changed.
+pub fn write_generated_files(
+    info: &ModelInfo,
+    root: &std::path::Path,
+    model_description: &str,
+    docs_page: &str,
+) -> std::io::Result<Vec<std::path::PathBuf>> {
+    let mut changed = vec![];
+    let md = root.join(model_description);
+    let xml_text = xml::model_description(info);
+    if std::fs::read_to_string(&md).ok().as_deref() != Some(xml_text.as_str()) {
+        if let Some(dir) = md.parent() {
+            std::fs::create_dir_all(dir)?;
+        }
+        std::fs::write(&md, xml_text)?;
+        changed.push(md);
+    }
+    let doc = root.join(docs_page);
+    if let Ok(text) = std::fs::read_to_string(&doc) {
+        let new = with_current_table(info, &text).ok_or_else(|| {
+            std::io::Error::other(format!(
+                "{} lacks the markers {TABLE_BEGIN} / {TABLE_END}",
+                doc.display()
+            ))
+        })?;
+        if new != text {
+            std::fs::write(&doc, new)?;
+            changed.push(doc);
+        }
+    }
+    Ok(changed)
+}

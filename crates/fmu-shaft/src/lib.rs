@@ -356,6 +356,15 @@ pub fn index_html() -> String {
     fmi_layer::docs::index_html(info())
 }
 
+/// Checked-in generated files of this model, relative to the workspace root.
+pub const MODEL_DESCRIPTION_PATH: &str = "modelDescription/TorsionalShaft.xml";
+pub const DOCS_PATH: &str = "docs/fmu-shaft.md";
+
+/// Rewrites the checked-in generated files under `root`; returns the paths that changed.
+pub fn write_generated_files(root: &std::path::Path) -> std::io::Result<Vec<std::path::PathBuf>> {
+    fmi_layer::docs::write_generated_files(info(), root, MODEL_DESCRIPTION_PATH, DOCS_PATH)
+}
+
 /// `text` with the generated interface table replaced by the current one.
 pub fn with_current_table(text: &str) -> Option<String> {
     fmi_layer::docs::with_current_table(info(), text)

@@ -38,30 +38,10 @@ pub const DOCS_PATH: &str = "docs/fmu.md";
 /// directory): `modelDescription/modelDescription.xml` and the table in `docs/fmu.md`.
 /// Returns the paths that changed.
 pub fn write_generated_files(root: &std::path::Path) -> std::io::Result<Vec<std::path::PathBuf>> {
-    let mut changed = vec![];
-    let md = root.join(MODEL_DESCRIPTION_PATH);
-    let xml_text = xml::model_description();
-    if std::fs::read_to_string(&md).ok().as_deref() != Some(xml_text.as_str()) {
-        if let Some(dir) = md.parent() {
-            std::fs::create_dir_all(dir)?;
-        }
-        std::fs::write(&md, xml_text)?;
-        changed.push(md);
-    }
-    let doc = root.join(DOCS_PATH);
-    if let Ok(text) = std::fs::read_to_string(&doc) {
-        let new = docs::with_current_table(&text).ok_or_else(|| {
-            std::io::Error::other(format!(
-                "{} lacks the markers {} / {}",
-                doc.display(),
-                docs::TABLE_BEGIN,
-                docs::TABLE_END
-            ))
-        })?;
-        if new != text {
-            std::fs::write(&doc, new)?;
-            changed.push(doc);
-        }
-    }
-    Ok(changed)
+    fmi_layer::docs::write_generated_files(
+        variables::info(),
+        root,
+        MODEL_DESCRIPTION_PATH,
+        DOCS_PATH,
+    )
 }
