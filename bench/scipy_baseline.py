@@ -274,7 +274,7 @@ def write_toml(path: Path, p: dict, tolerances: tuple | None = None):
         'backlash_model = "time_varying"',
         'initial_state = "equilibrium"',
         f"transmission_error_amplitude = {p['transmission_error_amplitude']!r}",
-        f"speed_rpm = {p['speed_rpm']!r}",
+        f'pinion_speed = "{p["speed_rpm"]!r} rpm"',
     ])
     path.write_text(text + "\n")
 

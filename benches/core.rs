@@ -9,7 +9,10 @@ use std::hint::black_box;
 
 fn params(model: BacklashModel) -> Params {
     Params {
-        backlash_model: model,
+        design: gearpair_core::params::Design {
+            backlash_model: model,
+            ..Params::default().design
+        },
         ..Params::default()
     }
 }

@@ -152,7 +152,7 @@ fn main() {
             }
             // A refused value: the error path allocates its message.
             check(
-                (a.fmi2SetReal)(c, [vr("torque_in")].as_ptr(), 1, [f64::NAN].as_ptr()),
+                (a.fmi2SetReal)(c, [vr("drive_torque")].as_ptr(), 1, [f64::NAN].as_ptr()),
                 err,
                 "NaN",
             );

@@ -18,7 +18,10 @@ fn main() {
             std::process::exit(2)
         }),
         None => Params {
-            backlash_model: BacklashModel::TimeVarying,
+            design: gearpair_core::params::Design {
+                backlash_model: BacklashModel::TimeVarying,
+                ..Params::default().design
+            },
             ..Params::default()
         },
     };

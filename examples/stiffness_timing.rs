@@ -9,9 +9,12 @@ use std::time::Instant;
 
 fn main() {
     let n: usize = 20_000_000;
-    for model in StiffnessModel::ALL {
+    for model in StiffnessModel::ALL.iter().copied() {
         let p = Params {
-            stiffness_model: model,
+            design: gearpair_core::params::Design {
+                stiffness_model: model,
+                ..Params::default().design
+            },
             ..Params::default()
         };
         let g = Geometry::new(&p).expect("default geometry");

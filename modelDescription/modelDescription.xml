@@ -4,7 +4,7 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="SpurGearPair"
-  guid="{b3d57713-aba6-8402-bcaa-f1511660f4c1}"
+  guid="{2e91b079-3bcc-826e-a5e4-db2f0ebc9bf6}"
   description="6-DOF bending-torsional spur gear pair with fixed or time-varying backlash, time-varying mesh stiffness and mesh damping"
   version="0.1.0"
   license="MIT OR Apache-2.0"
@@ -37,6 +37,7 @@
     <Unit name="rad">
       <BaseUnit rad="1"/>
       <DisplayUnit name="deg" factor="57.29577951308232"/>
+      <DisplayUnit name="urad" factor="1000000.0"/>
     </Unit>
     <Unit name="rad/s">
       <BaseUnit s="-1" rad="1"/>
@@ -59,12 +60,17 @@
     </Unit>
     <Unit name="kg">
       <BaseUnit kg="1"/>
+      <DisplayUnit name="g" factor="1000.0"/>
     </Unit>
     <Unit name="kg.m2">
       <BaseUnit kg="1" m="2"/>
     </Unit>
     <Unit name="kg/m3">
       <BaseUnit kg="1" m="-3"/>
+    </Unit>
+    <Unit name="J">
+      <BaseUnit kg="1" m="2" s="-2"/>
+      <DisplayUnit name="mJ" factor="1000.0"/>
     </Unit>
   </UnitDefinitions>
   <LogCategories>
@@ -76,15 +82,15 @@
   <DefaultExperiment startTime="0.0" stopTime="0.1" stepSize="0.0001"/>
   <ModelVariables>
     <!-- index 1 -->
-    <ScalarVariable name="speed_in" valueReference="1" causality="input" variability="continuous" description="Pinion speed Omega_p (nominal rotation; the mesh phase integrates it)">
+    <ScalarVariable name="pinion_speed" valueReference="1" causality="input" variability="continuous" description="Pinion speed Ω_p (nominal rotation; the mesh phase integrates it)">
       <Real unit="rad/s" displayUnit="rpm" start="157.07963267948966"/>
     </ScalarVariable>
     <!-- index 2 -->
-    <ScalarVariable name="torque_in" valueReference="2" causality="input" variability="continuous" description="Drive torque T_p on the pinion">
+    <ScalarVariable name="drive_torque" valueReference="2" causality="input" variability="continuous" description="Drive torque T_p on the pinion">
       <Real unit="N.m" start="10.0"/>
     </ScalarVariable>
     <!-- index 3 -->
-    <ScalarVariable name="torque_load" valueReference="3" causality="input" variability="continuous" description="Load torque T_g on the gear (start: balanced value T_p r_bg / r_bp)">
+    <ScalarVariable name="load_torque" valueReference="3" causality="input" variability="continuous" description="Load torque T_g on the gear; absent (`balanced`) = T_p r_bg / r_bp">
       <Real unit="N.m" start="15.185185185185185"/>
     </ScalarVariable>
     <!-- index 4 -->
@@ -92,12 +98,12 @@
       <Real unit="N"/>
     </ScalarVariable>
     <!-- index 5 -->
-    <ScalarVariable name="dte" valueReference="5" causality="output" variability="continuous" initial="calculated" description="Dynamic transmission error delta">
+    <ScalarVariable name="dte" valueReference="5" causality="output" variability="continuous" initial="calculated" description="Dynamic transmission error δ">
       <Real unit="m" displayUnit="um"/>
     </ScalarVariable>
     <!-- index 6 -->
-    <ScalarVariable name="dte_rate" valueReference="6" causality="output" variability="continuous" initial="calculated" description="Rate of the dynamic transmission error">
-      <Real unit="m/s"/>
+    <ScalarVariable name="dte_rate" valueReference="6" causality="output" variability="continuous" initial="calculated" description="Rate of the dynamic transmission error dδ/dt">
+      <Real unit="m/s" displayUnit="mm/s"/>
     </ScalarVariable>
     <!-- index 7 -->
     <ScalarVariable name="x_p" valueReference="7" causality="output" variability="continuous" initial="calculated" description="Pinion displacement along the line of centres">
@@ -108,8 +114,8 @@
       <Real unit="m" displayUnit="um"/>
     </ScalarVariable>
     <!-- index 9 -->
-    <ScalarVariable name="theta_p" valueReference="9" causality="output" variability="continuous" initial="calculated" description="Pinion vibratory rotation about the nominal rotation">
-      <Real unit="rad"/>
+    <ScalarVariable name="theta_p" valueReference="9" causality="output" variability="continuous" initial="calculated" description="Pinion vibratory rotation θ_p about the nominal rotation">
+      <Real unit="rad" displayUnit="urad"/>
     </ScalarVariable>
     <!-- index 10 -->
     <ScalarVariable name="x_g" valueReference="10" causality="output" variability="continuous" initial="calculated" description="Gear displacement along the line of centres">
@@ -120,47 +126,47 @@
       <Real unit="m" displayUnit="um"/>
     </ScalarVariable>
     <!-- index 12 -->
-    <ScalarVariable name="theta_g" valueReference="12" causality="output" variability="continuous" initial="calculated" description="Gear vibratory rotation about the nominal rotation">
-      <Real unit="rad"/>
+    <ScalarVariable name="theta_g" valueReference="12" causality="output" variability="continuous" initial="calculated" description="Gear vibratory rotation θ_g about the nominal rotation">
+      <Real unit="rad" displayUnit="urad"/>
     </ScalarVariable>
     <!-- index 13 -->
     <ScalarVariable name="vx_p" valueReference="13" causality="output" variability="continuous" initial="calculated" description="Pinion velocity in x">
-      <Real unit="m/s"/>
+      <Real unit="m/s" displayUnit="mm/s"/>
     </ScalarVariable>
     <!-- index 14 -->
     <ScalarVariable name="vy_p" valueReference="14" causality="output" variability="continuous" initial="calculated" description="Pinion velocity in y">
-      <Real unit="m/s"/>
+      <Real unit="m/s" displayUnit="mm/s"/>
     </ScalarVariable>
     <!-- index 15 -->
-    <ScalarVariable name="omega_p" valueReference="15" causality="output" variability="continuous" initial="calculated" description="Pinion vibratory angular velocity (d theta_p / dt)">
+    <ScalarVariable name="omega_p" valueReference="15" causality="output" variability="continuous" initial="calculated" description="Pinion vibratory angular velocity dθ_p/dt">
       <Real unit="rad/s"/>
     </ScalarVariable>
     <!-- index 16 -->
     <ScalarVariable name="vx_g" valueReference="16" causality="output" variability="continuous" initial="calculated" description="Gear velocity in x">
-      <Real unit="m/s"/>
+      <Real unit="m/s" displayUnit="mm/s"/>
     </ScalarVariable>
     <!-- index 17 -->
     <ScalarVariable name="vy_g" valueReference="17" causality="output" variability="continuous" initial="calculated" description="Gear velocity in y">
-      <Real unit="m/s"/>
+      <Real unit="m/s" displayUnit="mm/s"/>
     </ScalarVariable>
     <!-- index 18 -->
-    <ScalarVariable name="omega_g" valueReference="18" causality="output" variability="continuous" initial="calculated" description="Gear vibratory angular velocity (d theta_g / dt)">
+    <ScalarVariable name="omega_g" valueReference="18" causality="output" variability="continuous" initial="calculated" description="Gear vibratory angular velocity dθ_g/dt">
       <Real unit="rad/s"/>
     </ScalarVariable>
     <!-- index 19 -->
-    <ScalarVariable name="backlash" valueReference="19" causality="output" variability="continuous" initial="calculated" description="Half backlash b_t along the line of action (time-varying models: b0 + L0 (inv alpha - inv alpha0))">
+    <ScalarVariable name="backlash" valueReference="19" causality="output" variability="continuous" initial="calculated" description="Half backlash b_t(t) along the line of action (time-varying models: b0 + L0 (inv α − inv α0))">
       <Real unit="m" displayUnit="um"/>
     </ScalarVariable>
     <!-- index 20 -->
     <ScalarVariable name="backlash_rate" valueReference="20" causality="output" variability="continuous" initial="calculated" description="Rate of the half backlash">
-      <Real unit="m/s"/>
+      <Real unit="m/s" displayUnit="mm/s"/>
     </ScalarVariable>
     <!-- index 21 -->
-    <ScalarVariable name="pressure_angle" valueReference="21" causality="output" variability="continuous" initial="calculated" description="Operating pressure angle alpha(t)">
+    <ScalarVariable name="pressure_angle" valueReference="21" causality="output" variability="continuous" initial="calculated" description="Operating pressure angle α(t)">
       <Real unit="rad" displayUnit="deg"/>
     </ScalarVariable>
     <!-- index 22 -->
-    <ScalarVariable name="line_of_action_angle" valueReference="22" causality="output" variability="continuous" initial="calculated" description="Line-of-action angle psi used to project the mesh force">
+    <ScalarVariable name="line_of_action_angle" valueReference="22" causality="output" variability="continuous" initial="calculated" description="Line-of-action angle ψ used to project the mesh force">
       <Real unit="rad" displayUnit="deg"/>
     </ScalarVariable>
     <!-- index 23 -->
@@ -172,7 +178,7 @@
       <Real unit="N/m" displayUnit="N/um"/>
     </ScalarVariable>
     <!-- index 25 -->
-    <ScalarVariable name="mesh_phase" valueReference="25" causality="output" variability="continuous" initial="calculated" description="Mesh phase phi in [0, 1): fraction of a base pitch since a pair entered contact">
+    <ScalarVariable name="mesh_phase" valueReference="25" causality="output" variability="continuous" initial="calculated" description="Mesh phase φ in [0, 1): fraction of a base pitch since a pair entered contact">
       <Real/>
     </ScalarVariable>
     <!-- index 26 -->
@@ -188,7 +194,7 @@
       <Integer/>
     </ScalarVariable>
     <!-- index 29 -->
-    <ScalarVariable name="speed_out" valueReference="29" causality="output" variability="continuous" initial="calculated" description="Gear speed Omega_p z_p / z_g + d theta_g / dt">
+    <ScalarVariable name="gear_shaft_speed" valueReference="29" causality="output" variability="continuous" initial="calculated" description="Gear shaft speed Ω_p z_p / z_g + dθ_g/dt">
       <Real unit="rad/s" displayUnit="rpm"/>
     </ScalarVariable>
     <!-- index 30 -->
@@ -196,20 +202,20 @@
       <Real unit="N.m"/>
     </ScalarVariable>
     <!-- index 31 -->
-    <ScalarVariable name="bearing_force_p" valueReference="31" causality="output" variability="continuous" initial="calculated" description="Magnitude of the pinion bearing reaction force (spring + damper)">
+    <ScalarVariable name="bearing_force_p" valueReference="31" causality="output" variability="continuous" initial="calculated" description="Magnitude of the pinion bearing reaction force">
       <Real unit="N"/>
     </ScalarVariable>
     <!-- index 32 -->
-    <ScalarVariable name="bearing_force_g" valueReference="32" causality="output" variability="continuous" initial="calculated" description="Magnitude of the gear bearing reaction force (spring + damper)">
+    <ScalarVariable name="bearing_force_g" valueReference="32" causality="output" variability="continuous" initial="calculated" description="Magnitude of the gear bearing reaction force">
       <Real unit="N"/>
     </ScalarVariable>
     <!-- index 33 -->
     <ScalarVariable name="teeth_pinion" valueReference="33" causality="parameter" variability="fixed" initial="exact" description="Number of pinion teeth z_p">
-      <Integer start="27"/>
+      <Integer min="5" max="10000" start="27"/>
     </ScalarVariable>
     <!-- index 34 -->
     <ScalarVariable name="teeth_gear" valueReference="34" causality="parameter" variability="fixed" initial="exact" description="Number of gear teeth z_g">
-      <Integer start="41"/>
+      <Integer min="5" max="10000" start="41"/>
     </ScalarVariable>
     <!-- index 35 -->
     <ScalarVariable name="module" valueReference="35" causality="parameter" variability="fixed" initial="exact" description="Module m">
@@ -220,11 +226,11 @@
       <Real unit="m" displayUnit="mm" start="0.01"/>
     </ScalarVariable>
     <!-- index 37 -->
-    <ScalarVariable name="pressure_angle_nominal" valueReference="37" causality="parameter" variability="fixed" initial="exact" description="Nominal (generating) pressure angle alpha0 (the core&apos;s pressure_angle_deg)">
+    <ScalarVariable name="pressure_angle_nominal" valueReference="37" causality="parameter" variability="fixed" initial="exact" description="Nominal (generating) pressure angle α0">
       <Real unit="rad" displayUnit="deg" start="0.3490658503988659"/>
     </ScalarVariable>
     <!-- index 38 -->
-    <ScalarVariable name="bore_diameter_pinion" valueReference="38" causality="parameter" variability="fixed" initial="exact" description="Bore diameter of the pinion body">
+    <ScalarVariable name="bore_diameter_pinion" valueReference="38" causality="parameter" variability="fixed" initial="exact" description="Bore diameter of the pinion body (inertia and the fillet-foundation term of the potential-energy stiffness)">
       <Real unit="m" displayUnit="mm" start="0.03"/>
     </ScalarVariable>
     <!-- index 39 -->
@@ -236,11 +242,11 @@
       <Real unit="Pa" displayUnit="GPa" start="207000000000.0"/>
     </ScalarVariable>
     <!-- index 41 -->
-    <ScalarVariable name="poisson_ratio" valueReference="41" causality="parameter" variability="fixed" initial="exact" description="Poisson ratio nu">
+    <ScalarVariable name="poisson_ratio" valueReference="41" causality="parameter" variability="fixed" initial="exact" description="Poisson ratio ν">
       <Real start="0.3"/>
     </ScalarVariable>
     <!-- index 42 -->
-    <ScalarVariable name="density" valueReference="42" causality="parameter" variability="fixed" initial="exact" description="Density rho of the gear bodies">
+    <ScalarVariable name="density" valueReference="42" causality="parameter" variability="fixed" initial="exact" description="Density ρ of the gear bodies">
       <Real unit="kg/m3" start="7850.0"/>
     </ScalarVariable>
     <!-- index 43 -->
@@ -276,7 +282,7 @@
       <Real unit="N/m" displayUnit="N/um" start="100000000.0"/>
     </ScalarVariable>
     <!-- index 51 -->
-    <ScalarVariable name="bearing_damping_ratio" valueReference="51" causality="parameter" variability="fixed" initial="exact" description="Bearing damping ratio zeta_b: c = 2 zeta_b sqrt(k m) per direction">
+    <ScalarVariable name="bearing_damping_ratio" valueReference="51" causality="parameter" variability="fixed" initial="exact" description="Bearing damping ratio ζ_b: c = 2 ζ_b √(k m) per direction">
       <Real start="0.02"/>
     </ScalarVariable>
     <!-- index 52 -->
@@ -284,15 +290,15 @@
       <Boolean start="false"/>
     </ScalarVariable>
     <!-- index 53 -->
-    <ScalarVariable name="stiffness_model" valueReference="53" causality="parameter" variability="fixed" initial="exact" description="Mesh stiffness model: 0 potential energy, 1 rectangular wave, 2 harmonic, 3 constant">
+    <ScalarVariable name="stiffness_model" valueReference="53" causality="parameter" variability="fixed" initial="exact" description="Mesh stiffness model: 0 potential_energy, 1 rectangular, 2 harmonic, 3 constant">
       <Integer min="0" max="3" start="0"/>
     </ScalarVariable>
     <!-- index 54 -->
-    <ScalarVariable name="mesh_stiffness_mean" valueReference="54" causality="parameter" variability="fixed" initial="exact" description="Mean mesh stiffness of the harmonic and constant models; 0 = mean of the potential-energy curve">
+    <ScalarVariable name="mesh_stiffness_mean" valueReference="54" causality="parameter" variability="fixed" initial="exact" description="Mean mesh stiffness k̄ of the harmonic and constant models; 0 = mean of the potential-energy curve">
       <Real unit="N/m" displayUnit="N/um" start="0.0"/>
     </ScalarVariable>
     <!-- index 55 -->
-    <ScalarVariable name="mesh_stiffness_harmonic_ratio" valueReference="55" causality="parameter" variability="fixed" initial="exact" description="Relative amplitude kappa of the harmonic stiffness model">
+    <ScalarVariable name="mesh_stiffness_harmonic_ratio" valueReference="55" causality="parameter" variability="fixed" initial="exact" description="Relative amplitude κ of the harmonic stiffness model">
       <Real start="0.2"/>
     </ScalarVariable>
     <!-- index 56 -->
@@ -304,23 +310,23 @@
       <Real unit="N/m" displayUnit="N/um" start="0.0"/>
     </ScalarVariable>
     <!-- index 58 -->
-    <ScalarVariable name="mesh_damping_ratio" valueReference="58" causality="parameter" variability="fixed" initial="exact" description="Mesh damping ratio xi_m: c_m = 2 xi_m sqrt(k_mean m_e)">
+    <ScalarVariable name="mesh_damping_ratio" valueReference="58" causality="parameter" variability="fixed" initial="exact" description="Mesh damping ratio ξ_m: c_m = 2 ξ_m √(k̄ m_e)">
       <Real start="0.25"/>
     </ScalarVariable>
     <!-- index 59 -->
-    <ScalarVariable name="backlash_model" valueReference="59" causality="parameter" variability="fixed" initial="exact" description="Backlash model: 0 fixed, 1 time-varying (paper), 2 time-varying with the consistent projection">
+    <ScalarVariable name="backlash_model" valueReference="59" causality="parameter" variability="fixed" initial="exact" description="Backlash model: 0 fixed, 1 time_varying, 2 time_varying_consistent">
       <Integer min="0" max="2" start="0"/>
     </ScalarVariable>
     <!-- index 60 -->
-    <ScalarVariable name="backlash_nominal" valueReference="60" causality="parameter" variability="fixed" initial="exact" description="Half backlash b0 along the line of action (the core&apos;s `backlash` parameter)">
+    <ScalarVariable name="backlash_nominal" valueReference="60" causality="parameter" variability="fixed" initial="exact" description="Half backlash b0 along the line of action (at most one module)">
       <Real unit="m" displayUnit="um" start="0.0001"/>
     </ScalarVariable>
     <!-- index 61 -->
-    <ScalarVariable name="transmission_error_amplitude" valueReference="61" causality="parameter" variability="fixed" initial="exact" description="Amplitude e_a of the static transmission error e(t) = e_a sin(2 pi phi)">
+    <ScalarVariable name="transmission_error_amplitude" valueReference="61" causality="parameter" variability="fixed" initial="exact" description="Amplitude e_a of the static transmission error e(t) = e_a sin 2πφ (|e_a| at most one module)">
       <Real unit="m" displayUnit="um" start="1e-5"/>
     </ScalarVariable>
     <!-- index 62 -->
-    <ScalarVariable name="initial_state" valueReference="62" causality="parameter" variability="fixed" initial="exact" description="Initial state: 0 static equilibrium under the mean stiffness, 1 rest (all zero)">
+    <ScalarVariable name="initial_state" valueReference="62" causality="parameter" variability="fixed" initial="exact" description="Initial state: 0 equilibrium, 1 rest">
       <Integer min="0" max="1" start="0"/>
     </ScalarVariable>
     <!-- index 63 -->
@@ -328,11 +334,11 @@
       <Real start="1e-6"/>
     </ScalarVariable>
     <!-- index 64 -->
-    <ScalarVariable name="abs_tol" valueReference="64" causality="parameter" variability="fixed" initial="exact" description="Absolute tolerance on displacements (angles scaled by the base radius)">
+    <ScalarVariable name="abs_tol" valueReference="64" causality="parameter" variability="fixed" initial="exact" description="Absolute tolerance on displacements (angles scaled by the base radius, velocities by 2π times the lowest natural frequency)">
       <Real unit="m" start="1e-9"/>
     </ScalarVariable>
     <!-- index 65 -->
-    <ScalarVariable name="max_step" valueReference="65" causality="parameter" variability="fixed" initial="exact" description="Largest integration step; 0 = automatic">
+    <ScalarVariable name="max_step" valueReference="65" causality="parameter" variability="fixed" initial="exact" description="Largest integration step; 0 = automatic, per stiffness zone">
       <Real unit="s" start="0.0"/>
     </ScalarVariable>
     <!-- index 66 -->
@@ -344,8 +350,40 @@
       <Real unit="s" start="1e-12"/>
     </ScalarVariable>
     <!-- index 68 -->
-    <ScalarVariable name="speed_pinion" valueReference="68" causality="output" variability="continuous" initial="calculated" description="Pinion speed Omega_p + d theta_p / dt">
+    <ScalarVariable name="pinion_shaft_speed" valueReference="68" causality="output" variability="continuous" initial="calculated" description="Pinion shaft speed Ω_p + dθ_p/dt">
       <Real unit="rad/s" displayUnit="rpm"/>
+    </ScalarVariable>
+    <!-- index 69 -->
+    <ScalarVariable name="bearing_force_px" valueReference="69" causality="output" variability="continuous" initial="calculated" description="Pinion bearing reaction force in x (spring + damper)">
+      <Real unit="N"/>
+    </ScalarVariable>
+    <!-- index 70 -->
+    <ScalarVariable name="bearing_force_py" valueReference="70" causality="output" variability="continuous" initial="calculated" description="Pinion bearing reaction force in y (spring + damper)">
+      <Real unit="N"/>
+    </ScalarVariable>
+    <!-- index 71 -->
+    <ScalarVariable name="bearing_force_gx" valueReference="71" causality="output" variability="continuous" initial="calculated" description="Gear bearing reaction force in x (spring + damper)">
+      <Real unit="N"/>
+    </ScalarVariable>
+    <!-- index 72 -->
+    <ScalarVariable name="bearing_force_gy" valueReference="72" causality="output" variability="continuous" initial="calculated" description="Gear bearing reaction force in y (spring + damper)">
+      <Real unit="N"/>
+    </ScalarVariable>
+    <!-- index 73 -->
+    <ScalarVariable name="energy_kinetic" valueReference="73" causality="output" variability="continuous" initial="calculated" description="Kinetic energy of the vibratory motion">
+      <Real unit="J" displayUnit="mJ"/>
+    </ScalarVariable>
+    <!-- index 74 -->
+    <ScalarVariable name="energy_elastic" valueReference="74" causality="output" variability="continuous" initial="calculated" description="Elastic energy of bearings and mesh">
+      <Real unit="J" displayUnit="mJ"/>
+    </ScalarVariable>
+    <!-- index 75 -->
+    <ScalarVariable name="work_torques" valueReference="75" causality="output" variability="continuous" initial="calculated" description="Work of the external torques on the vibratory motion since the start">
+      <Real unit="J" displayUnit="mJ"/>
+    </ScalarVariable>
+    <!-- index 76 -->
+    <ScalarVariable name="energy_dissipated" valueReference="76" causality="output" variability="continuous" initial="calculated" description="Energy dissipated by bearing and mesh damping since the start">
+      <Real unit="J" displayUnit="mJ"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
@@ -380,6 +418,14 @@
       <Unknown index="31"/>
       <Unknown index="32"/>
       <Unknown index="68"/>
+      <Unknown index="69"/>
+      <Unknown index="70"/>
+      <Unknown index="71"/>
+      <Unknown index="72"/>
+      <Unknown index="73"/>
+      <Unknown index="74"/>
+      <Unknown index="75"/>
+      <Unknown index="76"/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="4"/>
@@ -412,6 +458,14 @@
       <Unknown index="31"/>
       <Unknown index="32"/>
       <Unknown index="68"/>
+      <Unknown index="69"/>
+      <Unknown index="70"/>
+      <Unknown index="71"/>
+      <Unknown index="72"/>
+      <Unknown index="73"/>
+      <Unknown index="74"/>
+      <Unknown index="75"/>
+      <Unknown index="76"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

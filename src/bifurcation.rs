@@ -60,6 +60,11 @@ pub struct BifurcationArgs {
     /// Parameter file (TOML or JSON).
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
+    /// Sets a parameter, after the file (repeatable): `--set mesh_damping_ratio=0.1`,
+    /// `--set backlash_nominal="50 um"`; the names and units `gearpair params` lists.
+    /// The pinion speed and the backlash model are the sweep's own.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
     /// Response variable: any output of the simulator (dte, mesh_force, x_p, …).
     #[arg(long, value_name = "NAME", default_value = "dte")]
     pub variable: String,
@@ -109,7 +114,7 @@ pub struct BifurcationArgs {
     /// Worker threads (0 = all cores).
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub threads: usize,
-    /// Long-format CSV: backlash_model, direction, speed_rpm, sample, value.
+    /// Long-format CSV: backlash_model, direction, pinion_speed_rpm, sample, value.
     #[arg(long, value_name = "FILE", default_value = "bifurcation.csv")]
     pub out: PathBuf,
     /// Per-speed summary CSV (a JSON with the same content and the jumps is written next
@@ -198,7 +203,7 @@ fn with_suffix(path: &Path, suffix: &str, ext: &str) -> PathBuf {
 }
 
 fn plan(args: &BifurcationArgs) -> Result<Plan, CliError> {
-    let mut p = load_params(args.params.as_deref())?;
+    let mut p = load_params(args.params.as_deref(), &args.set)?;
     for (name, v) in [("rpm-min", args.rpm_min), ("rpm-max", args.rpm_max)] {
         if !(v.is_finite() && v > 0.0) {
             return Err(usage(format!(
@@ -224,10 +229,10 @@ fn plan(args: &BifurcationArgs) -> Result<Plan, CliError> {
                 t = gearpair_core::params::Compact(t)
             )));
         }
-        p.drive_torque = t;
+        p.operating_point.drive_torque = t;
     }
     if let Some(s) = &args.stiffness {
-        p.stiffness_model = StiffnessModel::parse(s).ok_or_else(|| {
+        p.design.stiffness_model = StiffnessModel::parse(s).ok_or_else(|| {
             usage(format!(
                 "unknown stiffness model `{s}` (expected potential-energy, rectangular, harmonic or constant)"
             ))
@@ -598,7 +603,7 @@ fn draw(
                                 Sampling::Maxima => &r.maxima,
                                 Sampling::Poincare => &r.poincare,
                             };
-                            values.iter().map(move |v| (r.speed_rpm, v * scale))
+                            values.iter().map(move |v| (r.pinion_speed_rpm, v * scale))
                         })
                         .collect(),
                 })
@@ -627,7 +632,7 @@ fn draw(
                 points: results
                     .iter()
                     .filter(|r| r.backlash_model == m && r.direction == d && r.error.is_none())
-                    .map(|r| (r.speed_rpm, value(r).unwrap_or(f64::NAN)))
+                    .map(|r| (r.pinion_speed_rpm, value(r).unwrap_or(f64::NAN)))
                     .collect(),
             })
             .collect()

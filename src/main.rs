@@ -9,7 +9,6 @@
 //! See `docs/cli.md`.
 
 mod bifurcation;
-mod inputs;
 mod params_cmd;
 mod plot;
 mod simulate;

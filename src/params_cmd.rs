@@ -1,9 +1,12 @@
-//! `gearpair params [--params FILE] [--json]`.
+//! `gearpair params [--params FILE] [--set NAME=VALUE …] [--json | --markdown]`: every
+//! parameter by role with its value, unit and description, and every derived quantity —
+//! all from the core's parameter table.
 
-use crate::{CliError, format_number, inputs, print_stdout};
+use crate::{CliError, format_number, print_stdout};
 use clap::Args;
 use gearpair_core::Params;
 use gearpair_core::derived::{Quantity, derived_quantities};
+use gearpair_core::params::{PARAMETERS, Role, Value, parse_assignment};
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -12,96 +15,121 @@ pub struct ParamsArgs {
     /// Parameter file (TOML, or JSON by the .json extension); missing fields take defaults.
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
-    /// Print JSON: {"inputs": [...], "derived": [...]}, each entry with name, value, unit
-    /// and description.
-    #[arg(long)]
+    /// Sets a parameter, after the file (repeatable), as `simulate --set` does.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
+    /// Print JSON: {"parameters": [...], "derived": [...]}; each parameter with name, role,
+    /// value (SI), unit, display value and unit, allowed values and description.
+    #[arg(long, conflicts_with = "markdown")]
     pub json: bool,
+    /// Print the reference tables of every parameter and output in Markdown (the text of
+    /// `docs/parameters.md`).
+    #[arg(long)]
+    pub markdown: bool,
 }
 
-/// One input parameter as listed.
+/// One parameter as listed.
 #[derive(Debug, Serialize)]
-pub struct Input {
-    pub name: String,
+pub struct Listed {
+    pub name: &'static str,
+    pub role: &'static str,
+    /// SI value; a switch by name, an absent load torque as `null`.
     pub value: serde_json::Value,
-    pub unit: String,
-    pub description: String,
+    pub unit: &'static str,
+    /// The value in the display unit, as text with its unit (`"2.5 mm"`).
+    pub display: String,
+    pub allowed: String,
+    pub description: &'static str,
 }
 
 #[derive(Debug, Serialize)]
 struct Listing {
-    inputs: Vec<Input>,
+    parameters: Vec<Listed>,
     derived: Vec<Quantity>,
 }
 
-/// Loads the parameter file, or the defaults.
-pub fn load_params(path: Option<&std::path::Path>) -> Result<Params, CliError> {
-    let p = match path {
-        Some(path) => Params::from_file(path)?,
+/// Loads the parameter file (or the defaults) and applies the `--set NAME=VALUE`
+/// assignments in order; notes on former names go to standard error.
+pub fn load_params(path: Option<&std::path::Path>, sets: &[String]) -> Result<Params, CliError> {
+    let mut p = match path {
+        Some(path) => {
+            let (p, notes) = Params::from_file_with_notes(path)?;
+            for note in notes {
+                eprintln!("gearpair: note: {}: {note}", path.display());
+            }
+            p
+        }
         None => Params::default(),
     };
+    for assignment in sets {
+        let (name, value) =
+            parse_assignment(assignment).map_err(|e| CliError::Usage(format!("--set: {e}")))?;
+        if let Some(note) = p
+            .set_from_text(&name, &value)
+            .map_err(|e| CliError::Usage(format!("--set {assignment}: {e}")))?
+        {
+            eprintln!("gearpair: note: --set: {note}");
+        }
+    }
     p.validate()?;
     Ok(p)
 }
 
-/// The fields of `p` in declaration order (serde_json's `preserve_order`), each with its
-/// unit and description.
-fn inputs_of(p: &Params) -> Result<Vec<Input>, CliError> {
-    let value = serde_json::to_value(p)
-        .map_err(|e| CliError::Runtime(format!("cannot list parameters: {e}")))?;
-    let serde_json::Value::Object(fields) = value else {
-        return Err(CliError::Runtime(
-            "cannot list parameters: they do not serialise as a struct".into(),
-        ));
-    };
-    Ok(fields
-        .into_iter()
-        .map(|(name, value)| {
-            let (unit, description) = inputs::describe(&name).unwrap_or(("?", "(undocumented)"));
-            Input {
-                name,
+fn listed(params: &Params) -> Vec<Listed> {
+    PARAMETERS
+        .iter()
+        .map(|p| {
+            let v = (p.get)(params);
+            let value = match v {
+                Value::Real(x) => serde_json::json!(x),
+                Value::Integer(i) => match p.choice_name(i) {
+                    Some(name) => serde_json::json!(name),
+                    None => serde_json::json!(i),
+                },
+                Value::Boolean(b) => serde_json::json!(b),
+                Value::Absent => serde_json::Value::Null,
+            };
+            Listed {
+                name: p.name,
+                role: p.role.section(),
                 value,
-                unit: unit.to_string(),
-                description: description.to_string(),
+                unit: p.unit_symbol(),
+                display: p.display_text(v),
+                allowed: p.allowed(),
+                description: p.description,
             }
         })
-        .collect())
-}
-
-/// A value as the text listing shows it: floats with six significant digits, integers,
-/// booleans and model names as they are, `none` for an absent value (a balanced load).
-fn value_text(v: &serde_json::Value) -> String {
-    match v {
-        serde_json::Value::Number(n) if n.is_f64() => format_number(n.as_f64().unwrap_or(f64::NAN)),
-        serde_json::Value::Number(n) => n.to_string(),
-        serde_json::Value::String(s) => s.clone(),
-        serde_json::Value::Null => "none".into(),
-        other => other.to_string(),
-    }
+        .collect()
 }
 
 pub fn run(args: &ParamsArgs) -> Result<(), CliError> {
-    let p = load_params(args.params.as_deref())?;
-    let inputs = inputs_of(&p)?;
+    if args.markdown {
+        return print_stdout(&gearpair_core::reference::markdown());
+    }
+    let p = load_params(args.params.as_deref(), &args.set)?;
+    let parameters = listed(&p);
     let derived = derived_quantities(&p)?;
     let text = if args.json {
-        let listing = Listing { inputs, derived };
+        let listing = Listing {
+            parameters,
+            derived,
+        };
         let mut s = serde_json::to_string_pretty(&listing)
             .map_err(|e| CliError::Runtime(format!("cannot encode JSON: {e}")))?;
         s.push('\n');
         s
     } else {
-        render_text(&p, &inputs, &derived, args.params.as_deref())
+        render_text(&parameters, &derived, args.params.as_deref())
     };
     print_stdout(&text)
 }
 
 fn render_text(
-    _p: &Params,
-    inputs: &[Input],
+    parameters: &[Listed],
     derived: &[Quantity],
     source: Option<&std::path::Path>,
 ) -> String {
-    let width = inputs
+    let width = parameters
         .iter()
         .map(|i| i.name.len())
         .chain(derived.iter().map(|q| q.name.len()))
@@ -112,23 +140,22 @@ fn render_text(
         Some(path) => format!("from {} (defaults for missing fields)", path.display()),
         None => "defaults".to_string(),
     };
-    s.push_str(&format!("Inputs ({origin})\n"));
-    for i in inputs {
-        s.push_str(&format!(
-            "  {:<width$}  {:>14}  {:<6}  {}\n",
-            i.name,
-            value_text(&i.value),
-            i.unit,
-            i.description
-        ));
+    s.push_str(&format!("Parameters ({origin})\n"));
+    for role in Role::ALL {
+        s.push_str(&format!("\n  {} [{}]\n", role.title(), role.section()));
+        for i in parameters.iter().filter(|i| i.role == role.section()) {
+            s.push_str(&format!(
+                "  {:<width$}  {:>16}  {}\n",
+                i.name, i.display, i.description
+            ));
+        }
     }
     s.push_str("\nDerived quantities\n");
     for q in derived {
         s.push_str(&format!(
-            "  {:<width$}  {:>14}  {:<6}  {}\n",
+            "  {:<width$}  {:>16}  {}\n",
             q.name,
-            format_number(q.value),
-            q.unit,
+            format!("{} {}", format_number(q.value), q.unit),
             q.description
         ));
     }
@@ -140,31 +167,38 @@ mod tests {
     use super::*;
 
     #[test]
-    fn text_listing_has_every_input_and_quantity_with_units() {
+    fn text_listing_has_every_parameter_by_role_with_display_units() {
         let p = Params::default();
-        let inputs = inputs_of(&p).unwrap();
+        let parameters = listed(&p);
         let derived = derived_quantities(&p).unwrap();
-        let text = render_text(&p, &inputs, &derived, None);
-        for i in &inputs {
+        let text = render_text(&parameters, &derived, None);
+        for i in &parameters {
             let line = text
                 .lines()
-                .find(|l| l.split_whitespace().next() == Some(i.name.as_str()))
+                .find(|l| l.split_whitespace().next() == Some(i.name))
                 .unwrap_or_else(|| panic!("no line for {}", i.name));
-            assert!(line.contains(&i.unit), "{line}");
+            assert!(line.contains(&i.display), "{line}");
         }
         for q in &derived {
             assert!(text.contains(&q.name));
         }
-        assert!(text.contains("teeth_pinion") && text.contains(" 27 "));
-        // Declaration order, not alphabetical.
-        assert_eq!(inputs[0].name, "teeth_pinion");
-        assert_eq!(inputs[1].name, "teeth_gear");
+        // Table order, roles as headings.
+        assert_eq!(parameters[0].name, "teeth_pinion");
+        let design = text.find("Design [design]").unwrap();
+        let operating = text.find("Operating point [operating_point]").unwrap();
+        assert!(design < operating && operating < text.find("  pinion_speed").unwrap());
         let shown = |name: &str| {
-            let i = inputs.iter().find(|i| i.name == name).unwrap();
-            value_text(&i.value)
+            parameters
+                .iter()
+                .find(|i| i.name == name)
+                .unwrap()
+                .display
+                .clone()
         };
-        assert_eq!(shown("load_torque"), "none");
-        assert_eq!(shown("module"), "0.0025");
+        assert_eq!(shown("load_torque"), "balanced");
+        assert_eq!(shown("module"), "2.5 mm");
+        assert_eq!(shown("pinion_speed"), "1500 rpm");
+        assert_eq!(shown("pressure_angle_nominal"), "20 deg");
         assert_eq!(shown("bearings_locked"), "false");
         assert_eq!(shown("backlash_model"), "fixed");
     }

@@ -8,6 +8,7 @@ use gearpair_analysis::output::{AtomicFile, MemoryEstimate, TimeSeriesFormat, Ti
 use gearpair_analysis::steady::{SteadyState, SteadySummary};
 use gearpair_analysis::{Advance, mesh_period};
 use gearpair_core::geometry::Geometry;
+use gearpair_core::units::{rad_s_to_rpm, rpm_to_rad_s};
 use gearpair_core::{BacklashModel, Outputs, Params, Simulator, StiffnessModel};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
@@ -18,7 +19,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 // Numbers may be negative (`--dt -1e-5`), so that the error is ours and names the
 // argument, rather than clap mistaking `-1e-5` for a flag.
 pub struct SimulateArgs {
-    /// Pinion speed (rpm; default: `speed_rpm` of the parameters, 1500).
+    /// Pinion speed (rpm; default: `pinion_speed` of the parameters, 1500 rpm).
     #[arg(long, value_name = "RPM", allow_hyphen_values = true)]
     pub speed: Option<f64>,
     /// Simulated time (s).
@@ -42,6 +43,11 @@ pub struct SimulateArgs {
     /// Parameter file (TOML, or JSON by the .json extension).
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
+    /// Sets a parameter, after the file (repeatable): `--set module="3 mm"`,
+    /// `--set backlash_model=time_varying`, `--set pinion_speed="4200 rpm"`; the names
+    /// and units `gearpair params` lists.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
     /// Output step (s; default: min(1e-5 s, 1/(40 f_mesh))).
     #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub dt: Option<f64>,
@@ -131,10 +137,10 @@ fn check_arg(name: &str, v: f64, ok: bool, allowed: &str) -> Result<(), CliError
 
 /// Validates the arguments and applies them to the parameters.
 pub fn resolve(args: &SimulateArgs) -> Result<Run, CliError> {
-    let mut p = load_params(args.params.as_deref())?;
+    let mut p = load_params(args.params.as_deref(), &args.set)?;
     if let Some(speed) = args.speed {
         check_arg("speed", speed, speed >= 0.0, "finite and >= 0 rpm")?;
-        p.speed_rpm = speed;
+        p.operating_point.pinion_speed = rpm_to_rad_s(speed);
     }
     check_arg(
         "duration",
@@ -144,26 +150,26 @@ pub fn resolve(args: &SimulateArgs) -> Result<Run, CliError> {
     )?;
     if let Some(t) = args.torque {
         check_arg("torque", t, true, "finite")?;
-        p.drive_torque = t;
+        p.operating_point.drive_torque = t;
     }
     if let Some(b) = args.backlash {
-        p.backlash_model = b;
+        p.design.backlash_model = b;
     }
     if let Some(s) = args.stiffness {
-        p.stiffness_model = s;
+        p.design.stiffness_model = s;
     }
-    if p.speed_rpm < 0.0 {
+    if p.operating_point.pinion_speed < 0.0 {
         return Err(usage(format!(
-            "speed_rpm = {} from the parameters is negative; `simulate` needs a speed >= 0",
-            p.speed_rpm
+            "pinion_speed = {} rad/s from the parameters is negative; `simulate` needs a speed >= 0",
+            gearpair_core::params::Compact(p.operating_point.pinion_speed)
         )));
     }
     // The overrides go through the same validation as a parameter file.
     p.validate()?;
     let geometry = Geometry::new(&p)?;
-    let omega = p.speed_rpm * std::f64::consts::PI / 30.0;
+    let omega = p.operating_point.pinion_speed;
     let mesh_period = if omega > 0.0 {
-        Some(mesh_period(p.teeth_pinion, omega).map_err(|e| usage(e.to_string()))?)
+        Some(mesh_period(p.design.teeth_pinion, omega).map_err(|e| usage(e.to_string()))?)
     } else {
         None
     };
@@ -201,8 +207,9 @@ pub fn resolve(args: &SimulateArgs) -> Result<Run, CliError> {
         None => 0.5 * args.duration,
     };
     let load_torque = p
+        .operating_point
         .load_torque
-        .unwrap_or(p.drive_torque * geometry.r_bg / geometry.r_bp);
+        .unwrap_or(p.operating_point.drive_torque * geometry.r_bg / geometry.r_bp);
     // The files: formats by extension, distinct paths in existing directories. Nothing
     // is opened before every check has passed.
     let format = |option: &str, path: &Path| {
@@ -222,7 +229,7 @@ pub fn resolve(args: &SimulateArgs) -> Result<Run, CliError> {
     crate::check_outputs(&outputs)?;
     let run = Run {
         omega,
-        drive_torque: p.drive_torque,
+        drive_torque: p.operating_point.drive_torque,
         load_torque,
         duration: args.duration,
         dt,
@@ -463,7 +470,7 @@ pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
         t0,
         run.transient,
         run.dt,
-        run.params.backlash,
+        run.params.design.backlash_nominal,
         want_trace,
     ));
     let strobes: Box<dyn Iterator<Item = f64>> = match run.mesh_period {
@@ -586,9 +593,9 @@ fn summary_lines(run: &Run, s: &SteadySummary, with_spectrum: bool) -> Vec<Strin
     let mut lines = vec![
         format!(
             "speed {} rpm, backlash {}, stiffness {}, T_p = {} N·m, T_g = {} N·m",
-            format_number(p.speed_rpm),
-            p.backlash_model.name(),
-            p.stiffness_model.name(),
+            format_number(rad_s_to_rpm(p.operating_point.pinion_speed)),
+            p.design.backlash_model.name(),
+            p.design.stiffness_model.name(),
             format_number(run.drive_torque),
             format_number(run.load_torque)
         ),
@@ -616,7 +623,7 @@ fn summary_lines(run: &Run, s: &SteadySummary, with_spectrum: bool) -> Vec<Strin
             "steady DTE {} … {} µm (half backlash b0 = {} µm)",
             format_number(lo * 1e6),
             format_number(hi * 1e6),
-            format_number(p.backlash * 1e6)
+            format_number(p.design.backlash_nominal * 1e6)
         ));
     }
     if let (Some((losses, losses_all)), Some((back, back_all))) =
@@ -678,9 +685,9 @@ fn draw_sheet(
     let sheet = SimulationSheet {
         title: format!(
             "gearpair simulate: {} rpm, {} backlash, {} stiffness",
-            format_number(p.speed_rpm),
-            p.backlash_model.name().replace('_', "-"),
-            p.stiffness_model.name().replace('_', "-")
+            format_number(rad_s_to_rpm(p.operating_point.pinion_speed)),
+            p.design.backlash_model.name().replace('_', "-"),
+            p.design.stiffness_model.name().replace('_', "-")
         ),
         time: &trace.time,
         dte: &trace.dte,
@@ -977,8 +984,8 @@ mod tests {
             "constant",
         ]))
         .unwrap();
-        assert_eq!(r.params.backlash_model, BacklashModel::TimeVarying);
-        assert_eq!(r.params.stiffness_model, StiffnessModel::Constant);
+        assert_eq!(r.params.design.backlash_model, BacklashModel::TimeVarying);
+        assert_eq!(r.params.design.stiffness_model, StiffnessModel::Constant);
     }
 
     #[test]

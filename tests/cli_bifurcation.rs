@@ -43,7 +43,7 @@ fn files_follow_the_documented_schemas() {
     let mut lines = long.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "backlash_model,direction,speed_rpm,sample,value"
+        "backlash_model,direction,pinion_speed_rpm,sample,value"
     );
     let mut kinds = std::collections::BTreeSet::new();
     let mut models = std::collections::BTreeSet::new();
@@ -73,7 +73,7 @@ fn files_follow_the_documented_schemas() {
     for col in [
         "backlash_model",
         "direction",
-        "speed_rpm",
+        "pinion_speed_rpm",
         "distinct_poincare",
         "period",
         "distinct_maxima",
@@ -471,7 +471,7 @@ fn a_first_ctrl_c_writes_the_finished_speeds_completely() {
     let summary = std::fs::read_to_string(dir.path().join("b_summary.csv")).unwrap();
     assert_eq!(summary.lines().count(), 1 + n);
     let long = std::fs::read_to_string(&out).unwrap();
-    assert!(long.starts_with("backlash_model,direction,speed_rpm,sample,value\n"));
+    assert!(long.starts_with("backlash_model,direction,pinion_speed_rpm,sample,value\n"));
     assert!(long.lines().skip(1).all(|l| l.split(',').count() == 5));
     assert_eq!(
         cli_common::files_starting_with(dir.path(), "."),

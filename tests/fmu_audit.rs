@@ -121,7 +121,7 @@ fn a_logger_that_calls_back_into_the_instance_is_refused_without_recursing() {
 
     // An error makes the FMU log while it holds the instance; the logger's fmi2GetReal on
     // the same instance must be refused, and the refusal must not recurse through it.
-    let vrs = [vr("speed_in")];
+    let vrs = [vr("pinion_speed")];
     // SAFETY: our instance, arrays of one element.
     let s = unsafe { (a.fmi2SetReal)(c, vrs.as_ptr(), 1, [f64::NAN].as_ptr()) };
     assert_eq!(s, fmi2Status::Error);
@@ -139,7 +139,7 @@ fn a_logger_that_calls_back_into_the_instance_is_refused_without_recursing() {
         inner.iter().all(|&s| s == fmi2Status::Error),
         "re-entrant calls must be refused: {inner:?}"
     );
-    assert!(contains(&messages, "speed_in"), "{messages:?}");
+    assert!(contains(&messages, "pinion_speed"), "{messages:?}");
     assert!(
         contains(
             &messages,
@@ -518,7 +518,7 @@ fn numbers_in_messages_are_compact() {
     assert_eq!(f.setup(0.0, None), fmi2Status::Ok);
     assert_eq!(f.enter_init(), fmi2Status::Ok);
     assert_eq!(f.exit_init(), fmi2Status::Error);
-    check(&f, "`backlash` = 1e308");
+    check(&f, "`backlash_nominal` = 1e308 m");
     // Times of fmi2SetupExperiment.
     let f = a.instantiate("times");
     assert_eq!(f.setup(1.5e300, Some(-1e300)), fmi2Status::Error);
@@ -533,11 +533,11 @@ fn numbers_in_messages_are_compact() {
     check(&f, "currentCommunicationPoint = 1e300");
     assert_eq!(f.do_step(0.0, f64::MAX), fmi2Status::Error);
     check(&f, "communicationStepSize = 1.7976931348623157e308 s");
-    assert_eq!(f.set_real(&["speed_in"], &[1e308]), fmi2Status::Error);
-    check(&f, "input `speed_in` = 1e308 is invalid");
-    assert_eq!(f.set_real(&["torque_in"], &[-2.5e-300]), fmi2Status::Ok);
-    assert_eq!(f.set_real(&["torque_in"], &[3e7]), fmi2Status::Error);
-    check(&f, "`torque_in` = 3e7");
+    assert_eq!(f.set_real(&["pinion_speed"], &[1e308]), fmi2Status::Error);
+    check(&f, "input `pinion_speed` = 1e308 is invalid");
+    assert_eq!(f.set_real(&["drive_torque"], &[-2.5e-300]), fmi2Status::Ok);
+    assert_eq!(f.set_real(&["drive_torque"], &[3e7]), fmi2Status::Error);
+    check(&f, "`drive_torque` = 3e7");
     assert_eq!(seen.len(), 6);
 }
 

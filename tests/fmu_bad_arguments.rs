@@ -11,7 +11,7 @@ mod fmu_harness;
 use fmi_rs::fmi2::types::*;
 use fmu_common::{Api, Fmu, cdylib_path, vr};
 use fmu_harness::{RawCallbacks, St, contains, phase_of, printf_safe, reach, real_vrs};
-use gearpair_fmu::variables::{self, Binding, Causality, VarType};
+use gearpair_fmu::variables::{self, Causality, VarType};
 use gearpair_fmu::xml;
 use std::ffi::{CString, c_int, c_void};
 use std::sync::OnceLock;
@@ -243,7 +243,7 @@ fn null_arrays_with_nvr_above_zero_are_errors_and_nvr_zero_is_ok() {
     let fmu = fresh();
     reach(&fmu, St::InitializationMode);
     let a = api();
-    let v = [vr("torque_in")];
+    let v = [vr("drive_torque")];
     let np = std::ptr::null::<u32>();
     let mut count = 0;
     for (name, f) in array_calls() {
@@ -293,7 +293,7 @@ fn null_arrays_with_nvr_above_zero_are_errors_and_nvr_zero_is_ok() {
     }
     assert_eq!(count, 8 * 9);
     // The value was never changed by the refused calls.
-    assert_eq!(fmu.get_real("torque_in"), variables::default_inputs()[1]);
+    assert_eq!(fmu.get_real("drive_torque"), variables::default_inputs()[1]);
 }
 
 #[test]
@@ -456,7 +456,7 @@ fn unknown_and_wrong_type_value_references_are_errors() {
             }
         }
         // Every variable through every getter/setter of another type.
-        for v in variables::VARIABLES {
+        for v in variables::VARIABLES.iter() {
             let vv = [v.vr];
             let mut r = [0.0];
             let mut i = [0];
@@ -503,14 +503,14 @@ fn unknown_and_wrong_type_value_references_are_errors() {
             );
         }
         // A bad reference in the middle of a set call: nothing of the call is applied.
-        let vs = [vr("torque_in"), u32::MAX, vr("speed_in")];
+        let vs = [vr("drive_torque"), u32::MAX, vr("pinion_speed")];
         let xs = [33.0, 1.0, 99.0];
         assert_eq!(
             (a.fmi2SetReal)(c, vs.as_ptr(), 3, xs.as_ptr()),
             fmi2Status::Error
         );
-        assert_eq!(fmu.get_real("torque_in"), variables::default_inputs()[1]);
-        assert_eq!(fmu.get_real("speed_in"), variables::default_inputs()[0]);
+        assert_eq!(fmu.get_real("drive_torque"), variables::default_inputs()[1]);
+        assert_eq!(fmu.get_real("pinion_speed"), variables::default_inputs()[0]);
     }
     eprintln!("value references: {cases} cases");
     assert!(cases > 300, "{cases}");
@@ -562,7 +562,7 @@ fn outputs_time_and_fixed_parameters_cannot_be_set() {
     for &st in &[St::Instantiated, St::InitializationMode, St::StepComplete] {
         let fmu = fresh();
         reach(&fmu, st);
-        for v in variables::VARIABLES {
+        for v in variables::VARIABLES.iter() {
             let before = get_any(&fmu, v).ok();
             let value = before.unwrap_or(1.0);
             fmu.clear_log();
@@ -757,10 +757,10 @@ fn the_named_bad_parameters_are_refused_naming_the_parameter() {
     }
     // Inputs: checked by the core when the simulator is built or the input is set.
     for (name, x) in [
-        ("speed_in", -1.0),
-        ("speed_in", 1e6),
-        ("torque_in", 2e7),
-        ("torque_load", -2e7),
+        ("pinion_speed", -1.0),
+        ("pinion_speed", 1e6),
+        ("drive_torque", 2e7),
+        ("load_torque", -2e7),
     ] {
         let v = variables::by_name(name).unwrap();
         let fmu = fresh();
@@ -988,7 +988,7 @@ fn integer_and_boolean_parameters_refuse_what_they_cannot_hold() {
     let mut cases = 0;
     for v in variables::VARIABLES
         .iter()
-        .filter(|v| matches!(v.binding, Binding::IntParam(..)))
+        .filter(|v| v.causality() == Causality::Parameter && v.var_type() == VarType::Integer)
     {
         for x in [i32::MIN, -1, i32::MAX] {
             fmu.clear_log();

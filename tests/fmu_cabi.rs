@@ -203,17 +203,20 @@ fn illegal_call_sequences_are_errors() {
 fn nan_inputs_and_bad_values_name_the_variable() {
     let a = api();
     let fmu = a.instantiate("nan");
-    assert_eq!(fmu.set_real(&["speed_in"], &[f64::NAN]), fmi2Status::Error);
+    assert_eq!(
+        fmu.set_real(&["pinion_speed"], &[f64::NAN]),
+        fmi2Status::Error
+    );
     assert!(
-        contains(&fmu.messages(), "speed_in"),
+        contains(&fmu.messages(), "pinion_speed"),
         "{:?}",
         fmu.messages()
     );
     assert_eq!(
-        fmu.set_real(&["torque_load"], &[f64::INFINITY]),
+        fmu.set_real(&["load_torque"], &[f64::INFINITY]),
         fmi2Status::Error
     );
-    assert!(contains(&fmu.messages(), "torque_load"));
+    assert!(contains(&fmu.messages(), "load_torque"));
     assert_eq!(fmu.set_real(&["module"], &[f64::NAN]), fmi2Status::Error);
     assert!(contains(&fmu.messages(), "module"));
     assert_eq!(
@@ -267,7 +270,7 @@ fn parameters_read_back_in_initialisation_mode() {
     assert_eq!(fmu.get_real("module"), 3e-3);
     assert!((fmu.get_real("pressure_angle_nominal") - 0.4).abs() < 1e-15);
     assert_eq!(fmu.get_integer("teeth_gear"), 50);
-    assert_eq!(fmu.get_real("speed_in"), variables::default_inputs()[0]);
+    assert_eq!(fmu.get_real("pinion_speed"), variables::default_inputs()[0]);
     // No String variables.
     let v = [0u32];
     let mut out: [fmi2String; 1] = [std::ptr::null()];
@@ -366,7 +369,7 @@ fn fmu_state_before_initialisation_round_trips_and_rejects_corruption() {
     let a = api();
     let fmu = a.instantiate("state0");
     assert_eq!(
-        fmu.set_real(&["module", "speed_in"], &[3e-3, 123.0]),
+        fmu.set_real(&["module", "pinion_speed"], &[3e-3, 123.0]),
         fmi2Status::Ok
     );
     let s = fmu.get_state();
@@ -377,7 +380,7 @@ fn fmu_state_before_initialisation_round_trips_and_rejects_corruption() {
     assert_eq!(fmu.set_state(d), fmi2Status::Ok);
     assert_eq!(fmu.enter_init(), fmi2Status::Ok);
     assert_eq!(fmu.get_real("module"), 3e-3);
-    assert_eq!(fmu.get_real("speed_in"), 123.0);
+    assert_eq!(fmu.get_real("pinion_speed"), 123.0);
 
     fmu.clear_log();
     assert_eq!(
@@ -458,18 +461,18 @@ fn default_run_transmits_the_torque() {
     let mean = sum / n as f64;
     assert!(
         ((mean - want) / want).abs() < 5e-3,
-        "mean mesh force {mean} N, torque_in / r_bp = {want} N"
+        "mean mesh force {mean} N, drive_torque / r_bp = {want} N"
     );
     assert_eq!(
         fmu.get_integer("contact"),
         1,
         "default load keeps drive-flank contact"
     );
-    let speed_out = fmu.get_real("speed_out");
+    let gear_shaft_speed = fmu.get_real("gear_shaft_speed");
     let nominal = variables::default_inputs()[0] * 27.0 / 41.0;
     assert!(
-        ((speed_out - nominal) / nominal).abs() < 1e-2,
-        "{speed_out} vs {nominal}"
+        ((gear_shaft_speed - nominal) / nominal).abs() < 1e-2,
+        "{gear_shaft_speed} vs {nominal}"
     );
 }
 
@@ -612,12 +615,12 @@ fn serialised_state_round_trips_into_another_instance() {
 fn reset_then_rerun_equals_a_fresh_run() {
     let a = api();
     let fmu = a.instantiate("reset");
-    fmu.set_real(&["torque_in"], &[20.0]);
+    fmu.set_real(&["drive_torque"], &[20.0]);
     fmu.initialize();
     fmu.run(0.0, 1e-4, 30);
     unsafe { assert_eq!((a.fmi2Reset)(fmu.c), fmi2Status::Ok) };
     fmu.initialize();
-    assert_eq!(fmu.get_real("torque_in"), 10.0, "start value again");
+    assert_eq!(fmu.get_real("drive_torque"), 10.0, "start value again");
     fmu.run(0.0, 1e-4, 30);
     let after_reset = fmu.all_reals();
 
@@ -700,42 +703,45 @@ fn step_arguments_are_checked() {
     // Parameters are fixed after initialisation; inputs are not.
     assert_eq!(fmu.set_real(&["module"], &[3e-3]), fmi2Status::Error);
     assert!(contains(&fmu.messages(), "fixed"));
-    assert_eq!(fmu.set_real(&["speed_in"], &[200.0]), fmi2Status::Ok);
-    assert_eq!(fmu.set_real(&["speed_in"], &[f64::NAN]), fmi2Status::Error);
+    assert_eq!(fmu.set_real(&["pinion_speed"], &[200.0]), fmi2Status::Ok);
+    assert_eq!(
+        fmu.set_real(&["pinion_speed"], &[f64::NAN]),
+        fmi2Status::Error
+    );
     fmu.clear_log();
     // The core rejects a negative speed (one direction of rotation): named in FMU terms.
     assert_eq!(
-        fmu.set_real(&["speed_in", "torque_in"], &[-1.0, 5.0]),
+        fmu.set_real(&["pinion_speed", "drive_torque"], &[-1.0, 5.0]),
         fmi2Status::Error
     );
     assert!(
-        contains(&fmu.messages(), "input `speed_in` = -1"),
+        contains(&fmu.messages(), "input `pinion_speed` = -1"),
         "{:?}",
         fmu.messages()
     );
     assert_eq!(
-        fmu.get_real("torque_in"),
+        fmu.get_real("drive_torque"),
         10.0,
         "nothing of a rejected call is applied"
     );
     assert_eq!(
-        fmu.get_real("speed_in"),
+        fmu.get_real("pinion_speed"),
         200.0,
         "a rejected input leaves the old value"
     );
     fmu.clear_log();
     // The core rejects a negative speed (one direction of rotation): named in FMU terms.
     assert_eq!(
-        fmu.set_real(&["speed_in", "torque_in"], &[-1.0, 5.0]),
+        fmu.set_real(&["pinion_speed", "drive_torque"], &[-1.0, 5.0]),
         fmi2Status::Error
     );
     assert!(
-        contains(&fmu.messages(), "input `speed_in` = -1"),
+        contains(&fmu.messages(), "input `pinion_speed` = -1"),
         "{:?}",
         fmu.messages()
     );
     assert_eq!(
-        fmu.get_real("torque_in"),
+        fmu.get_real("drive_torque"),
         10.0,
         "nothing of a rejected call is applied"
     );
@@ -831,11 +837,14 @@ fn outputs_in_initialisation_mode_follow_the_inputs() {
     let fmu = api().instantiate("init-outputs");
     assert_eq!(fmu.setup(0.0, None), fmi2Status::Ok);
     assert_eq!(fmu.enter_init(), fmi2Status::Ok);
-    // The initial state is the static equilibrium under torque_in (teeth loaded): a larger
+    // The initial state is the static equilibrium under drive_torque (teeth loaded): a larger
     // drive torque set in initialisation mode rebuilds it with a larger mesh force.
     let f10 = fmu.get_real("mesh_force");
     assert_eq!(
-        fmu.set_real(&["torque_in", "torque_load"], &[20.0, 20.0 * 41.0 / 27.0]),
+        fmu.set_real(
+            &["drive_torque", "load_torque"],
+            &[20.0, 20.0 * 41.0 / 27.0]
+        ),
         fmi2Status::Ok
     );
     let f20 = fmu.get_real("mesh_force");

@@ -195,7 +195,7 @@ fn call(fmu: &Fmu, f: F) -> Option<fmi2Status> {
                 (a.fmi2GetString)(c, [0u32].as_ptr(), 0, out.as_mut_ptr())
             }
             // An input: settable wherever setting is legal.
-            F::SetReal => (a.fmi2SetReal)(c, [vr_of("torque_in")].as_ptr(), 1, [10.0].as_ptr()),
+            F::SetReal => (a.fmi2SetReal)(c, [vr_of("drive_torque")].as_ptr(), 1, [10.0].as_ptr()),
             // The FMU has no Integer/Boolean/String inputs: nvr = 0 tests the state check
             // alone (fixed parameters after initialisation are in fmu_bad_arguments).
             F::SetInteger => (a.fmi2SetInteger)(c, [0u32].as_ptr(), 0, [0].as_ptr()),
@@ -250,7 +250,7 @@ fn call(fmu: &Fmu, f: F) -> Option<fmi2Status> {
                 st
             }
             F::GetDirectionalDerivative => {
-                let (u, k) = ([vr_of("mesh_force")], [vr_of("torque_in")]);
+                let (u, k) = ([vr_of("mesh_force")], [vr_of("drive_torque")]);
                 let mut dv = [0.0];
                 (a.fmi2GetDirectionalDerivative)(
                     c,
@@ -264,7 +264,7 @@ fn call(fmu: &Fmu, f: F) -> Option<fmi2Status> {
             }
             F::SetRealInputDerivatives => (a.fmi2SetRealInputDerivatives)(
                 c,
-                [vr_of("torque_in")].as_ptr(),
+                [vr_of("drive_torque")].as_ptr(),
                 1,
                 [1].as_ptr(),
                 [0.0].as_ptr(),

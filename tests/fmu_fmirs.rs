@@ -69,7 +69,7 @@ fn importer_loads_validates_and_steps_the_fmu() {
     // The stop time is enforced, and the error reaches fmi-rs's logger.
     assert_eq!(fmu.doStep(t, h, 0), fmi2Status::Error);
     assert_eq!(
-        fmu.setReal(&[vr("speed_in")], &[f64::NAN]),
+        fmu.setReal(&[vr("pinion_speed")], &[f64::NAN]),
         fmi2Status::Error
     );
     let mut state = std::ptr::null_mut();
@@ -82,7 +82,7 @@ fn importer_loads_validates_and_steps_the_fmu() {
     drop(fmu);
     let log = std::fs::read_to_string(&log_file).unwrap();
     assert!(log.contains("stop time"), "{log}");
-    assert!(log.contains("input `speed_in` = NaN"), "{log}");
+    assert!(log.contains("input `pinion_speed` = NaN"), "{log}");
 }
 
 #[test]
@@ -98,7 +98,11 @@ fn co_simulation_driver_runs_the_fmu() {
     };
     let md = Arc::new(ModelDescription::from_path(&unzipdir.join("modelDescription.xml")).unwrap());
     let index = |name: &str| md.variable_index_by_name(name).unwrap();
-    let recorded = vec![index("mesh_force"), index("contact"), index("speed_out")];
+    let recorded = vec![
+        index("mesh_force"),
+        index("contact"),
+        index("gear_shaft_speed"),
+    ];
     // fmi-rs's `simulate` takes an `Arc<Recorder>` (a RefCell inside): single thread here.
     #[allow(clippy::arc_with_non_send_sync)]
     let recorder = Arc::new(Recorder::new(Trajectories::new(md.clone(), recorded)));
@@ -114,8 +118,8 @@ fn co_simulation_driver_runs_the_fmu() {
         tolerance: 1e-9,
         set_tolerance: false,
         start_values: vec![
-            ("torque_in".into(), "20".into()),
-            ("torque_load".into(), "0".into()),
+            ("drive_torque".into(), "20".into()),
+            ("load_torque".into(), "0".into()),
         ],
         log_fmi_calls: false,
         input_file: None,
@@ -126,7 +130,7 @@ fn co_simulation_driver_runs_the_fmu() {
         final_fmu_state_file: None,
     };
     // Start values: twice the drive torque and no load. The unbalanced torque accelerates
-    // the pair (speed_out grows) while the mesh force stays near the value that shares the
+    // the pair (gear_shaft_speed grows) while the mesh force stays near the value that shares the
     // drive torque between the two inertias.
     fmi_rs::sim::fmi2::cs::simulate(&settings, None, recorder.clone()).unwrap();
     let traj = recorder.trajectories.borrow();

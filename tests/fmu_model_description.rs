@@ -60,7 +60,7 @@ fn parsed_description_matches_the_table() {
     assert_eq!(de.stepSize.as_deref(), Some("0.0001"));
 
     assert_eq!(md.modelVariables.len(), variables::VARIABLES.len());
-    for (sv, v) in md.modelVariables.iter().zip(variables::VARIABLES) {
+    for (sv, v) in md.modelVariables.iter().zip(variables::VARIABLES.iter()) {
         assert_eq!(sv.name, v.name);
         assert_eq!(sv.valueReference, v.vr);
         assert_eq!(
@@ -85,7 +85,7 @@ fn parsed_description_matches_the_table() {
             other => panic!("{}: start {other:?}", v.name),
         }
         if let VariableType::Real { unit, .. } = &sv.variableType {
-            assert_eq!(unit.as_deref(), v.unit, "{}", v.name);
+            assert_eq!(unit.as_deref(), v.info().unit, "{}", v.name);
         }
     }
     let n_outputs = md
@@ -95,9 +95,9 @@ fn parsed_description_matches_the_table() {
         .count();
     assert_eq!(md.outputs.len(), n_outputs);
     for name in [
-        "speed_in",
-        "torque_in",
-        "torque_load",
+        "pinion_speed",
+        "drive_torque",
+        "load_torque",
         "mesh_force",
         "dte",
         "dte_rate",
@@ -119,7 +119,7 @@ fn parsed_description_matches_the_table() {
         "mesh_stiffness",
         "contact",
         "contact_losses",
-        "speed_out",
+        "gear_shaft_speed",
         "torque_reaction",
         "bearing_force_p",
         "bearing_force_g",
@@ -139,7 +139,7 @@ fn parsed_description_matches_the_table() {
         "<Unit name=\"rad/s\">\n      <BaseUnit s=\"-1\" rad=\"1\"/>\n      <DisplayUnit name=\"rpm\" factor=\"{}\"/>",
         xml::real_text(rpm)
     )));
-    let speed = md.variable_by_name("speed_in").unwrap();
+    let speed = md.variable_by_name("pinion_speed").unwrap();
     let start: f64 = speed
         .variableType
         .start()
@@ -148,8 +148,8 @@ fn parsed_description_matches_the_table() {
         .parse()
         .unwrap();
     assert!((start * rpm - 1500.0).abs() < 1e-9);
-    for v in variables::VARIABLES {
-        if let Some(u) = v.unit {
+    for v in variables::VARIABLES.iter() {
+        if let Some(u) = v.info().unit {
             assert!(
                 text.contains(&format!("<Unit name=\"{u}\">")),
                 "unit {u} undefined"
@@ -161,7 +161,7 @@ fn parsed_description_matches_the_table() {
 #[test]
 fn html_documentation_describes_every_variable() {
     let html = docs::index_html();
-    for v in variables::VARIABLES {
+    for v in variables::VARIABLES.iter() {
         assert!(
             html.contains(&format!("<code>{}</code>", v.name)),
             "{}",
@@ -211,9 +211,9 @@ fn torsional_shaft_files_are_current_and_valid() {
 /// Names in value-reference order (1, 2, …) as masters were configured with them before
 /// the explicit `time` variable (value reference 0) was removed.
 const EARLIER_VALUE_REFERENCES: [&str; 68] = [
-    "speed_in",
-    "torque_in",
-    "torque_load",
+    "pinion_speed",
+    "drive_torque",
+    "load_torque",
     "mesh_force",
     "dte",
     "dte_rate",
@@ -239,7 +239,7 @@ const EARLIER_VALUE_REFERENCES: [&str; 68] = [
     "contact",
     "contact_losses",
     "back_flank_impacts",
-    "speed_out",
+    "gear_shaft_speed",
     "torque_reaction",
     "bearing_force_p",
     "bearing_force_g",
@@ -278,7 +278,7 @@ const EARLIER_VALUE_REFERENCES: [&str; 68] = [
     "max_step",
     "fixed_step",
     "event_tol",
-    "speed_pinion",
+    "pinion_shaft_speed",
 ];
 
 #[test]
@@ -297,5 +297,6 @@ fn no_independent_variable_and_the_value_references_stay() {
     let earlier: Vec<(u32, &str)> = (1..)
         .zip(EARLIER_VALUE_REFERENCES.iter().copied())
         .collect();
-    assert_eq!(names, earlier);
+    // Earlier rows keep their value references; new ones are only appended.
+    assert_eq!(&names[..earlier.len()], earlier);
 }

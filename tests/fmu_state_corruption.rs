@@ -229,9 +229,14 @@ fn semantic_changes_are_refused_with_a_reason() {
             "layout version 1",
         ),
         (
-            "version 3",
-            patch(OFF_VERSION, &3u32.to_le_bytes()),
-            "layout version 3",
+            "version 2",
+            patch(OFF_VERSION, &2u32.to_le_bytes()),
+            "layout version 2",
+        ),
+        (
+            "version 4",
+            patch(OFF_VERSION, &4u32.to_le_bytes()),
+            "layout version 4",
         ),
         (
             "version max",

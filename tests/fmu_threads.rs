@@ -27,7 +27,7 @@ fn run(k: usize, steps: usize, barrier: Option<&Barrier>) -> Vec<u64> {
     );
     assert_eq!(
         fmu.set_real(
-            &["torque_in", "backlash_nominal"],
+            &["drive_torque", "backlash_nominal"],
             &[5.0 + k as f64, 2e-5 * (1 + k) as f64]
         ),
         fmi2Status::Ok
@@ -45,7 +45,7 @@ fn run(k: usize, steps: usize, barrier: Option<&Barrier>) -> Vec<u64> {
         }
         if j == 25 {
             assert_eq!(
-                fmu.set_real(&["speed_in"], &[120.0 + 10.0 * k as f64]),
+                fmu.set_real(&["pinion_speed"], &[120.0 + 10.0 * k as f64]),
                 fmi2Status::Ok
             );
             let s = fmu.get_state();

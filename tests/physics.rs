@@ -16,9 +16,12 @@ fn rpm(n: f64) -> f64 {
 /// Constant stiffness, no transmission error: the linear-between-impacts configuration.
 fn linear_params() -> Params {
     Params {
-        stiffness_model: StiffnessModel::Constant,
-        mesh_stiffness_mean: 1.8e8,
-        transmission_error_amplitude: 0.0,
+        design: gearpair_core::params::Design {
+            stiffness_model: StiffnessModel::Constant,
+            mesh_stiffness_mean: 1.8e8,
+            transmission_error_amplitude: 0.0,
+            ..Params::default().design
+        },
         ..Params::default()
     }
 }
@@ -26,12 +29,18 @@ fn linear_params() -> Params {
 /// A configuration that loses contact every mesh period (found by a speed scan).
 fn impacting_params(model: BacklashModel) -> Params {
     Params {
-        stiffness_model: StiffnessModel::Constant,
-        mesh_stiffness_mean: 1.8e8,
-        backlash_model: model,
-        drive_torque: 5.0,
-        transmission_error_amplitude: 20e-6,
-        speed_rpm: 4000.0,
+        design: gearpair_core::params::Design {
+            stiffness_model: StiffnessModel::Constant,
+            mesh_stiffness_mean: 1.8e8,
+            backlash_model: model,
+            transmission_error_amplitude: 20e-6,
+            ..Params::default().design
+        },
+        operating_point: gearpair_core::params::OperatingPoint {
+            drive_torque: 5.0,
+            pinion_speed: gearpair_core::units::rpm_to_rad_s(4000.0),
+            ..Params::default().operating_point
+        },
         ..Params::default()
     }
 }
@@ -39,24 +48,22 @@ fn impacting_params(model: BacklashModel) -> Params {
 #[test]
 fn static_equilibrium_from_rest() {
     for model in [BacklashModel::Fixed, BacklashModel::TimeVarying] {
-        let p = Params {
-            backlash_model: model,
-            initial_state: InitialState::Rest,
-            ..linear_params()
-        };
+        let mut p = linear_params();
+        p.design.backlash_model = model;
+        p.initial.initial_state = InitialState::Rest;
         let mut sim = Simulator::new(p.clone()).unwrap();
         // Bearing modes decay with ζ = 0.02 at ≈ 1.8 kHz: τ ≈ 4.4 ms; 0.4 s is 90 τ.
         sim.advance_to(0.4).unwrap();
         let o = sim.outputs();
         let g = &sim.model().geom;
-        let force = p.drive_torque / g.r_bp;
+        let force = p.operating_point.drive_torque / g.r_bp;
         assert_eq!(o.contact, Contact::Drive);
         assert!(
             ((o.mesh_force - force) / force).abs() < 1e-6,
             "{model:?}: F = {} vs T/r_bp = {force}",
             o.mesh_force
         );
-        let k = p.mesh_stiffness_mean;
+        let k = p.design.mesh_stiffness_mean;
         let expected_dte = o.backlash + force / k;
         assert!(
             (o.dte - expected_dte).abs() < 1e-6 * force / k,
@@ -65,7 +72,7 @@ fn static_equilibrium_from_rest() {
         );
         // Bearing deflections: the force components along ψ over the bearing stiffness.
         let (s, c) = o.line_of_action_angle.sin_cos();
-        let kb = p.bearing_stiffness_pinion_x;
+        let kb = p.design.bearing_stiffness_pinion_x;
         for (value, expected, name) in [
             (o.x_p, -force * s / kb, "x_p"),
             (o.y_p, -force * c / kb, "y_p"),
@@ -82,7 +89,7 @@ fn static_equilibrium_from_rest() {
             // by sin α Δa (to first order).
             let da = o.center_distance - g.a0;
             assert!(da > 0.0);
-            let db = o.backlash - p.backlash;
+            let db = o.backlash - p.design.backlash_nominal;
             assert!(
                 ((db - o.pressure_angle.sin() * da) / db).abs() < 1e-3,
                 "Δb {db} Δa {da}"
@@ -131,11 +138,17 @@ fn free_vibration_frequencies_match_the_eigen_analysis() {
         // Tight tolerances: the test is about the model's frequencies, and the perturbation
         // is small (contact must be kept), so integration noise must stay far below it.
         let p = Params {
-            backlash_model: model,
-            mesh_damping_ratio: 0.0,
-            bearing_damping_ratio: 0.0,
-            rel_tol: 1e-10,
-            abs_tol: 1e-16,
+            design: gearpair_core::params::Design {
+                backlash_model: model,
+                mesh_damping_ratio: 0.0,
+                bearing_damping_ratio: 0.0,
+                ..linear_params().design
+            },
+            solver: gearpair_core::params::SolverSettings {
+                rel_tol: 1e-10,
+                abs_tol: 1e-16,
+                ..linear_params().solver
+            },
             ..linear_params()
         };
         let base = Simulator::new(p).unwrap();
@@ -190,8 +203,11 @@ fn the_linearisation_is_the_jacobian_of_the_equations_of_motion() {
         (BacklashModel::TimeVarying, true),
     ] {
         let p = Params {
-            backlash_model: model,
-            bearings_locked: locked,
+            design: gearpair_core::params::Design {
+                backlash_model: model,
+                bearings_locked: locked,
+                ..linear_params().design
+            },
             ..linear_params()
         };
         let sim = Simulator::new(p.clone()).unwrap();
@@ -203,13 +219,13 @@ fn the_linearisation_is_the_jacobian_of_the_equations_of_motion() {
             zone_end: 1.0,
             mesh_freq: 0.0,
             speed: 0.0,
-            drive_torque: p.drive_torque,
+            drive_torque: p.operating_point.drive_torque,
             load_torque: m.default_load_torque(),
         };
         let mut y = [0.0; gearpair_core::model::N_STATE];
         y[..6].copy_from_slice(&lin.equilibrium);
         let at_rest = m.rhs(0.0, &y, &seg, lin.contact);
-        let force = p.drive_torque / m.geom.r_bp;
+        let force = p.operating_point.drive_torque / m.geom.r_bp;
         // A static equilibrium: the forces balance (to their rounding).
         for (i, a) in at_rest.iter().enumerate().take(12).skip(6) {
             let residual = a * lin.mass[(i - 6, i - 6)];
@@ -272,15 +288,13 @@ fn the_linearisation_is_the_jacobian_of_the_equations_of_motion() {
 fn energy_imbalance(model: BacklashModel, mesh_damping: f64, rel_tol: f64) -> (f64, f64, u64) {
     // Starting at rest in the middle of the backlash, the torques close the gap and the
     // teeth impact and rebound many times.
-    let p = Params {
-        backlash_model: model,
-        initial_state: InitialState::Rest,
-        drive_torque: 20.0,
-        mesh_damping_ratio: mesh_damping,
-        rel_tol,
-        abs_tol: rel_tol * 1e-6,
-        ..linear_params()
-    };
+    let mut p = linear_params();
+    p.design.backlash_model = model;
+    p.design.mesh_damping_ratio = mesh_damping;
+    p.initial.initial_state = InitialState::Rest;
+    p.operating_point.drive_torque = 20.0;
+    p.solver.rel_tol = rel_tol;
+    p.solver.abs_tol = rel_tol * 1e-6;
     let mut sim = Simulator::new(p).unwrap();
     let e0 = sim.outputs().energy_kinetic + sim.outputs().energy_elastic;
     sim.advance_to(0.05).unwrap();
@@ -349,13 +363,19 @@ fn fixed_step_convergence_is_fifth_order() {
     // Free vibration of all five modes in permanent contact (smooth): the global error of
     // the Dormand–Prince 5(4) solution must fall as h⁵.
     let p = Params {
-        mesh_damping_ratio: 0.0,
-        bearing_damping_ratio: 0.0,
+        design: gearpair_core::params::Design {
+            mesh_damping_ratio: 0.0,
+            bearing_damping_ratio: 0.0,
+            ..linear_params().design
+        },
         ..linear_params()
     };
     let run = |h: f64| {
         let mut sim = Simulator::new(Params {
-            fixed_step: h,
+            solver: gearpair_core::params::SolverSettings {
+                fixed_step: h,
+                ..p.clone().solver
+            },
             ..p.clone()
         })
         .unwrap();
@@ -386,8 +406,11 @@ fn tightening_the_tolerance_converges() {
     let p = impacting_params(BacklashModel::TimeVarying);
     let t_end = 0.005;
     let with_tol = |r: f64| Params {
-        rel_tol: r,
-        abs_tol: r * 1e-4,
+        solver: gearpair_core::params::SolverSettings {
+            rel_tol: r,
+            abs_tol: r * 1e-4,
+            ..p.clone().solver
+        },
         ..p.clone()
     };
     let reference = dte_at(&with_tol(1e-12), t_end);
@@ -402,7 +425,7 @@ fn tightening_the_tolerance_converges() {
         assert!(w[0] / w[1].max(1e-16) > 30.0, "errors {errors:?}");
     }
     assert!(
-        errors[0] < 1e-3 * p.backlash,
+        errors[0] < 1e-3 * p.design.backlash_nominal,
         "default-ish tolerance error {}",
         errors[0]
     );
@@ -444,8 +467,11 @@ fn chunking_does_not_change_the_trajectory() {
 #[test]
 fn located_switches_agree_with_bisection_on_a_fine_run() {
     let p = Params {
-        rel_tol: 1e-8,
-        abs_tol: 1e-12,
+        solver: gearpair_core::params::SolverSettings {
+            rel_tol: 1e-8,
+            abs_tol: 1e-12,
+            ..impacting_params(BacklashModel::Fixed).solver
+        },
         ..impacting_params(BacklashModel::Fixed)
     };
     let mut sim = Simulator::new(p.clone()).unwrap();
@@ -456,8 +482,11 @@ fn located_switches_agree_with_bisection_on_a_fine_run() {
     // Reference: a 1000× tighter run; find each switch by bisection on the sign of
     // δ − b in its outputs, starting from a bracket of ±2 µs around the located time.
     let fine = Params {
-        rel_tol: p.rel_tol * 1e-3,
-        abs_tol: p.abs_tol * 1e-3,
+        solver: gearpair_core::params::SolverSettings {
+            rel_tol: p.solver.rel_tol * 1e-3,
+            abs_tol: p.solver.abs_tol * 1e-3,
+            ..p.solver
+        },
         ..p
     };
     let mut reference = Simulator::new(fine).unwrap();
@@ -502,7 +531,10 @@ fn located_switches_agree_with_bisection_on_a_fine_run() {
 fn fixed_and_time_varying_agree_when_the_centre_distance_cannot_change() {
     let run = |model: BacklashModel, locked: bool| {
         let p = Params {
-            bearings_locked: locked,
+            design: gearpair_core::params::Design {
+                bearings_locked: locked,
+                ..impacting_params(model).design
+            },
             ..impacting_params(model)
         };
         let mut sim = Simulator::new(p).unwrap();
@@ -570,7 +602,10 @@ fn state_serialisation_round_trips_and_rejects_bad_buffers() {
     wrong_version[4] = 99;
     assert!(sim.restore_state(&wrong_version).is_err());
     let mut different = Simulator::new(Params {
-        backlash: 5e-5,
+        design: gearpair_core::params::Design {
+            backlash_nominal: 5e-5,
+            ..p.design
+        },
         ..p
     })
     .unwrap();
@@ -629,7 +664,10 @@ fn contact_state_always_matches_the_transmission_error() {
     // last bit) once hid the re-contact that followed, and the bodies drifted apart.
     // 4157.9 rpm with the defaults reproduced it (found by a bifurcation sweep).
     let p = Params {
-        speed_rpm: 4157.894736842105,
+        operating_point: gearpair_core::params::OperatingPoint {
+            pinion_speed: gearpair_core::units::rpm_to_rad_s(4157.894736842105),
+            ..Params::default().operating_point
+        },
         ..Params::default()
     };
     let mut sim = Simulator::new(p).unwrap();
@@ -654,7 +692,10 @@ fn a_restart_within_rounding_of_a_zone_end_does_not_panic() {
     // Found by the FMU fuzz driver: a speed change whose restart phase lies within the
     // 1e-12 margin of a zone end once made the stiffness phase clamp panic (min > max).
     let mut sim = Simulator::new(Params {
-        teeth_pinion: 10_000,
+        design: gearpair_core::params::Design {
+            teeth_pinion: 10_000,
+            ..Params::default().design
+        },
         ..Params::default()
     })
     .unwrap();
@@ -686,12 +727,19 @@ fn grazing_separations_between_the_switch_samples_are_found() {
     // period, and the contact state disagreed with δ by up to 3 nm at 67 of 10,000 output
     // points); a run 1000× tighter finds exactly one loss per period.
     let p = Params {
-        speed_rpm: 4463.439065108514,
-        backlash_model: BacklashModel::TimeVarying,
+        operating_point: gearpair_core::params::OperatingPoint {
+            pinion_speed: gearpair_core::units::rpm_to_rad_s(4463.439065108514),
+            ..Params::default().operating_point
+        },
+        design: gearpair_core::params::Design {
+            backlash_model: BacklashModel::TimeVarying,
+            ..Params::default().design
+        },
         ..Params::default()
     };
-    let abs_tol = p.abs_tol;
-    let mesh_period = 60.0 / (p.speed_rpm * p.teeth_pinion as f64);
+    let abs_tol = p.solver.abs_tol;
+    let mesh_period = 2.0 * std::f64::consts::PI
+        / (p.operating_point.pinion_speed * p.design.teeth_pinion as f64);
     let mut sim = Simulator::new(p).unwrap();
     sim.advance_to(300.0 * mesh_period).unwrap();
     let losses0 = sim.outputs().contact_losses;
@@ -723,19 +771,25 @@ fn loose_tolerances_resolve_the_transient_of_a_stiffness_jump() {
     // at 0.35 of the shortest natural period (|hλ| ≈ 2.2 for the stiff mode), so that the
     // test measures the short first step alone.
     let mut base = Params {
-        backlash_model: BacklashModel::TimeVarying,
+        design: gearpair_core::params::Design {
+            backlash_model: BacklashModel::TimeVarying,
+            ..Params::default().design
+        },
         ..Params::default()
     };
     let f_high = natural_modes(Simulator::new(base.clone()).unwrap().model())
         .last()
         .unwrap()
         .frequency_hz;
-    base.max_step = 0.35 / f_high;
+    base.solver.max_step = 0.35 / f_high;
     let abs_tol = 1e-7;
     let sample = |rel_tol: f64, abs_tol: f64| {
         let mut sim = Simulator::new(Params {
-            rel_tol,
-            abs_tol,
+            solver: gearpair_core::params::SolverSettings {
+                rel_tol,
+                abs_tol,
+                ..base.clone().solver
+            },
             ..base.clone()
         })
         .unwrap();
@@ -772,14 +826,23 @@ fn no_contact_switch_is_missed_across_impacting_speeds() {
     for model in [BacklashModel::Fixed, BacklashModel::TimeVarying] {
         for k in 0..24 {
             let p = Params {
-                speed_rpm: 807.3 + 5200.0 * k as f64 / 23.0,
-                backlash_model: model,
-                transmission_error_amplitude: 6e-5,
-                mesh_damping_ratio: 0.05,
+                operating_point: gearpair_core::params::OperatingPoint {
+                    pinion_speed: gearpair_core::units::rpm_to_rad_s(
+                        807.3 + 5200.0 * k as f64 / 23.0,
+                    ),
+                    ..Params::default().operating_point
+                },
+                design: gearpair_core::params::Design {
+                    backlash_model: model,
+                    transmission_error_amplitude: 6e-5,
+                    mesh_damping_ratio: 0.05,
+                    ..Params::default().design
+                },
                 ..Params::default()
             };
-            let mesh_period = 60.0 / (p.speed_rpm * p.teeth_pinion as f64);
-            let abs_tol = p.abs_tol;
+            let mesh_period = 2.0 * std::f64::consts::PI
+                / (p.operating_point.pinion_speed * p.design.teeth_pinion as f64);
+            let abs_tol = p.solver.abs_tol;
             let mut sim = Simulator::new(p).unwrap();
             sim.advance_to(50.0 * mesh_period).unwrap();
             let t0 = sim.time();
@@ -806,7 +869,10 @@ fn the_automatic_step_cap_follows_the_damping_of_the_stiffest_mode() {
     // zone's shortest period only for a damped mesh, and never beyond 0.45.
     let caps = |zeta: f64| {
         let sim = Simulator::new(Params {
-            mesh_damping_ratio: zeta,
+            design: gearpair_core::params::Design {
+                mesh_damping_ratio: zeta,
+                ..Params::default().design
+            },
             ..Params::default()
         })
         .unwrap();
@@ -859,7 +925,10 @@ fn the_automatic_step_cap_follows_the_damping_of_the_stiffest_mode() {
     }
     // A given max_step holds in every zone.
     let given = Simulator::new(Params {
-        max_step: 3e-5,
+        solver: gearpair_core::params::SolverSettings {
+            max_step: 3e-5,
+            ..Params::default().solver
+        },
         ..Params::default()
     })
     .unwrap();

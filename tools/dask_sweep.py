@@ -271,7 +271,7 @@ def assemble(chunks: list[dict]) -> tuple[str, str]:
         if summary_header is None:
             long_header, summary_header = lines[0], header_text
             col = {name: i for i, name in enumerate(header)}
-            missing = {"backlash_model", "direction", "speed_rpm", "maxima", "poincare_points"} - set(col)
+            missing = {"backlash_model", "direction", "pinion_speed_rpm", "maxima", "poincare_points"} - set(col)
             if missing:
                 raise Failure(EXIT_FAILED, f"the summary has no column {', '.join(sorted(missing))}")
         elif (lines[0], header_text) != (long_header, summary_header):
@@ -285,7 +285,7 @@ def assemble(chunks: list[dict]) -> tuple[str, str]:
         per_row = []
         for row, _ in rows:
             k = int(row[col["maxima"]]) + int(row[col["poincare_points"]])
-            key = f"{row[col['backlash_model']]},{row[col['direction']]},{row[col['speed_rpm']]},"
+            key = f"{row[col['backlash_model']]},{row[col['direction']]},{row[col['pinion_speed_rpm']]},"
             mine = long_lines[at:at + k]
             if len(mine) < k or not all(line.startswith(key) for line in mine):
                 raise Failure(EXIT_FAILED, f"speeds {c['start']}:{c['end']}: the CSV rows do not match the summary's "

@@ -10,10 +10,10 @@
   The intermediate shaft (gear 1 + pinion 2) is ONE rigid body. Its rotation is computed in
   stage1, whose gear carries the inertia of gear 1 plus pinion 2 (inertia_gear below). Stage 2's
   pinion follows that shaft kinematically: its nominal speed is stage 1's gear speed
-  (speed_out -> speed_in), and its own vibratory rotation is frozen by a very large
+  (gear_shaft_speed -> pinion_speed), and its own vibratory rotation is frozen by a very large
   inertia_pinion, so it cannot drift relative to the shaft. The torque of mesh 2 on the shaft
-  comes back as stage 1's load (torque_reaction -> torque_load); the same torque is fed to stage
-  2's pinion as its drive (the shaft holds the pinion: torque_reaction -> torque_in), so the
+  comes back as stage 1's load (torque_reaction -> load_torque); the same torque is fed to stage
+  2's pinion as its drive (the shaft holds the pinion: torque_reaction -> drive_torque), so the
   frozen rotation stays at rest whatever the load.
 
   The FMU path is relative to this file: build the FMU first (docs/workflows.md).
@@ -27,10 +27,10 @@
     <Simulator name="stage1" source="../../target/fmu/SpurGearPair.fmu">
       <InitialValues>
         <!-- operating point: 1500 rpm, rated motor torque 10 N.m -->
-        <InitialValue variable="speed_in"><Real value="157.07963267948966"/></InitialValue>
-        <InitialValue variable="torque_in"><Real value="10.0"/></InitialValue>
+        <InitialValue variable="pinion_speed"><Real value="157.07963267948966"/></InitialValue>
+        <InitialValue variable="drive_torque"><Real value="10.0"/></InitialValue>
         <!-- overwritten by stage2.torque_reaction; start at the balanced value 10 * 41/27 -->
-        <InitialValue variable="torque_load"><Real value="15.185185185185185"/></InitialValue>
+        <InitialValue variable="load_torque"><Real value="15.185185185185185"/></InitialValue>
         <!-- gear 1 (8.19075e-4) + pinion 2 (2.44686e-4): the intermediate shaft's rotor [kg m2] -->
         <InitialValue variable="inertia_gear"><Real value="1.063761e-3"/></InitialValue>
       </InitialValues>
@@ -45,12 +45,12 @@
         <InitialValue variable="bore_diameter_gear"><Real value="0.06"/></InitialValue>
         <!-- pinion 2 rides on the shaft of stage 1: its own rotation is frozen [kg m2] -->
         <InitialValue variable="inertia_pinion"><Real value="1000.0"/></InitialValue>
-        <!-- overwritten by stage1.speed_out: start at 1500 rpm * 27/41 -->
-        <InitialValue variable="speed_in"><Real value="103.44268493527369"/></InitialValue>
+        <!-- overwritten by stage1.gear_shaft_speed: start at 1500 rpm * 27/41 -->
+        <InitialValue variable="pinion_speed"><Real value="103.44268493527369"/></InitialValue>
         <!-- overwritten by stage2.torque_reaction: start at the balanced value -->
-        <InitialValue variable="torque_in"><Real value="15.185185185185185"/></InitialValue>
+        <InitialValue variable="drive_torque"><Real value="15.185185185185185"/></InitialValue>
         <!-- the load: balanced for the rated motor torque, 10 * 41/27 * 47/23 [N m] -->
-        <InitialValue variable="torque_load"><Real value="31.030595813204517"/></InitialValue>
+        <InitialValue variable="load_torque"><Real value="31.030595813204517"/></InitialValue>
       </InitialValues>
     </Simulator>
   </Simulators>
@@ -61,24 +61,24 @@
   </Functions>
   <Connections>
     <VariableConnection>
-      <Variable simulator="stage1" name="speed_out"/>
-      <Variable simulator="stage2" name="speed_in"/>
+      <Variable simulator="stage1" name="gear_shaft_speed"/>
+      <Variable simulator="stage2" name="pinion_speed"/>
     </VariableConnection>
     <VariableConnection>
       <Variable simulator="stage2" name="torque_reaction"/>
-      <Variable simulator="stage1" name="torque_load"/>
+      <Variable simulator="stage1" name="load_torque"/>
     </VariableConnection>
     <VariableConnection>
       <Variable simulator="stage2" name="torque_reaction"/>
-      <Variable simulator="stage2" name="torque_in"/>
+      <Variable simulator="stage2" name="drive_torque"/>
     </VariableConnection>
     <SignalConnection>
-      <Variable simulator="stage1" name="speed_pinion"/>
+      <Variable simulator="stage1" name="pinion_shaft_speed"/>
       <Signal function="motor" name="in"/>
     </SignalConnection>
     <SignalConnection>
       <Signal function="motor" name="out"/>
-      <Variable simulator="stage1" name="torque_in"/>
+      <Variable simulator="stage1" name="drive_torque"/>
     </SignalConnection>
   </Connections>
 </OspSystemStructure>

@@ -72,15 +72,15 @@ def couple(o1: dict, o2: dict, motor: tuple[float, float]) -> tuple[dict, dict]:
     offset, factor = motor
     u1 = {
         # the motor's torque-speed line on the pinion's total speed
-        "torque_in": offset + factor * o1["speed_pinion"],
+        "drive_torque": offset + factor * o1["pinion_shaft_speed"],
         # mesh 2's torque on the intermediate shaft loads stage 1's gear
-        "torque_load": o2["torque_reaction"],
+        "load_torque": o2["torque_reaction"],
     }
     u2 = {
         # pinion 2 turns with the shaft, i.e. with stage 1's gear
-        "speed_in": o1["speed_out"],
+        "pinion_speed": o1["gear_shaft_speed"],
         # the shaft holds pinion 2 against mesh 2 (its frozen rotation stays at rest)
-        "torque_in": o2["torque_reaction"],
+        "drive_torque": o2["torque_reaction"],
     }
     return u1, u2
 
@@ -92,7 +92,7 @@ def run(
     overrides: dict[str, dict[str, tuple[str, object]]] | None = None,
     step: float | None = None,
 ) -> dict[str, np.ndarray]:
-    """Runs the system; `overrides` replaces start values per stage ({"stage2": {"torque_load":
+    """Runs the system; `overrides` replaces start values per stage ({"stage2": {"load_torque":
     ("Real", 25.0)}}), `step` the communication step of the system file."""
     import tempfile
 

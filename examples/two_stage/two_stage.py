@@ -28,11 +28,11 @@ OSP_NS = {"osp": "http://opensimulationplatform.com/MSMI/OSPSystemStructure"}
 
 # Recorded per stage: the three inputs and the outputs the tests and the power balance need.
 REAL_VARIABLES = (
-    "speed_in", "torque_in", "torque_load",
+    "pinion_speed", "drive_torque", "load_torque",
     "mesh_force", "dte", "dte_rate", "backlash", "backlash_rate", "mesh_stiffness", "mesh_phase",
     "x_p", "y_p", "theta_p", "x_g", "y_g", "theta_g",
     "vx_p", "vy_p", "omega_p", "vx_g", "vy_g", "omega_g",
-    "speed_out", "speed_pinion", "torque_reaction",
+    "gear_shaft_speed", "pinion_shaft_speed", "torque_reaction",
 )
 INTEGER_VARIABLES = ("contact", "contact_losses")
 VARIABLES = REAL_VARIABLES + INTEGER_VARIABLES

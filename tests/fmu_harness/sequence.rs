@@ -146,8 +146,7 @@ fn time_in(buf: &[u8]) -> f64 {
 impl Model {
     /// From the FMU's variable table.
     pub fn new() -> Model {
-        use gearpair_fmu::variables::{Binding, VARIABLES, VarType};
-        let p = gearpair_core::Params::default();
+        use gearpair_fmu::variables::{Start, VARIABLES, VarType};
         let mut m = Model {
             guid: std::ffi::CString::new(gearpair_fmu::xml::guid()).unwrap(),
             reals: vec![],
@@ -155,19 +154,18 @@ impl Model {
             booleans: vec![],
             n_vr: VARIABLES.len() as u32 + gearpair_fmu::variables::FIRST_VR,
         };
-        for v in VARIABLES {
+        for v in VARIABLES.iter() {
             match v.var_type() {
                 VarType::Real => {
-                    let start = match v.binding {
-                        Binding::Input(i) => gearpair_fmu::variables::default_inputs()[i as usize],
-                        Binding::RealParam(get, _) => get(&p),
+                    let start = match v.start() {
+                        Some(Start::Real(x)) => x,
                         _ => 1.0,
                     };
                     m.reals.push((v.vr, start));
                 }
                 VarType::Integer => {
-                    let start = match v.binding {
-                        Binding::IntParam(get, _) => get(&p),
+                    let start = match v.start() {
+                        Some(Start::Integer(i)) => i,
                         _ => 0,
                     };
                     m.integers.push((v.vr, start));

@@ -22,11 +22,11 @@ Z_P, Z_G = 27, 41
 MODULE = 2.5e-3
 ALPHA0 = math.radians(20.0)
 R_BP = MODULE * Z_P / 2 * math.cos(ALPHA0)  # pinion base radius [m]
-DEFAULT_SPEED = 1500 * 2 * math.pi / 60  # speed_in start value [rad/s]
-DEFAULT_TORQUE = 10.0  # torque_in start value [N m]
+DEFAULT_SPEED = 1500 * 2 * math.pi / 60  # pinion_speed start value [rad/s]
+DEFAULT_TORQUE = 10.0  # drive_torque start value [N m]
 MESH_FREQUENCY = 1500 / 60 * Z_P  # [Hz] at the default speed
 
-INPUTS = {"speed_in": "Real", "torque_in": "Real", "torque_load": "Real"}
+INPUTS = {"pinion_speed": "Real", "drive_torque": "Real", "load_torque": "Real"}
 OUTPUTS = {
     **{
         name: "Real"
@@ -35,7 +35,7 @@ OUTPUTS = {
             "x_p", "y_p", "theta_p", "x_g", "y_g", "theta_g",
             "vx_p", "vy_p", "omega_p", "vx_g", "vy_g", "omega_g",
             "backlash", "pressure_angle", "center_distance", "mesh_stiffness",
-            "speed_out", "torque_reaction", "bearing_force_p", "bearing_force_g",
+            "gear_shaft_speed", "torque_reaction", "bearing_force_p", "bearing_force_g",
         )
     },
     "contact": "Integer",

@@ -25,8 +25,8 @@ def test_libcosim_run_equals_fmpy(fmu_path, fmu_dir, variables, tmp_path):
     start_values = {
         "backlash_model": 1,
         b0_parameter(variables): 8e-5,
-        "torque_in": torque,
-        "torque_load": torque * Z_G / Z_P,
+        "drive_torque": torque,
+        "load_torque": torque * Z_G / Z_P,
     }
     out = tmp_path / "libcosim.json"
     config = {"start_values": start_values, "step_ns": STEP_NS, "steps": STEPS, "outputs": OUTPUT_NAMES}

@@ -59,24 +59,24 @@ def test_speed_ramp_as_input_signal(fmu_dir):
     rpm = 2 * math.pi / 60
     signal = np.array(
         [(0.0, 1000 * rpm), (0.02, 1000 * rpm), (0.12, 2000 * rpm), (0.2, 2000 * rpm)],
-        dtype=[("time", np.float64), ("speed_in", np.float64)],
+        dtype=[("time", np.float64), ("pinion_speed", np.float64)],
     )
-    res = simulate(fmu_dir, 0.2, 1e-4, input=signal, output=["speed_out", "mesh_force", "omega_p"])
+    res = simulate(fmu_dir, 0.2, 1e-4, input=signal, output=["gear_shaft_speed", "mesh_force", "omega_p"])
     t = res["time"]
     assert t[-1] == pytest.approx(0.2)
-    for name in ("speed_out", "mesh_force", "omega_p"):
+    for name in ("gear_shaft_speed", "mesh_force", "omega_p"):
         assert np.all(np.isfinite(res[name])), name
     # The gear follows the imposed pinion speed through the ratio z_p / z_g (the vibratory
     # part is small): before, half-way up and after the ramp.
     for time, pinion_rpm in ((0.015, 1000), (0.07, 1500), (0.19, 2000)):
         i = int(np.argmin(np.abs(t - time)))
         expected = pinion_rpm * rpm * Z_P / Z_G
-        assert res["speed_out"][i] == pytest.approx(expected, rel=1e-2), f"t = {time}"
+        assert res["gear_shaft_speed"][i] == pytest.approx(expected, rel=1e-2), f"t = {time}"
 
 
 # FMU output names that the CLI's CSV (one column per field of the core's `Outputs`) spells
 # differently.
-CLI_NAMES = {"speed_out": "gear_speed"}
+CLI_NAMES = {"gear_shaft_speed": "gear_speed"}
 
 
 def _read_cli_csv(path):
@@ -113,7 +113,7 @@ def test_fmu_equals_native_library(fmu_dir, gearpair_cli, tmp_path):
     i_fmu, i_nat = common_times(res["time"], t_native)
     assert len(i_fmu) == len(t_native), f"only {len(i_fmu)} of {len(t_native)} CLI samples fall on the FMU grid"
     names = [n for n in OUTPUT_NAMES if n in native]
-    assert {"mesh_force", "dte", "theta_p", "theta_g", "contact", "speed_out"} <= set(names), (
+    assert {"mesh_force", "dte", "theta_p", "theta_g", "contact", "gear_shaft_speed"} <= set(names), (
         f"the CLI CSV lacks core outputs; columns: {sorted(native)}"
     )
     assert_same_outputs(
@@ -146,15 +146,15 @@ def test_start_values_reach_the_model(fmu_dir):
     # Twice the drive torque with the balanced load: the mean mesh force doubles.
     torque = 2 * DEFAULT_TORQUE
     res = simulate(fmu_dir, 0.1, 2e-5, output=["mesh_force"],
-                   start_values={"torque_in": torque, "torque_load": torque * Z_G / Z_P})
+                   start_values={"drive_torque": torque, "load_torque": torque * Z_G / Z_P})
     n_periods = math.floor(0.05 * MESH_FREQUENCY)
     window = res["time"] >= 0.1 - n_periods / MESH_FREQUENCY - 1e-12
     assert float(np.mean(res["mesh_force"][window])) == pytest.approx(torque / R_BP, rel=5e-3)
 
 
 def test_default_speed_is_1500_rpm(fmu_dir):
-    res = simulate(fmu_dir, 0.01, 1e-4, output=["speed_out"])
-    assert float(np.mean(res["speed_out"])) == pytest.approx(DEFAULT_SPEED * Z_P / Z_G, rel=1e-2)
+    res = simulate(fmu_dir, 0.01, 1e-4, output=["gear_shaft_speed"])
+    assert float(np.mean(res["gear_shaft_speed"])) == pytest.approx(DEFAULT_SPEED * Z_P / Z_G, rel=1e-2)
 
 
 def test_npy_output_reads_with_numpy_as_the_csv(gearpair_cli, tmp_path):

@@ -119,7 +119,7 @@ def test_reset_then_rerun_equals_fresh_run(slave_factory, variables):
 
     s = slave_factory()
     # First run with other parameters and inputs, so that the reset has something to undo.
-    s.initialize(**{b0_parameter(variables): 5e-5, "torque_in": 15.0, "torque_load": 15.0 * Z_G / Z_P})
+    s.initialize(**{b0_parameter(variables): 5e-5, "drive_torque": 15.0, "load_torque": 15.0 * Z_G / Z_P})
     changed = s.run(100, H)
     assert max_relative_difference(changed[:, COL["mesh_force"]], reference[:, COL["mesh_force"]]) > 1e-3
     s.fmu.reset()
@@ -136,7 +136,7 @@ def test_two_instances_in_one_process_are_independent(slave_factory):
     a, b = slave_factory(), slave_factory()
     a.initialize()
     torque = 2 * DEFAULT_TORQUE
-    b.initialize(torque_in=torque, torque_load=torque * Z_G / Z_P)
+    b.initialize(drive_torque=torque, load_torque=torque * Z_G / Z_P)
     rows_a, rows_b = [], []
     for _ in range(100):  # interleaved steps
         a.step(H)
@@ -226,8 +226,8 @@ def test_wrong_guid_fails_to_instantiate_with_a_message(fmu_dir, model_descripti
     assert np.all(np.isfinite(s.run(5, H)))
 
 
-@pytest.mark.parametrize("name,value", [("speed_in", math.nan), ("torque_in", math.nan),
-                                        ("torque_load", math.inf)])
+@pytest.mark.parametrize("name,value", [("pinion_speed", math.nan), ("drive_torque", math.nan),
+                                        ("load_torque", math.inf)])
 def test_non_finite_input_is_an_error_naming_the_input(slave_factory, name, value):
     s = slave_factory()
     s.initialize()
@@ -257,5 +257,5 @@ def test_unsupported_derivative_functions_return_an_error(slave_factory):
     with pytest.raises(FMICallException):
         s.fmu.getRealOutputDerivatives([s.vr("mesh_force")], [1])
     with pytest.raises(FMICallException):
-        s.fmu.setRealInputDerivatives([s.vr("speed_in")], [1], [0.0])
+        s.fmu.setRealInputDerivatives([s.vr("pinion_speed")], [1], [0.0])
     assert errors_of(s.name)

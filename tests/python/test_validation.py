@@ -64,46 +64,31 @@ def test_input_start_values(variables):
     def start(name):
         return float(variables[name].start)
 
-    assert start("speed_in") == pytest.approx(DEFAULT_SPEED, rel=1e-12)
-    assert start("torque_in") == pytest.approx(DEFAULT_TORQUE, rel=1e-12)
+    assert start("pinion_speed") == pytest.approx(DEFAULT_SPEED, rel=1e-12)
+    assert start("drive_torque") == pytest.approx(DEFAULT_TORQUE, rel=1e-12)
     # Balanced load: T_g = T_p r_bg / r_bp = T_p z_g / z_p for the default geometry.
-    assert start("torque_load") == pytest.approx(DEFAULT_TORQUE * Z_G / Z_P, rel=1e-12)
+    assert start("load_torque") == pytest.approx(DEFAULT_TORQUE * Z_G / Z_P, rel=1e-12)
 
 
-def _params_fields() -> list[str]:
-    """Field names of `pub struct Params` in crates/core/src/params.rs (the FMU's parameter names)."""
-    text = (REPO / "crates" / "core" / "src" / "params.rs").read_text()
-    body = re.search(r"pub struct Params \{(.*?)\n\}", text, re.S)
-    assert body, "could not find `pub struct Params` in crates/core/src/params.rs"
-    return re.findall(r"^\s*pub (\w+):", body.group(1), re.M)
+def test_every_parameter_of_the_cli_is_an_fmu_variable_of_the_same_name(variables, gearpair_cli):
+    """One spelling: what `gearpair params --json` lists (the core's parameter table) is what
+    the FMU calls its variables; the operating point is the FMU's inputs."""
+    import json
 
-
-# Params fields that the FMU exposes under another name, and why. Everything else keeps its
-# name. A rename not listed here fails the test, so the mapping stays documented.
-RENAMED = {
-    # The output `backlash` is b_t(t); the parameter is the nominal half backlash b0 [m].
-    "backlash": ("backlash_nominal", "parameter"),
-    # SI in the XML: alpha0 in rad (display unit deg) instead of the core's degrees.
-    "pressure_angle_deg": ("pressure_angle_nominal", "parameter"),
-    # The operating point is driven by the inputs (start = the core's defaults).
-    "drive_torque": ("torque_in", "input"),
-    "load_torque": ("torque_load", "input"),
-    "speed_rpm": ("speed_in", "input"),
-}
-
-
-def test_every_model_parameter_is_an_fmu_variable(variables):
-    fields = _params_fields()
-    assert len(fields) > 20, fields  # the parser found the struct, not a fragment of it
+    listed = json.loads(subprocess.run([gearpair_cli, "params", "--json"], check=True,
+                                       capture_output=True, text=True).stdout)["parameters"]
+    assert len(listed) > 30, listed
     problems = []
-    for field in fields:
-        name, causality = RENAMED.get(field, (field, "parameter"))
-        v = variables.get(name)
+    for p in listed:
+        causality = "input" if p["role"] == "operating_point" else "parameter"
+        v = variables.get(p["name"])
         if v is None:
-            problems.append(f"{field}: no FMU variable `{name}`")
+            problems.append(f"{p['name']}: no FMU variable of that name")
         elif v.causality != causality:
-            problems.append(f"{field}: `{name}` is {v.causality}, expected {causality}")
-    assert not problems, "Params fields vs FMU variables:\n" + "\n".join(problems)
+            problems.append(f"{p['name']}: {v.causality}, expected {causality}")
+        elif v.type == "Real" and p["unit"] and v.unit is None:
+            problems.append(f"{p['name']}: no unit in the FMU")
+    assert not problems, "CLI parameters vs FMU variables:\n" + "\n".join(problems)
     # The model switches are Integer parameters (libcosim ignores Enumeration variables).
     for switch in ("backlash_model", "stiffness_model"):
         v = variables[switch]

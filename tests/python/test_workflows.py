@@ -118,9 +118,9 @@ def test_osp_and_ssp_files_describe_the_same_system():
     for vc in oroot.findall("osp:Connections/osp:VariableConnection", ts.OSP_NS):
         a, b = vc.findall("osp:Variable", ts.OSP_NS)
         expected.add((a.attrib["simulator"], a.attrib["name"], b.attrib["simulator"], b.attrib["name"]))
-    # The OSP motor function from stage1.speed_pinion to stage1.torque_in is the SSD's
+    # The OSP motor function from stage1.pinion_shaft_speed to stage1.drive_torque is the SSD's
     # connection with a linear transformation.
-    expected.add(("stage1", "speed_pinion", "stage1", "torque_in") + osp["motor"])
+    expected.add(("stage1", "pinion_shaft_speed", "stage1", "drive_torque") + osp["motor"])
     assert conns == expected
 
 
@@ -139,26 +139,26 @@ def test_the_three_forms_agree(results):
 def test_stage2_turns_with_the_gear_of_stage1(results):
     r = results["osp"]
     # Jacobi coupling: stage 2's input over step k is stage 1's output at the end of step k-1.
-    assert np.array_equal(r["stage2.speed_in"][1:], r["stage1.speed_out"][:-1])
+    assert np.array_equal(r["stage2.pinion_speed"][1:], r["stage1.gear_shaft_speed"][:-1])
     m = window(r)
     # Pinion 2 rides on the shaft: its own vibratory speed is frozen (measured < 1e-5 rad/s,
     # 1e-7 of the speed, against 0.5 rad/s of vibration of gear 1) ...
-    assert np.abs(r["stage2.speed_pinion"] - r["stage2.speed_in"]).max() < 1e-6 * r["stage2.speed_in"].mean()
+    assert np.abs(r["stage2.pinion_shaft_speed"] - r["stage2.pinion_speed"]).max() < 1e-6 * r["stage2.pinion_speed"].mean()
     # ... and the mean speeds follow the tooth ratios (to 1e-4: the vibratory speeds average
     # out over the window only to ~1e-5 of the speed).
-    w1 = r["stage1.speed_pinion"][m].mean()
+    w1 = r["stage1.pinion_shaft_speed"][m].mean()
     (zp1, zg1), (zp2, zg2) = Z["stage1"], Z["stage2"]
-    assert r["stage1.speed_out"][m].mean() == pytest.approx(w1 * zp1 / zg1, rel=1e-4)
-    assert r["stage2.speed_out"][m].mean() == pytest.approx(w1 * zp1 / zg1 * zp2 / zg2, rel=1e-4)
+    assert r["stage1.gear_shaft_speed"][m].mean() == pytest.approx(w1 * zp1 / zg1, rel=1e-4)
+    assert r["stage2.gear_shaft_speed"][m].mean() == pytest.approx(w1 * zp1 / zg1 * zp2 / zg2, rel=1e-4)
     # The gear vibrates, and so does the speed stage 2 receives: the coupling is dynamic.
-    assert r["stage2.speed_in"][m].std() > 1e-3 * r["stage2.speed_in"][m].mean()
+    assert r["stage2.pinion_speed"][m].std() > 1e-3 * r["stage2.pinion_speed"][m].mean()
 
 
 def step_work(r, stage: str, torque: str, body: str) -> np.ndarray:
     """Work of an input torque over each communication step: the torque is held over the step,
     so the work is exactly torque x (nominal + vibratory) rotation of its body."""
     zp, zg = Z[stage]
-    nominal = r[f"{stage}.speed_in"] * (1.0 if body == "p" else zp / zg)
+    nominal = r[f"{stage}.pinion_speed"] * (1.0 if body == "p" else zp / zg)
     h = np.diff(np.concatenate([[0.0], r["time"]]))
     theta = r[f"{stage}.theta_{body}"]
     dtheta = np.diff(np.concatenate([[np.nan], theta]))
@@ -180,8 +180,8 @@ def test_steady_power_balance(results, derived):
     r = results["osp"]
     m = window(r)
     span = STEADY[1] - STEADY[0]
-    p_drive = step_work(r, "stage1", "torque_in", "p")[m].sum() / span  # motor on pinion 1
-    p_load = step_work(r, "stage2", "torque_load", "g")[m].sum() / span  # load on gear 2
+    p_drive = step_work(r, "stage1", "drive_torque", "p")[m].sum() / span  # motor on pinion 1
+    p_load = step_work(r, "stage2", "load_torque", "g")[m].sum() / span  # load on gear 2
     # Mean damping power: the samples are 1e-4 s apart; the mean of a stationary signal's
     # samples over many mesh periods is its time mean (no harmonic of 675 or 379 Hz aliases
     # to zero frequency at 10 kHz).
@@ -203,11 +203,11 @@ def test_steady_state_at_constant_load(fmu):
 
     system = ts.osp_system()
     offset, factor = system["motor"]
-    balanced = system["simulators"]["stage2"]["torque_load"][1]
+    balanced = system["simulators"]["stage2"]["load_torque"][1]
     (zp1, zg1), (zp2, zg2) = Z["stage1"], Z["stage2"]
     ratio = (zg1 / zp1) * (zg2 / zp2)
     for load in (balanced, 0.9 * balanced):
-        r = run_fmpy.run(0.6, fmu, overrides={"stage2": {"torque_load": ("Real", load)}})
+        r = run_fmpy.run(0.6, fmu, overrides={"stage2": {"load_torque": ("Real", load)}})
         # The motor's operating point: its torque equals the load reflected to the pinion.
         torque = load / ratio
         speed = (offset - torque) / -factor
@@ -225,9 +225,9 @@ def test_steady_state_at_constant_load(fmu):
         # of speed; the two loads' speeds differ by 2.1 %); 1.5 times that on the halves.
         # test_steady_power_balance holds the coupling itself to 1e-3 of the power.
         windows = [(window(r, 0.1, 0.6), 1.0), (window(r, 0.1, 0.35), 1.5), (window(r, 0.35, 0.6), 1.5)]
-        for name, expected, rel in (("stage1.speed_pinion", speed, 1e-3),
-                                    ("stage1.torque_in", torque, 5e-3),
-                                    ("stage2.speed_out", speed / ratio, 1e-3),
+        for name, expected, rel in (("stage1.pinion_shaft_speed", speed, 1e-3),
+                                    ("stage1.drive_torque", torque, 5e-3),
+                                    ("stage2.gear_shaft_speed", speed / ratio, 1e-3),
                                     ("stage2.mesh_force", load / (zg2 * 3e-3 / 2 * math.cos(math.radians(20))), 5e-3)):
             means = [r[name][w].mean() for w, _ in windows]
             for x, (_, widen) in zip(means, windows):

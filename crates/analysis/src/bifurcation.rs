@@ -87,7 +87,7 @@ fn opt_err(name: &'static str, reason: impl Into<String>) -> SweepError {
 /// Everything a sweep needs.
 #[derive(Debug, Clone)]
 pub struct SweepConfig {
-    /// Base parameters; `backlash_model` and `speed_rpm` are set per task.
+    /// Base parameters; `backlash_model` and `pinion_speed_rpm` are set per task.
     pub params: Params,
     pub models: Vec<BacklashModel>,
     /// Pinion speeds (rpm), > 0, in increasing order.
@@ -115,7 +115,7 @@ impl SweepConfig {
     /// DTE, 300 transient and 100 recorded mesh periods, independent speeds, tolerance
     /// 1e-3 b0 (≥ 1 nm).
     pub fn new(params: Params, variable: Variable) -> SweepConfig {
-        let tolerance = (params.backlash * 1e-3).max(1e-9);
+        let tolerance = (params.design.backlash_nominal * 1e-3).max(1e-9);
         SweepConfig {
             models: vec![BacklashModel::Fixed, BacklashModel::TimeVarying],
             speeds_rpm: linspace(100.0, 6000.0, 600),
@@ -196,15 +196,15 @@ impl SweepConfig {
         }
         for m in &self.models {
             let mut p = self.params.clone();
-            p.backlash_model = *m;
+            p.design.backlash_model = *m;
             p.validate()?;
         }
         Ok(())
     }
 
-    /// Samples per mesh period at `speed_rpm` for the maxima search.
-    pub fn samples_per_period(&self, speed_rpm: f64) -> u32 {
-        let period = mesh_period_rpm(self.params.teeth_pinion, speed_rpm);
+    /// Samples per mesh period at `pinion_speed_rpm` for the maxima search.
+    pub fn samples_per_period(&self, pinion_speed_rpm: f64) -> u32 {
+        let period = mesh_period_rpm(self.params.design.teeth_pinion, pinion_speed_rpm);
         let by_step = (period / self.max_sample_step).ceil();
         (by_step.min(1e7) as u32).max(self.min_samples_per_period)
     }
@@ -292,7 +292,7 @@ fn mesh_period_rpm(teeth: u32, rpm: f64) -> f64 {
 pub struct SpeedResult {
     pub backlash_model: BacklashModel,
     pub direction: Direction,
-    pub speed_rpm: f64,
+    pub pinion_speed_rpm: f64,
     /// Stroboscopic values, one per recorded mesh period, SI.
     pub poincare: Vec<f64>,
     /// Local maxima in the recorded cycles, SI.
@@ -323,11 +323,16 @@ pub struct SpeedResult {
 }
 
 impl SpeedResult {
-    fn failed(model: BacklashModel, direction: Direction, speed_rpm: f64, e: String) -> Self {
+    fn failed(
+        model: BacklashModel,
+        direction: Direction,
+        pinion_speed_rpm: f64,
+        e: String,
+    ) -> Self {
         SpeedResult {
             backlash_model: model,
             direction,
-            speed_rpm,
+            pinion_speed_rpm,
             poincare: vec![],
             maxima: vec![],
             distinct_poincare: 0,
@@ -366,9 +371,9 @@ pub fn run_speed(
     sim: &mut Simulator,
     cfg: &SweepConfig,
     direction: Direction,
-    speed_rpm: f64,
+    pinion_speed_rpm: f64,
 ) -> Result<SpeedResult, SpeedError> {
-    let model = sim.params().backlash_model;
+    let model = sim.params().design.backlash_model;
     // A state that is already inconsistent (continuation after a missed switch) must not
     // be carried on silently.
     let checker = ContactCheck::for_params(sim.params());
@@ -382,7 +387,7 @@ pub fn run_speed(
         sim.advance_to(sim.time() + 0.5 * sim.mesh_period())?;
     }
     let inputs = sim.inputs();
-    let omega = speed_rpm * PI / 30.0;
+    let omega = pinion_speed_rpm * PI / 30.0;
     sim.set_inputs(omega, inputs.drive_torque, inputs.load_torque)?;
     let period = sim.mesh_period();
     let t_start = sim.time();
@@ -414,7 +419,7 @@ pub fn run_speed(
     sim.advance_to(t_rec)?;
 
     let var = &cfg.variable;
-    let m = cfg.samples_per_period(speed_rpm);
+    let m = cfg.samples_per_period(pinion_speed_rpm);
     let n = cfg.record_periods;
     let first = sim.outputs();
     mismatches += u64::from(checker.check(&first)?);
@@ -471,7 +476,7 @@ pub fn run_speed(
     Ok(SpeedResult {
         backlash_model: model,
         direction,
-        speed_rpm,
+        pinion_speed_rpm,
         distinct_poincare: distinct_points(&poincare, tol),
         period: sequence_period(&poincare, tol, cfg.max_period),
         distinct_maxima: distinct_points(&maxima, tol),
@@ -490,10 +495,10 @@ pub fn run_speed(
     })
 }
 
-fn params_for(cfg: &SweepConfig, model: BacklashModel, speed_rpm: f64) -> Params {
+fn params_for(cfg: &SweepConfig, model: BacklashModel, pinion_speed_rpm: f64) -> Params {
     let mut p = cfg.params.clone();
-    p.backlash_model = model;
-    p.speed_rpm = speed_rpm;
+    p.design.backlash_model = model;
+    p.operating_point.pinion_speed = gearpair_core::units::rpm_to_rad_s(pinion_speed_rpm);
     p
 }
 
@@ -642,8 +647,8 @@ pub fn detect_jumps(results: &[SpeedResult], rel: f64) -> Vec<Jump> {
                 jumps.push(Jump {
                     backlash_model: model,
                     direction,
-                    from_rpm: a.speed_rpm,
-                    to_rpm: b.speed_rpm,
+                    from_rpm: a.pinion_speed_rpm,
+                    to_rpm: b.pinion_speed_rpm,
                     kind: "amplitude",
                     before: super::output::format_number(amp[i]),
                     after: super::output::format_number(amp[i + 1]),
@@ -653,8 +658,8 @@ pub fn detect_jumps(results: &[SpeedResult], rel: f64) -> Vec<Jump> {
                 jumps.push(Jump {
                     backlash_model: model,
                     direction,
-                    from_rpm: a.speed_rpm,
-                    to_rpm: b.speed_rpm,
+                    from_rpm: a.pinion_speed_rpm,
+                    to_rpm: b.pinion_speed_rpm,
                     kind: "period",
                     before: a.period_label(),
                     after: b.period_label(),
@@ -685,10 +690,16 @@ mod tests {
     /// response is the static deflection at every speed (linear, period-1).
     fn linear() -> Params {
         Params {
-            stiffness_model: StiffnessModel::Harmonic,
-            mesh_stiffness_harmonic_ratio: 0.05,
-            transmission_error_amplitude: 1e-6,
-            drive_torque: 50.0,
+            design: gearpair_core::params::Design {
+                stiffness_model: StiffnessModel::Harmonic,
+                mesh_stiffness_harmonic_ratio: 0.05,
+                transmission_error_amplitude: 1e-6,
+                ..Params::default().design
+            },
+            operating_point: gearpair_core::params::OperatingPoint {
+                drive_torque: 50.0,
+                ..Params::default().operating_point
+            },
             ..Params::default()
         }
     }
@@ -739,7 +750,13 @@ mod tests {
         let ind = sweep(&cfg, &|| {}, &never).unwrap();
         for r in &ind {
             assert!(r.error.is_none(), "{:?}", r.error);
-            assert_eq!(r.period, Some(1), "{} rpm: {:?}", r.speed_rpm, r.poincare);
+            assert_eq!(
+                r.period,
+                Some(1),
+                "{} rpm: {:?}",
+                r.pinion_speed_rpm,
+                r.poincare
+            );
             assert_eq!(r.distinct_poincare, 1);
             assert_eq!(r.contact_losses_per_period, 0.0);
             assert_eq!(r.poincare.len(), 20);
@@ -751,7 +768,7 @@ mod tests {
             assert!(
                 r.error.is_none(),
                 "{} rpm {:?}: {:?}",
-                r.speed_rpm,
+                r.pinion_speed_rpm,
                 r.direction,
                 r.error
             );
@@ -759,13 +776,13 @@ mod tests {
         for speed in &cfg.speeds_rpm {
             let up = cont
                 .iter()
-                .find(|r| r.direction == Direction::Up && r.speed_rpm == *speed)
+                .find(|r| r.direction == Direction::Up && r.pinion_speed_rpm == *speed)
                 .unwrap();
             let down = cont
                 .iter()
-                .find(|r| r.direction == Direction::Down && r.speed_rpm == *speed)
+                .find(|r| r.direction == Direction::Down && r.pinion_speed_rpm == *speed)
                 .unwrap();
-            let ind = ind.iter().find(|r| r.speed_rpm == *speed).unwrap();
+            let ind = ind.iter().find(|r| r.pinion_speed_rpm == *speed).unwrap();
             for other in [down, ind] {
                 let d = (up.poincare[0] - other.poincare[0]).abs();
                 assert!(
@@ -794,7 +811,7 @@ mod tests {
         let b = run(2);
         assert_eq!(a.len(), 6);
         for (x, y) in a.iter().zip(&b) {
-            assert_eq!(x.speed_rpm, y.speed_rpm);
+            assert_eq!(x.pinion_speed_rpm, y.pinion_speed_rpm);
             assert_eq!(x.backlash_model, y.backlash_model);
             assert_eq!(x.poincare, y.poincare);
             assert_eq!(x.maxima, y.maxima);
@@ -832,7 +849,7 @@ mod tests {
         assert!(!check.check(&o).unwrap(), "a consistent state");
         // δ a little inside the backlash while still "in contact": counted.
         let slight = Outputs {
-            dte: o.backlash - 5.0 * p.abs_tol,
+            dte: o.backlash - 5.0 * p.solver.abs_tol,
             ..o
         };
         assert!(check.check(&slight).unwrap());
@@ -879,8 +896,11 @@ mod tests {
     fn tighter_tolerance_moves_periodic_points_by_under_one_percent_of_b0() {
         let run = |rel_tol: f64| {
             let p = Params {
-                rel_tol,
-                abs_tol: rel_tol * 1e-4,
+                solver: gearpair_core::params::SolverSettings {
+                    rel_tol,
+                    abs_tol: rel_tol * 1e-4,
+                    ..Params::default().solver
+                },
                 ..Params::default()
             };
             // 4500 rpm: a periodic orbit with one contact loss per mesh period, so the
@@ -892,13 +912,13 @@ mod tests {
         let (loose, tight) = (run(1e-6), run(1e-9));
         assert!(tight[1].contact_losses_per_period > 0.0);
         for (a, b) in loose.iter().zip(&tight) {
-            assert_eq!(a.period, Some(1), "{} rpm is periodic", a.speed_rpm);
-            assert_eq!(b.period, Some(1), "{} rpm is periodic", b.speed_rpm);
+            assert_eq!(a.period, Some(1), "{} rpm is periodic", a.pinion_speed_rpm);
+            assert_eq!(b.period, Some(1), "{} rpm is periodic", b.pinion_speed_rpm);
             let d = (a.poincare[a.poincare.len() - 1] - b.poincare[b.poincare.len() - 1]).abs();
             assert!(
-                d < 0.01 * Params::default().backlash,
+                d < 0.01 * Params::default().design.backlash_nominal,
                 "{} rpm: moved {d} m",
-                a.speed_rpm
+                a.pinion_speed_rpm
             );
         }
     }
@@ -923,7 +943,10 @@ mod tests {
             (Box::new(|c| c.models.clear()), "backlash"),
             (Box::new(|c| c.transient_periods = 0), "transient"),
             (Box::new(|c| c.record_periods = 1), "record"),
-            (Box::new(|c| c.params.backlash = -1.0), "backlash"),
+            (
+                Box::new(|c| c.params.design.backlash_nominal = -1.0),
+                "backlash",
+            ),
             (
                 Box::new(|c| {
                     c.lyapunov = Some(LyapunovConfig {
@@ -956,7 +979,7 @@ mod tests {
         let mk = |speed: f64, amp: f64, period: Option<usize>| SpeedResult {
             backlash_model: BacklashModel::Fixed,
             direction: Direction::Up,
-            speed_rpm: speed,
+            pinion_speed_rpm: speed,
             poincare: vec![],
             maxima: vec![amp],
             distinct_poincare: 1,

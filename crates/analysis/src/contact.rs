@@ -40,8 +40,8 @@ pub struct ContactCheck {
 impl ContactCheck {
     pub fn for_params(p: &Params) -> ContactCheck {
         ContactCheck {
-            count_above: p.abs_tol,
-            fail_above: (1e-2 * p.backlash).max(10.0 * p.abs_tol),
+            count_above: p.solver.abs_tol,
+            fail_above: (1e-2 * p.design.backlash_nominal).max(10.0 * p.solver.abs_tol),
         }
     }
 

@@ -380,9 +380,15 @@ mod tests {
     #[test]
     fn linear_pair_gives_the_least_damped_modal_decay_rate() {
         let params = Params {
-            stiffness_model: StiffnessModel::Constant,
-            transmission_error_amplitude: 1e-6,
-            drive_torque: 50.0,
+            design: gearpair_core::params::Design {
+                stiffness_model: StiffnessModel::Constant,
+                transmission_error_amplitude: 1e-6,
+                ..Params::default().design
+            },
+            operating_point: gearpair_core::params::OperatingPoint {
+                drive_torque: 50.0,
+                ..Params::default().operating_point
+            },
             ..Params::default()
         };
         let model = Model::new(&params).unwrap();
@@ -395,14 +401,14 @@ mod tests {
             assert!(r.error.is_none(), "{:?}", r.error);
             assert_eq!(r.contact_losses_per_period, 0.0, "premise: no contact loss");
             let est = r.lyapunov.unwrap();
-            let t_avg = cfg.record_periods as f64 * 60.0 / (27.0 * r.speed_rpm);
+            let t_avg = cfg.record_periods as f64 * 60.0 / (27.0 * r.pinion_speed_rpm);
             // ln(κ)/T from the oscillation along the dominant mode, plus 1 % for what is
             // left of the second least damped mode after the alignment periods.
             let tol = kappa.ln() / t_avg + 0.01 * lambda.re.abs();
             assert!(
                 (est - lambda.re).abs() < tol,
                 "{} rpm: λ = {est} 1/s, expected {} ± {tol} (κ = {kappa})",
-                r.speed_rpm,
+                r.pinion_speed_rpm,
                 lambda.re
             );
         }
@@ -449,7 +455,10 @@ mod tests {
     fn periodic_impacting_orbit_has_the_floquet_exponent() {
         let speed = 4500.0;
         let params = Params {
-            speed_rpm: speed,
+            operating_point: gearpair_core::params::OperatingPoint {
+                pinion_speed: gearpair_core::units::rpm_to_rad_s(speed),
+                ..Params::default().operating_point
+            },
             ..Params::default()
         };
         let mut cfg = lyap_config(params.clone(), vec![speed]);
@@ -476,7 +485,10 @@ mod tests {
     fn exponent_does_not_depend_on_d0_in_its_linear_range() {
         // Near-linear dependence on d0 would show as a drift between decades.
         let params = Params {
-            speed_rpm: 4500.0,
+            operating_point: gearpair_core::params::OperatingPoint {
+                pinion_speed: gearpair_core::units::rpm_to_rad_s(4500.0),
+                ..Params::default().operating_point
+            },
             ..Params::default()
         };
         let run = |d0: f64| {

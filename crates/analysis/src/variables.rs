@@ -1,15 +1,20 @@
-//! The response variables of a sweep: every field of [`Outputs`] by name, with its SI unit
-//! and the unit it is displayed in. Resolved once to a plain accessor, so that sampling a
-//! variable costs a field read, not a lookup.
+//! The response variables of a sweep and the columns of a time series: every output of the
+//! core's table ([`gearpair_core::OUTPUTS`]) by name, with its SI unit and the unit it is
+//! displayed in. Resolved once to a plain accessor, so that sampling a variable costs a field
+//! read, not a lookup.
 
+use gearpair_core::outputs::OUTPUTS;
 use gearpair_core::simulator::Outputs;
+use std::sync::LazyLock;
 
-/// One output field as a response variable.
+pub use gearpair_core::outputs::{N_OUTPUTS as N_VARIABLES, values};
+
+/// One output as a response variable.
 #[derive(Debug, Clone, Copy)]
 pub struct Variable {
     /// Field name of [`Outputs`].
     pub name: &'static str,
-    /// SI unit.
+    /// SI unit as people read it; `-` for dimensionless values.
     pub unit: &'static str,
     /// Display unit and the factor from SI to it (µm for lengths, mm/s for speeds…).
     pub display_unit: &'static str,
@@ -25,78 +30,22 @@ impl Variable {
     }
 }
 
-macro_rules! variables {
-    ($($field:ident : $unit:literal => $dunit:literal * $scale:literal),* $(,)?) => {
-        /// Every numeric output (the contact state as its code 1 / 0 / −1).
-        pub const VARIABLES: &[Variable] = &[
-            $(Variable {
-                name: stringify!($field),
-                unit: $unit,
-                display_unit: $dunit,
-                display_scale: $scale,
-                get: |o: &Outputs| o.$field as f64,
-            },)*
+/// Every output (the contact state as its code 1 / 0 / −1), in the order of the table.
+pub static VARIABLES: LazyLock<Vec<Variable>> = LazyLock::new(|| {
+    OUTPUTS
+        .iter()
+        .map(|o| {
+            let (display_unit, display_scale) = o.display();
             Variable {
-                name: "contact",
-                unit: "-",
-                display_unit: "-",
-                display_scale: 1.0,
-                get: |o: &Outputs| o.contact.code() as f64,
-            },
-        ];
-
-        /// Number of [`VARIABLES`].
-        pub const N_VARIABLES: usize = [$(stringify!($field),)*].len() + 1;
-
-        /// Every variable of `o`, in the order of [`VARIABLES`], read in one pass: what
-        /// the file writers use per row instead of a call through each accessor.
-        #[inline]
-        pub fn values(o: &Outputs) -> [f64; N_VARIABLES] {
-            [$(o.$field as f64,)* o.contact.code() as f64]
-        }
-    };
-}
-
-variables! {
-    time: "s" => "s" * 1.0,
-    mesh_force: "N" => "N" * 1.0,
-    dte: "m" => "µm" * 1e6,
-    dte_rate: "m/s" => "mm/s" * 1e3,
-    x_p: "m" => "µm" * 1e6,
-    y_p: "m" => "µm" * 1e6,
-    theta_p: "rad" => "µrad" * 1e6,
-    x_g: "m" => "µm" * 1e6,
-    y_g: "m" => "µm" * 1e6,
-    theta_g: "rad" => "µrad" * 1e6,
-    vx_p: "m/s" => "mm/s" * 1e3,
-    vy_p: "m/s" => "mm/s" * 1e3,
-    omega_p: "rad/s" => "rad/s" * 1.0,
-    vx_g: "m/s" => "mm/s" * 1e3,
-    vy_g: "m/s" => "mm/s" * 1e3,
-    omega_g: "rad/s" => "rad/s" * 1.0,
-    backlash: "m" => "µm" * 1e6,
-    backlash_rate: "m/s" => "mm/s" * 1e3,
-    pressure_angle: "rad" => "deg" * 57.295_779_513_082_32,
-    line_of_action_angle: "rad" => "deg" * 57.295_779_513_082_32,
-    center_distance: "m" => "mm" * 1e3,
-    mesh_stiffness: "N/m" => "N/µm" * 1e-6,
-    mesh_phase: "-" => "-" * 1.0,
-    contact_losses: "-" => "-" * 1.0,
-    back_flank_impacts: "-" => "-" * 1.0,
-    pinion_speed: "rad/s" => "rad/s" * 1.0,
-    gear_speed: "rad/s" => "rad/s" * 1.0,
-    torque_reaction: "N·m" => "N·m" * 1.0,
-    bearing_force_px: "N" => "N" * 1.0,
-    bearing_force_py: "N" => "N" * 1.0,
-    bearing_force_gx: "N" => "N" * 1.0,
-    bearing_force_gy: "N" => "N" * 1.0,
-    bearing_force_p: "N" => "N" * 1.0,
-    bearing_force_g: "N" => "N" * 1.0,
-    energy_kinetic: "J" => "mJ" * 1e3,
-    energy_elastic: "J" => "mJ" * 1e3,
-    work_torques: "J" => "mJ" * 1e3,
-    energy_dissipated: "J" => "mJ" * 1e3,
-}
+                name: o.name,
+                unit: o.unit.map_or("-", |u| u.symbol),
+                display_unit,
+                display_scale,
+                get: o.get,
+            }
+        })
+        .collect()
+});
 
 /// The variable called `name` (an [`Outputs`] field name).
 pub fn variable(name: &str) -> Option<&'static Variable> {
@@ -114,32 +63,18 @@ mod tests {
     use gearpair_core::{Params, Simulator};
 
     #[test]
-    fn every_output_field_is_a_variable_and_reads_the_right_field() {
+    fn variables_read_the_outputs_in_display_units_of_the_table() {
         let mut sim = Simulator::new(Params::default()).unwrap();
         sim.advance_to(1e-3).unwrap();
         let o = sim.outputs();
-        let json = serde_json::to_value(o).unwrap();
-        let fields = json.as_object().unwrap();
-        assert_eq!(
-            fields.len(),
-            VARIABLES.len(),
-            "Outputs and VARIABLES differ"
-        );
-        for (name, value) in fields {
-            let v = variable(name).unwrap_or_else(|| panic!("output `{name}` is no variable"));
-            let expected = match value {
-                serde_json::Value::Number(n) => n.as_f64().unwrap(),
-                // The contact state serialises by name; the variable is its code.
-                serde_json::Value::String(_) => o.contact.code() as f64,
-                other => panic!("{name}: unexpected {other}"),
-            };
-            assert_eq!(v.get(&o), expected, "{name}");
-        }
-        let all = values(&o);
-        for (v, x) in VARIABLES.iter().zip(all) {
+        assert_eq!(VARIABLES.len(), N_VARIABLES);
+        for (v, x) in VARIABLES.iter().zip(values(&o)) {
             assert_eq!(v.get(&o).to_bits(), x.to_bits(), "{}", v.name);
         }
+        let dte = variable("dte").unwrap();
+        assert_eq!((dte.display_unit, dte.display_scale), ("µm", 1e6));
+        assert_eq!(dte.get(&o), o.dte);
+        assert_eq!(variable("mesh_phase").unwrap().unit, "-");
         assert!(variable("no_such_output").is_none());
-        assert_eq!(variable("dte").unwrap().display_unit, "µm");
     }
 }

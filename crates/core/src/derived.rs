@@ -29,7 +29,7 @@ fn quantity(name: &str, value: f64, unit: &str, description: &str) -> Quantity {
 pub fn derived_quantities(params: &Params) -> Result<Vec<Quantity>, ParamError> {
     let m = Model::new(params)?;
     let g = &m.geom;
-    let speed = params.speed_rpm * PI / 30.0;
+    let speed = params.operating_point.pinion_speed;
     let mut q = vec![
         quantity("pitch_radius_pinion", g.r_p, "m", "r_p = m z_p / 2"),
         quantity("pitch_radius_gear", g.r_g, "m", "r_g = m z_g / 2"),
@@ -112,13 +112,14 @@ pub fn derived_quantities(params: &Params) -> Result<Vec<Quantity>, ParamError> 
         ),
         quantity(
             "static_mesh_force",
-            params.drive_torque / g.r_bp,
+            params.operating_point.drive_torque / g.r_bp,
             "N",
             "T_p / r_bp",
         ),
         quantity(
             "static_dte",
-            params.backlash + params.drive_torque / g.r_bp / m.stiffness.mean(),
+            params.design.backlash_nominal
+                + params.operating_point.drive_torque / g.r_bp / m.stiffness.mean(),
             "m",
             "δ = b0 + F/k̄ at equilibrium",
         ),
@@ -126,7 +127,7 @@ pub fn derived_quantities(params: &Params) -> Result<Vec<Quantity>, ParamError> 
             "mesh_frequency",
             g.z_p * speed / (2.0 * PI),
             "Hz",
-            "z_p Ω_p / 2π at speed_rpm",
+            "z_p Ω_p / 2π at pinion_speed",
         ),
     ];
     let modes = crate::modal::natural_modes(&m);

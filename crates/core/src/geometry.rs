@@ -55,10 +55,10 @@ pub struct Geometry {
 
 impl Geometry {
     pub fn new(p: &Params) -> Result<Geometry, ParamError> {
-        let z_p = p.teeth_pinion as f64;
-        let z_g = p.teeth_gear as f64;
-        let m = p.module;
-        let alpha0 = p.pressure_angle();
+        let z_p = p.design.teeth_pinion as f64;
+        let z_g = p.design.teeth_gear as f64;
+        let m = p.design.module;
+        let alpha0 = p.design.pressure_angle_nominal;
         let r_p = m * z_p / 2.0;
         let r_g = m * z_g / 2.0;
         let r_bp = r_p * alpha0.cos();
@@ -82,15 +82,15 @@ impl Geometry {
         if loa_start <= 0.0 {
             return Err(ParamError::Inconsistent(format!(
                 "the pinion with {} teeth is undercut at α0 = {}° (contact starts below its base circle)",
-                p.teeth_pinion,
-                crate::params::Compact(p.pressure_angle_deg)
+                p.design.teeth_pinion,
+                crate::params::Compact(p.design.pressure_angle_nominal.to_degrees())
             )));
         }
         Ok(Geometry {
             z_p,
             z_g,
             module: m,
-            face_width: p.face_width,
+            face_width: p.design.face_width,
             alpha0,
             r_p,
             r_g,
@@ -100,8 +100,8 @@ impl Geometry {
             r_ag,
             r_fp: r_p - 1.25 * m,
             r_fg: r_g - 1.25 * m,
-            r_bore_p: p.bore_diameter_pinion / 2.0,
-            r_bore_g: p.bore_diameter_gear / 2.0,
+            r_bore_p: p.design.bore_diameter_pinion / 2.0,
+            r_bore_g: p.design.bore_diameter_gear / 2.0,
             a0,
             base_pitch,
             contact_ratio,

@@ -10,10 +10,17 @@ pub mod derived;
 pub mod geometry;
 pub mod modal;
 pub mod model;
+pub mod outputs;
 pub mod params;
+pub mod reference;
 pub mod simulator;
 pub mod solver;
 pub mod stiffness;
+pub mod units;
 
-pub use params::{BacklashModel, InitialState, ParamError, Params, StiffnessModel};
+pub use outputs::{OUTPUTS, Output};
+pub use params::{
+    BacklashModel, Design, InitialConditions, InitialState, OperatingPoint, PARAMETERS, ParamError,
+    Params, SolverSettings, StiffnessModel,
+};
 pub use simulator::{Contact, InputError, Outputs, SimError, Simulator, StateError};

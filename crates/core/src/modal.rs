@@ -64,7 +64,7 @@ pub fn linearise(model: &Model) -> Linearisation {
         zone_end: 1.0,
         mesh_freq: 0.0,
         speed: 0.0,
-        drive_torque: model.params.drive_torque,
+        drive_torque: model.params.operating_point.drive_torque,
         load_torque: model.default_load_torque(),
     };
     let mut y = model.equilibrium(&seg);
@@ -171,7 +171,7 @@ fn linearised_matrices(
 /// The degrees of freedom that move: all six, or the two rotations θ_p, θ_g with locked
 /// bearings.
 fn active_dofs(model: &Model) -> Vec<usize> {
-    if model.params.bearings_locked {
+    if model.params.design.bearings_locked {
         vec![2, 5]
     } else {
         (0..6).collect()

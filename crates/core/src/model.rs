@@ -174,28 +174,39 @@ impl Model {
         params.validate()?;
         let geom = Geometry::new(params)?;
         let stiffness = MeshStiffness::new(params, &geom)?;
-        let (disc_mp, disc_ip) = disc(params.density, params.face_width, geom.r_bore_p, geom.r_p);
-        let (disc_mg, disc_ig) = disc(params.density, params.face_width, geom.r_bore_g, geom.r_g);
+        let (disc_mp, disc_ip) = disc(
+            params.design.density,
+            params.design.face_width,
+            geom.r_bore_p,
+            geom.r_p,
+        );
+        let (disc_mg, disc_ig) = disc(
+            params.design.density,
+            params.design.face_width,
+            geom.r_bore_g,
+            geom.r_g,
+        );
         let or = |v: f64, derived: f64| if v > 0.0 { v } else { derived };
-        let mass_p = or(params.mass_pinion, disc_mp);
-        let mass_g = or(params.mass_gear, disc_mg);
-        let inertia_p = or(params.inertia_pinion, disc_ip);
-        let inertia_g = or(params.inertia_gear, disc_ig);
+        let mass_p = or(params.design.mass_pinion, disc_mp);
+        let mass_g = or(params.design.mass_gear, disc_mg);
+        let inertia_p = or(params.design.inertia_pinion, disc_ip);
+        let inertia_g = or(params.design.inertia_gear, disc_ig);
         let mass_equivalent =
             inertia_p * inertia_g / (inertia_p * geom.r_bg.powi(2) + inertia_g * geom.r_bp.powi(2));
         let bearing_k = [
-            params.bearing_stiffness_pinion_x,
-            params.bearing_stiffness_pinion_y,
-            params.bearing_stiffness_gear_x,
-            params.bearing_stiffness_gear_y,
+            params.design.bearing_stiffness_pinion_x,
+            params.design.bearing_stiffness_pinion_y,
+            params.design.bearing_stiffness_gear_x,
+            params.design.bearing_stiffness_gear_y,
         ];
         let masses = [mass_p, mass_p, mass_g, mass_g];
         let mut bearing_c = [0.0; 4];
         for i in 0..4 {
-            bearing_c[i] = 2.0 * params.bearing_damping_ratio * (bearing_k[i] * masses[i]).sqrt();
+            bearing_c[i] =
+                2.0 * params.design.bearing_damping_ratio * (bearing_k[i] * masses[i]).sqrt();
         }
         let mesh_damping =
-            2.0 * params.mesh_damping_ratio * (stiffness.mean() * mass_equivalent).sqrt();
+            2.0 * params.design.mesh_damping_ratio * (stiffness.mean() * mass_equivalent).sqrt();
         let alpha0 = geom.alpha0;
         let los0_squared = geom.a0 * geom.a0 - geom.l0 * geom.l0;
         let los0 = los0_squared.max(0.0).sqrt();
@@ -241,8 +252,9 @@ impl Model {
     /// The load torque the parameters ask for (explicit, or balanced).
     pub fn default_load_torque(&self) -> f64 {
         self.params
+            .operating_point
             .load_torque
-            .unwrap_or_else(|| self.balanced_load_torque(self.params.drive_torque))
+            .unwrap_or_else(|| self.balanced_load_torque(self.params.operating_point.drive_torque))
     }
 
     /// (sin, cos) of the static transmission error's angle 2π φ(t).
@@ -278,7 +290,7 @@ impl Model {
         // changed at a phase a rounding error below a switch), where clamp would panic.
         let k_phase = phase.max(seg.phase0 + INSIDE).min(seg.zone_end - INSIDE);
         let stiffness = self.stiffness.at(k_phase);
-        let e_a = self.params.transmission_error_amplitude;
+        let e_a = self.params.design.transmission_error_amplitude;
         let ste = e_a * s2;
         let ste_rate = e_a * 2.0 * PI * seg.mesh_freq * c2;
 
@@ -287,13 +299,13 @@ impl Model {
         let torsion = g.r_bp * y[2] - g.r_bg * y[5];
         let torsion_rate = g.r_bp * y[8] - g.r_bg * y[11];
 
-        match self.params.backlash_model {
+        match self.params.design.backlash_model {
             BacklashModel::Fixed => {
                 let (sp, cp) = (self.sin_alpha0, self.cos_alpha0);
                 MeshKinematics {
                     delta: dx * sp + dy * cp + torsion - ste,
                     delta_rate: dvx * sp + dvy * cp + torsion_rate - ste_rate,
-                    backlash: self.params.backlash,
+                    backlash: self.params.design.backlash_nominal,
                     backlash_rate: 0.0,
                     alpha: g.alpha0,
                     center_distance: g.a0,
@@ -330,7 +342,7 @@ impl Model {
                 let dalpha = self.pressure_angle_change(dlos);
                 let alpha = g.alpha0 + dalpha;
                 // b_t − b0 = L0 (inv α − inv α0) = (ℓ − ℓ0) − L0 (α − α0), as L0 tan α = ℓ.
-                let tv_backlash = self.params.backlash + (dlos - g.l0 * dalpha);
+                let tv_backlash = self.params.design.backlash_nominal + (dlos - g.l0 * dalpha);
                 // The rates are gradients (from the positions) dotted with the velocities:
                 // the velocities, which each stage waits on, then reach the force through
                 // one multiply-add per component instead of a chain of products.
@@ -344,7 +356,7 @@ impl Model {
                     (0.0, (0.0, 0.0))
                 };
                 let backlash_rate = dvx * backlash_grad.0 + dvy * backlash_grad.1;
-                if self.params.backlash_model == BacklashModel::TimeVarying {
+                if self.params.design.backlash_model == BacklashModel::TimeVarying {
                     // ψ = α − β without trigonometric calls: with cos α = L0/a,
                     // sin α = ℓ/a, cos β = X/a, sin β = Y/a.
                     let sp = (los * big_x - g.l0 * big_y) * inv_a2;
@@ -419,7 +431,7 @@ impl Model {
         let fs = force * kin.sin_psi;
         let fc = force * kin.cos_psi;
         let mut q = [-fs, -fc, -force * g.r_bp, fs, fc, force * g.r_bg];
-        if self.params.backlash_model == BacklashModel::TimeVaryingConsistent {
+        if self.params.design.backlash_model == BacklashModel::TimeVaryingConsistent {
             // −∂E/∂q of E = ½ k (|δ| − b(a))²: |F| ∂b/∂q with ∂b/∂a = sin α always pushes
             // the centres apart, on either flank.
             let radial = force.abs() * kin.sin_alpha;
@@ -466,7 +478,7 @@ impl Model {
         let mut d = [0.0; N_STATE];
         d[..6].copy_from_slice(&y[6..12]);
         let mut bearing_power = 0.0;
-        if !self.params.bearings_locked {
+        if !self.params.design.bearings_locked {
             for (j, &i) in [0usize, 1, 3, 4].iter().enumerate() {
                 let damping = self.bearing_c[j] * y[6 + i];
                 // The mesh force, at the end of the longest chain, is added last.
@@ -501,7 +513,7 @@ impl Model {
             let kin = self.kinematics(seg.t0, &y, seg);
             let q = self.generalized_forces(&kin, force);
             let mut next = y;
-            if !self.params.bearings_locked {
+            if !self.params.design.bearings_locked {
                 for (j, &i) in [0usize, 1, 3, 4].iter().enumerate() {
                     next[i] = q[i] / self.bearing_k[j];
                 }
@@ -527,7 +539,7 @@ impl Model {
         // Velocities: the mesh follows the transmission error, δ̇ = 0, without moving the
         // rigid-body rotation (its momentum I_p θ̇_p / r_bp + I_g θ̇_g / r_bg stays 0):
         // θ̇_p = ė m_e r_bp / I_p, θ̇_g = −ė m_e r_bg / I_g.
-        let ste_rate = self.params.transmission_error_amplitude
+        let ste_rate = self.params.design.transmission_error_amplitude
             * 2.0
             * PI
             * seg.mesh_freq
@@ -547,7 +559,7 @@ impl Model {
 
     /// Elastic energy of bearings and mesh (J): ½ Σ k x² + ½ k_m f².
     pub fn elastic_energy(&self, y: &State, kin: &MeshKinematics, contact: Contact) -> f64 {
-        let bearings = if self.params.bearings_locked {
+        let bearings = if self.params.design.bearings_locked {
             0.0
         } else {
             0.5 * (self.bearing_k[0] * y[0] * y[0]
@@ -652,7 +664,10 @@ mod tests {
         // Pull the gear 20 µm away along x: a = a0 + 20 µm exactly, so cos α = L0 / a and
         // b_t − b0 = L0 (inv α − inv α0) can be checked against libm's acos and tan.
         let params = Params {
-            backlash_model: BacklashModel::TimeVarying,
+            design: crate::params::Design {
+                backlash_model: BacklashModel::TimeVarying,
+                ..Params::default().design
+            },
             ..Params::default()
         };
         let model = Model::new(&params).unwrap();
@@ -668,7 +683,7 @@ mod tests {
         let g = &model.geom;
         let nominal = model.kinematics(0.0, &[0.0; N_STATE], &seg);
         assert_eq!(
-            nominal.backlash, params.backlash,
+            nominal.backlash, params.design.backlash_nominal,
             "b_t = b0 exactly at a = a0"
         );
         assert_eq!(nominal.alpha, g.alpha0);
@@ -679,7 +694,7 @@ mod tests {
         let alpha = (g.l0 / a).acos();
         let inv = |x: f64| x.tan() - x;
         let alpha0 = (g.l0 / g.a0).acos();
-        let backlash = params.backlash + g.l0 * (inv(alpha) - inv(alpha0));
+        let backlash = params.design.backlash_nominal + g.l0 * (inv(alpha) - inv(alpha0));
         assert!(
             (kin.alpha - alpha).abs() < 1e-13,
             "{} vs {alpha}",
@@ -691,7 +706,7 @@ mod tests {
             kin.backlash
         );
         assert!(
-            kin.backlash > params.backlash,
+            kin.backlash > params.design.backlash_nominal,
             "pulling the centres apart opens the gap"
         );
         // The line of action turns with the centre line: ψ = α − β, here β = 0.

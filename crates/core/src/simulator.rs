@@ -3,74 +3,11 @@
 
 pub use crate::model::Contact;
 use crate::model::{Model, N_CONTROLLED, N_STATE, Segment, State};
+pub use crate::outputs::Outputs;
 use crate::params::{Compact, InitialState, ParamError, Params};
 use crate::solver::{Counters, Integrator, SolverOptions, StepError, zone_end_after};
 use serde::Serialize;
 use std::f64::consts::PI;
-
-/// Everything the model reports at the current time. SI units.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Outputs {
-    pub time: f64,
-    /// Mesh force F_m along the line of action (N; positive on the drive flank).
-    pub mesh_force: f64,
-    /// Dynamic transmission error δ (m).
-    pub dte: f64,
-    /// dδ/dt (m/s).
-    pub dte_rate: f64,
-    /// Displacements (m, m, rad, m, m, rad): x_p, y_p, θ_p, x_g, y_g, θ_g.
-    pub x_p: f64,
-    pub y_p: f64,
-    pub theta_p: f64,
-    pub x_g: f64,
-    pub y_g: f64,
-    pub theta_g: f64,
-    /// Their velocities (m/s, rad/s).
-    pub vx_p: f64,
-    pub vy_p: f64,
-    pub omega_p: f64,
-    pub vx_g: f64,
-    pub vy_g: f64,
-    pub omega_g: f64,
-    /// Half backlash b_t (m) and its rate (m/s).
-    pub backlash: f64,
-    pub backlash_rate: f64,
-    /// Operating pressure angle α(t) (rad).
-    pub pressure_angle: f64,
-    /// Line-of-action angle ψ used to project the mesh force (rad).
-    pub line_of_action_angle: f64,
-    /// Operating centre distance a(t) (m).
-    pub center_distance: f64,
-    /// Mesh stiffness k_m(t) (N/m).
-    pub mesh_stiffness: f64,
-    /// Mesh phase φ ∈ [0, 1).
-    pub mesh_phase: f64,
-    pub contact: Contact,
-    /// Number of transitions from drive-flank contact to separation since the start.
-    pub contact_losses: u64,
-    /// Number of transitions into back-flank contact since the start.
-    pub back_flank_impacts: u64,
-    /// Pinion speed (rad/s): Ω_p + θ̇_p.
-    pub pinion_speed: f64,
-    /// Gear speed (rad/s): Ω_p z_p / z_g + θ̇_g.
-    pub gear_speed: f64,
-    /// Torque of the mesh on the pinion shaft (N·m; resists the drive torque): F_m r_bp.
-    pub torque_reaction: f64,
-    /// Bearing reaction forces (spring + damper) on the pinion and gear, components (N).
-    pub bearing_force_px: f64,
-    pub bearing_force_py: f64,
-    pub bearing_force_gx: f64,
-    pub bearing_force_gy: f64,
-    /// Magnitudes of the bearing reaction forces (N).
-    pub bearing_force_p: f64,
-    pub bearing_force_g: f64,
-    /// Energies of the vibratory motion (J): kinetic, elastic (bearings + mesh), work of
-    /// the external torques and energy dissipated by bearing and mesh damping since t = 0.
-    pub energy_kinetic: f64,
-    pub energy_elastic: f64,
-    pub work_torques: f64,
-    pub energy_dissipated: f64,
-}
 
 /// An input value that the model cannot take.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -191,7 +128,7 @@ impl Simulator {
         // tolerance in metres means the same for displacements and velocities.
         let w_ref = 2.0 * PI * f_low;
         let g = &model.geom;
-        let a = params.abs_tol;
+        let a = params.solver.abs_tol;
         let mut abs_tol = [
             a,
             a,
@@ -216,8 +153,8 @@ impl Simulator {
             .zones()
             .into_iter()
             .map(|zone| {
-                if params.max_step > 0.0 {
-                    params.max_step
+                if params.solver.max_step > 0.0 {
+                    params.solver.max_step
                 } else {
                     automatic_zone_max_step(&model, model.stiffness.zone_max(zone))
                 }
@@ -225,7 +162,7 @@ impl Simulator {
             .collect();
         let max_step = caps.iter().copied().fold(0.0, f64::max);
         let opts = SolverOptions {
-            rel_tol: params.rel_tol,
+            rel_tol: params.solver.rel_tol,
             abs_tol,
             max_step,
             // A model with one zone uses its cap for both slots.
@@ -234,18 +171,18 @@ impl Simulator {
             // then ≈ 3e-3 per step (0.1 of the period measured no more accurate, and took
             // one more step per jump).
             jump_step: caps.iter().copied().fold(0.2 / f_high, f64::min),
-            fixed_step: params.fixed_step,
-            event_tol: params.event_tol,
+            fixed_step: params.solver.fixed_step,
+            event_tol: params.solver.event_tol,
         };
         let inputs = Inputs {
-            speed: params.speed_rpm * PI / 30.0,
-            drive_torque: params.drive_torque,
+            speed: params.operating_point.pinion_speed,
+            drive_torque: params.operating_point.drive_torque,
             load_torque: model.default_load_torque(),
         };
         let fingerprint = fingerprint(&params);
         let model = std::sync::Arc::new(model);
         let seg = segment(&model, 0.0, 0.0, &inputs);
-        let y0 = match params.initial_state {
+        let y0 = match params.initial.initial_state {
             InitialState::Equilibrium => model.equilibrium(&seg),
             InitialState::Rest => [0.0; N_STATE],
         };
@@ -364,7 +301,7 @@ impl Simulator {
             }
         };
         check(
-            "speed",
+            "pinion_speed",
             speed,
             (0.0..=MAX_SPEED).contains(&speed),
             "must be finite and in [0, 1e5] rad/s (one direction of rotation)",
@@ -464,7 +401,7 @@ impl Simulator {
         let t = self.t_out;
         let kin = m.kinematics(t, y, &s.seg);
         let (mesh_force, _) = m.mesh_force(&kin, s.contact);
-        let locked = m.params.bearings_locked;
+        let locked = m.params.design.bearings_locked;
         let bearing = |j: usize, i: usize| {
             if locked {
                 0.0
@@ -501,8 +438,8 @@ impl Simulator {
             contact: s.contact,
             contact_losses: s.counters.contact_losses,
             back_flank_impacts: s.counters.back_flank_impacts,
-            pinion_speed: self.inputs.speed + y[8],
-            gear_speed: self.inputs.speed * ratio + y[11],
+            pinion_shaft_speed: self.inputs.speed + y[8],
+            gear_shaft_speed: self.inputs.speed * ratio + y[11],
             torque_reaction: mesh_force * m.geom.r_bp,
             bearing_force_px: fpx,
             bearing_force_py: fpy,

@@ -14,14 +14,14 @@ pub const SUMMARY: &[&str] = &[
     "The backlash is fixed (backlash_model = 0) or time-varying (1, 2): b_t = b0 + L0 \
      (inv alpha(t) - inv alpha0), where the operating pressure angle alpha(t) follows from the \
      centre distance a(t) changed by the bearing displacements.",
-    "Inputs: speed_in is the nominal pinion speed. It is kinematic: the rotations theta_p, \
-     theta_g are vibratory rotations about the nominal rotation that speed_in sets, and the \
-     mesh phase integrates speed_in, so a speed that changes during a run keeps the phase \
-     continuous; a change of speed applies no inertial torque. torque_in and torque_load act \
-     on the pinion and the gear; when torque_load differs from the balanced value \
-     torque_in r_bg / r_bp the difference accelerates the rigid-body (torsional) mode at \
+    "Inputs: pinion_speed is the nominal pinion speed. It is kinematic: the rotations theta_p, \
+     theta_g are vibratory rotations about the nominal rotation that pinion_speed sets, and the \
+     mesh phase integrates pinion_speed, so a speed that changes during a run keeps the phase \
+     continuous; a change of speed applies no inertial torque. drive_torque and load_torque act \
+     on the pinion and the gear; when load_torque differs from the balanced value \
+     drive_torque r_bg / r_bp the difference accelerates the rigid-body (torsional) mode at \
      (T_p/r_bp - T_g/r_bg) / (I_p/r_bp^2 + I_g/r_bg^2) along the line of action: theta_p and \
-     theta_g drift together and omega_p, omega_g, speed_pinion and speed_out change. There is \
+     theta_g drift together and omega_p, omega_g, pinion_shaft_speed and gear_shaft_speed change. There is \
      no speed controller inside the FMU.",
     "Co-Simulation: every fmi2DoStep integrates exactly to t + h with an adaptive integrator \
      that locates contact switches, so results do not depend on the communication step. \

@@ -7,7 +7,7 @@ use crate::codec;
 use crate::variables::{self, Binding, Input};
 use fmi_layer::codec::{Reader, Writer, fnv1a_64};
 use fmi_layer::{Context, Failure, ModelInfo, Phase};
-use gearpair_core::params::{Compact, ParamError, Params};
+use gearpair_core::params::{Compact, OperatingPoint, ParamError, Params, Role, Value, parameter};
 use gearpair_core::simulator::{InputError, Outputs, Simulator};
 
 /// One instance's model: what `fmi2Reset` puts back and an FMU state holds, besides the
@@ -15,7 +15,7 @@ use gearpair_core::simulator::{InputError, Outputs, Simulator};
 #[derive(Clone)]
 pub struct GearPair {
     params: Params,
-    /// speed_in, torque_in, torque_load.
+    /// pinion_speed, drive_torque, load_torque.
     inputs: [f64; 3],
     /// Built when initialisation mode needs outputs or ends; fixed afterwards.
     sim: Option<Simulator>,
@@ -38,46 +38,17 @@ const _: fn() = || {
     is_send::<GearPair>();
 };
 
-/// Message for a parameter error, in FMU names (the core names its own fields).
-pub fn describe_param_error(e: &ParamError) -> String {
-    match e {
-        ParamError::OutOfRange {
-            field,
-            value,
-            allowed,
-        } => {
-            let name = variables::fmu_name_of_field(field);
-            if name == *field {
-                e.to_string()
-            } else {
-                format!("`{name}` is invalid: the core's `{field}` = {value} must be {allowed}")
-            }
-        }
-        _ => e.to_string(),
-    }
-}
-
-/// Message for an input the core rejects, in FMU names.
+/// Message for an input the core rejects (the core names the inputs as the FMU does).
 pub fn describe_input_error(e: &InputError) -> String {
-    let name = match e.name {
-        "speed" => "speed_in",
-        "drive_torque" => "torque_in",
-        "load_torque" => "torque_load",
-        other => other,
-    };
-    format!(
-        "input `{name}` = {} is invalid: {}",
-        Compact(e.value),
-        e.reason
-    )
+    e.to_string()
 }
 
 /// " (parameters set away from their start values: `a`, `b`)", or "" if none.
 fn changed_parameters(params: &Params) -> String {
     let changed: Vec<String> = codec::differences(&Params::default(), params)
         .into_iter()
-        .filter(|f| !variables::INPUT_FIELDS.iter().any(|(i, _)| i == f))
-        .map(|f| format!("`{}`", variables::fmu_name_of_field(f)))
+        .filter(|f| parameter(f).is_some_and(|p| p.role != Role::OperatingPoint))
+        .map(|f| format!("`{f}`"))
         .collect();
     if changed.is_empty() {
         String::new()
@@ -92,7 +63,7 @@ fn changed_parameters(params: &Params) -> String {
 /// The first Real output that is NaN or infinite, by FMU name.
 fn first_non_finite(o: &Outputs) -> Option<(&'static str, f64)> {
     variables::VARIABLES.iter().find_map(|v| match v.binding {
-        Binding::RealOut(get) if !get(o).is_finite() => Some((v.name, get(o))),
+        Binding::Output(out) if !(out.get)(o).is_finite() => Some((v.name, (out.get)(o))),
         _ => None,
     })
 }
@@ -101,11 +72,13 @@ fn first_non_finite(o: &Outputs) -> Option<(&'static str, f64)> {
 /// point that the initial equilibrium is computed for).
 fn build_simulator(params: &Params, inputs: &[f64; 3]) -> Result<Simulator, String> {
     let mut p = params.clone();
-    p.speed_rpm = variables::rad_s_to_rpm(inputs[Input::Speed as usize]);
-    p.drive_torque = inputs[Input::DriveTorque as usize];
-    p.load_torque = Some(inputs[Input::LoadTorque as usize]);
+    p.operating_point = OperatingPoint {
+        pinion_speed: inputs[Input::Speed as usize],
+        drive_torque: inputs[Input::DriveTorque as usize],
+        load_torque: Some(inputs[Input::LoadTorque as usize]),
+    };
     let mut sim = Simulator::new(p).map_err(|e| {
-        let mut msg = describe_param_error(&e);
+        let mut msg = e.to_string();
         if let ParamError::Inconsistent(_) = e {
             // The core's consistency checks name derived quantities (contact ratio, tooth
             // thickness …), not the parameter that caused them: name the candidates.
@@ -123,6 +96,26 @@ fn unreachable_type<T>(v: &variables::Variable) -> Result<T, Failure> {
         "internal: `{}` has no getter of its type",
         v.name
     )))
+}
+
+/// Stores `value` in the parameter of row `v` (in `params`, a copy being built by one set
+/// call), or says why the parameter cannot hold it.
+fn set_param(
+    v: &variables::Variable,
+    params: &mut Params,
+    value: Value,
+    func: &str,
+) -> Result<(), Failure> {
+    let Binding::Param(p) = v.binding else {
+        return unreachable_type(v);
+    };
+    (p.set)(params, value).map_err(|reason| {
+        Failure::rejected(format!(
+            "{func}: parameter `{}` = {} is invalid: {reason}",
+            v.name,
+            p.value_text(value)
+        ))
+    })
 }
 
 /// The row of a value reference the layer has already checked.
@@ -221,7 +214,7 @@ impl GearPair {
         &self.params
     }
 
-    /// The inputs: speed_in, torque_in, torque_load (tests).
+    /// The inputs: pinion_speed, drive_torque, load_torque (tests).
     pub fn inputs(&self) -> [f64; 3] {
         self.inputs
     }
@@ -247,25 +240,36 @@ impl fmi_layer::Model for GearPair {
         let v = row(vr)?;
         Ok(match v.binding {
             Binding::Input(i) => self.inputs[i as usize],
-            Binding::RealParam(get, _) => get(&self.params),
-            Binding::RealOut(get) => get(&self.outputs("fmi2GetReal", cx)?),
-            _ => unreachable_type(v)?,
+            Binding::Param(p) => match (p.get)(&self.params) {
+                Value::Real(x) => x,
+                _ => unreachable_type(v)?,
+            },
+            Binding::Output(o) => variables::real_output(o, &self.outputs("fmi2GetReal", cx)?),
         })
     }
 
     fn get_integer(&mut self, vr: u32, cx: &Context) -> Result<i32, Failure> {
         let v = row(vr)?;
         Ok(match v.binding {
-            Binding::IntParam(get, _) => get(&self.params),
-            Binding::IntOut(get) => get(&self.outputs("fmi2GetInteger", cx)?),
-            _ => unreachable_type(v)?,
+            Binding::Param(p) => match (p.get)(&self.params) {
+                // Teeth are at most 10000 once validated; a code is small.
+                Value::Integer(i) => i32::try_from(i).unwrap_or(i32::MAX),
+                _ => unreachable_type(v)?,
+            },
+            Binding::Output(o) => {
+                variables::integer_output(o, &self.outputs("fmi2GetInteger", cx)?)
+            }
+            Binding::Input(_) => unreachable_type(v)?,
         })
     }
 
     fn get_boolean(&mut self, vr: u32, _cx: &Context) -> Result<bool, Failure> {
         let v = row(vr)?;
         match v.binding {
-            Binding::BoolParam(get, _) => Ok(get(&self.params)),
+            Binding::Param(p) => match (p.get)(&self.params) {
+                Value::Boolean(b) => Ok(b),
+                _ => unreachable_type(v),
+            },
             _ => unreachable_type(v),
         }
     }
@@ -278,10 +282,12 @@ impl fmi_layer::Model for GearPair {
             let v = row(vr)?;
             match v.binding {
                 Binding::Input(i) => inputs.get_or_insert(self.inputs)[i as usize] = x,
-                Binding::RealParam(_, set) => {
-                    set(params.get_or_insert_with(|| self.params.clone()), x)
-                }
-                _ => unreachable_type(v)?,
+                _ => set_param(
+                    v,
+                    params.get_or_insert_with(|| self.params.clone()),
+                    Value::Real(x),
+                    F,
+                )?,
             }
         }
         self.commit(params, inputs, F, cx)
@@ -292,13 +298,12 @@ impl fmi_layer::Model for GearPair {
         let mut params: Option<Params> = None;
         for &(vr, x) in values {
             let v = row(vr)?;
-            match v.binding {
-                Binding::IntParam(_, set) => {
-                    set(params.get_or_insert_with(|| self.params.clone()), x)
-                        .map_err(|m| Failure::rejected(format!("{F}: parameter {m}")))?
-                }
-                _ => unreachable_type(v)?,
-            }
+            set_param(
+                v,
+                params.get_or_insert_with(|| self.params.clone()),
+                Value::Integer(i64::from(x)),
+                F,
+            )?;
         }
         self.commit(params, None, F, cx)
     }
@@ -308,12 +313,12 @@ impl fmi_layer::Model for GearPair {
         let mut params: Option<Params> = None;
         for &(vr, x) in values {
             let v = row(vr)?;
-            match v.binding {
-                Binding::BoolParam(_, set) => {
-                    set(params.get_or_insert_with(|| self.params.clone()), x)
-                }
-                _ => unreachable_type(v)?,
-            }
+            set_param(
+                v,
+                params.get_or_insert_with(|| self.params.clone()),
+                Value::Boolean(x),
+                F,
+            )?;
         }
         self.commit(params, None, F, cx)
     }
@@ -449,9 +454,7 @@ impl fmi_layer::Model for GearPair {
         // would silently turn it into another gear pair, so it is refused.
         if params_fixed && restored.params != self.params {
             let what = codec::first_difference(&self.params, &restored.params)
-                .map_or(String::new(), |f| {
-                    format!(" (`{}` differs)", variables::fmu_name_of_field(f))
-                });
+                .map_or(String::new(), |f| format!(" (`{f}` differs)"));
             return Err(format!(
                 "serialised state was made with other parameters{what}; this instance's parameters are fixed since fmi2ExitInitializationMode: call fmi2Reset first, or deserialise into an instance with the same parameters"
             ));
@@ -628,9 +631,7 @@ fn check_consistency(cx: &Context, restored: &GearPair) -> Result<(), String> {
             // The simulator was built from these parameters; the operating point fields
             // come from the inputs at that time and may have changed since.
             let mut built = sim.params().clone();
-            built.speed_rpm = params.speed_rpm;
-            built.drive_torque = params.drive_torque;
-            built.load_torque = params.load_torque;
+            built.operating_point = params.operating_point.clone();
             if built != *params {
                 return Err(
                     "serialised state: the simulator's parameters differ from the FMU's".into(),
@@ -662,15 +663,15 @@ mod tests {
         let before = i.model().params().clone();
         // A valid parameter together with a NaN input: nothing changes.
         let err = i
-            .set_real(&[vr("module"), vr("torque_in")], &[3e-3, f64::NAN])
+            .set_real(&[vr("module"), vr("drive_torque")], &[3e-3, f64::NAN])
             .unwrap_err();
-        assert!(err.msg.contains("torque_in"), "{}", err.msg);
+        assert!(err.msg.contains("drive_torque"), "{}", err.msg);
         assert_eq!(i.model().params(), &before);
         assert_eq!(i.model().inputs(), variables::default_inputs());
 
-        i.set_real(&[vr("module"), vr("torque_in")], &[3e-3, 12.0])
+        i.set_real(&[vr("module"), vr("drive_torque")], &[3e-3, 12.0])
             .unwrap();
-        assert_eq!(i.model().params().module, 3e-3);
+        assert_eq!(i.model().params().design.module, 3e-3);
         assert_eq!(i.model().inputs()[1], 12.0);
 
         let err = i.set_real(&[vr("mesh_force")], &[1.0]).unwrap_err();
@@ -682,7 +683,7 @@ mod tests {
         let err = i.set_integer(&[vr("backlash_model")], &[7]).unwrap_err();
         assert!(err.msg.contains("backlash_model"), "{}", err.msg);
         i.set_boolean(&[vr("bearings_locked")], &[1]).unwrap();
-        assert!(i.model().params().bearings_locked);
+        assert!(i.model().params().design.bearings_locked);
     }
 
     #[test]
@@ -690,7 +691,10 @@ mod tests {
         let mut i = instance();
         i.set_real(&[vr("pressure_angle_nominal")], &[25f64.to_radians()])
             .unwrap();
-        assert!((i.model().params().pressure_angle_deg - 25.0).abs() < 1e-12);
+        assert_eq!(
+            i.model().params().design.pressure_angle_nominal,
+            25f64.to_radians()
+        );
     }
 
     #[test]
@@ -752,7 +756,7 @@ mod tests {
         // A state taken before initialisation has no simulator part, so this runs without
         // the dynamics core.
         let mut i = instance();
-        i.set_real(&[vr("module"), vr("speed_in")], &[3e-3, 200.0])
+        i.set_real(&[vr("module"), vr("pinion_speed")], &[3e-3, 200.0])
             .unwrap();
         let h = i.get_fmu_state(None, "test").unwrap();
         let bytes = i.serialized_state(h, "test").unwrap().to_vec();
@@ -777,7 +781,7 @@ mod tests {
     #[test]
     fn reset_restores_start_values() {
         let mut i = instance();
-        i.set_real(&[vr("module"), vr("speed_in")], &[3e-3, 200.0])
+        i.set_real(&[vr("module"), vr("pinion_speed")], &[3e-3, 200.0])
             .unwrap();
         i.setup_experiment(None, 2.0, None).unwrap();
         i.reset().unwrap();

@@ -36,7 +36,7 @@ mod tests {
     #[test]
     fn html_lists_every_variable_with_unit_and_causality() {
         let h = crate::docs::index_html();
-        for v in crate::variables::VARIABLES {
+        for v in crate::variables::VARIABLES.iter() {
             assert!(
                 h.contains(&format!("<code>{}</code>", v.name)),
                 "{}",
@@ -52,7 +52,7 @@ mod tests {
         use crate::docs::{TABLE_BEGIN, TABLE_END, with_current_table};
         let doc = format!("intro\n{TABLE_BEGIN}\nold\n{TABLE_END}\nrest\n");
         let once = with_current_table(&doc).unwrap();
-        assert!(!once.contains("old") && once.contains("`speed_in`"));
+        assert!(!once.contains("old") && once.contains("`pinion_speed`"));
         assert_eq!(with_current_table(&once).unwrap(), once);
         assert!(with_current_table("no markers").is_none());
     }

@@ -19,12 +19,12 @@ fn csv_writer<W: Write>(out: W) -> csv::Writer<W> {
 pub const LONG_COLUMNS: [&str; 5] = [
     "backlash_model",
     "direction",
-    "speed_rpm",
+    "pinion_speed_rpm",
     "sample",
     "value",
 ];
 
-/// One row per sample: `backlash_model,direction,speed_rpm,sample,value`, the speed in
+/// One row per sample: `backlash_model,direction,pinion_speed_rpm,sample,value`, the speed in
 /// rpm, the value in the SI unit of the variable; results in the order given, the maxima
 /// of a speed before its Poincaré points.
 pub fn write_long_csv<W: Write>(out: W, results: &[SpeedResult]) -> io::Result<()> {
@@ -34,7 +34,7 @@ pub fn write_long_csv<W: Write>(out: W, results: &[SpeedResult]) -> io::Result<(
     let mut speed = String::new();
     for r in results {
         speed.clear();
-        speed.push_str(num.format(r.speed_rpm));
+        speed.push_str(num.format(r.pinion_speed_rpm));
         for (kind, values) in [("maxima", &r.maxima), ("poincare", &r.poincare)] {
             for &v in values {
                 w.write_field(r.backlash_model.name())?;
@@ -54,7 +54,7 @@ pub fn write_long_csv<W: Write>(out: W, results: &[SpeedResult]) -> io::Result<(
 pub struct SummaryRow<'a> {
     pub backlash_model: &'static str,
     pub direction: &'static str,
-    pub speed_rpm: f64,
+    pub pinion_speed_rpm: f64,
     pub poincare_points: usize,
     pub distinct_poincare: usize,
     pub period: String,
@@ -78,7 +78,7 @@ pub struct SummaryRow<'a> {
 pub const SUMMARY_COLUMNS: [&str; 20] = [
     "backlash_model",
     "direction",
-    "speed_rpm",
+    "pinion_speed_rpm",
     "poincare_points",
     "distinct_poincare",
     "period",
@@ -108,7 +108,7 @@ pub fn summary_rows(results: &[SpeedResult]) -> Vec<SummaryRow<'_>> {
             SummaryRow {
                 backlash_model: r.backlash_model.name(),
                 direction: r.direction.name(),
-                speed_rpm: r.speed_rpm,
+                pinion_speed_rpm: r.pinion_speed_rpm,
                 poincare_points: r.poincare.len(),
                 distinct_poincare: r.distinct_poincare,
                 period: r.period_label(),
@@ -141,7 +141,7 @@ pub fn write_summary_csv<W: Write>(out: W, rows: &[SummaryRow]) -> io::Result<()
     for r in rows {
         w.write_field(r.backlash_model)?;
         w.write_field(r.direction)?;
-        w.write_field(num.format(r.speed_rpm))?;
+        w.write_field(num.format(r.pinion_speed_rpm))?;
         w.write_field(int.format(r.poincare_points))?;
         w.write_field(int.format(r.distinct_poincare))?;
         w.write_field(&r.period)?;
@@ -255,7 +255,7 @@ impl<'a> SummaryJson<'a> {
                     .first()
                     .and_then(|m| {
                         let mut p = cfg.params.clone();
-                        p.backlash_model = *m;
+                        p.design.backlash_model = *m;
                         gearpair_core::model::Model::new(&p).ok()
                     })
                     .map_or(f64::NAN, |m| TangentMetric::new(&m).w_ref),
@@ -289,7 +289,7 @@ mod tests {
         SpeedResult {
             backlash_model: BacklashModel::TimeVarying,
             direction: Direction::Up,
-            speed_rpm: speed,
+            pinion_speed_rpm: speed,
             poincare: vec![1.0e-4, 1.5e-12],
             maxima,
             distinct_poincare: 2,
@@ -324,7 +324,7 @@ mod tests {
         write_long_csv(&mut out, &results).unwrap();
         assert_eq!(
             String::from_utf8(out).unwrap(),
-            "backlash_model,direction,speed_rpm,sample,value\n\
+            "backlash_model,direction,pinion_speed_rpm,sample,value\n\
              time_varying,up,3700,maxima,0.00010300786997423634\n\
              time_varying,up,3700,poincare,0.0001\n\
              time_varying,up,3700,poincare,1.5e-12\n"
@@ -392,7 +392,7 @@ mod tests {
                 "jumps"
             ]
         );
-        assert_eq!(v["speeds"][0]["speed_rpm"], 100.0);
+        assert_eq!(v["speeds"][0]["pinion_speed_rpm"], 100.0);
         assert_eq!(v["params"]["teeth_pinion"], 27);
     }
 }

@@ -7,6 +7,7 @@
 
 use super::number::NumberBuffer;
 use crate::variables::{VARIABLES, values, variable};
+use gearpair_core::outputs::{OUTPUTS, OutputKind};
 use gearpair_core::simulator::Outputs;
 use std::io::{self, Seek, Write};
 use std::path::Path;
@@ -82,29 +83,21 @@ impl Column {
     }
 }
 
-/// The columns of a time series: `Outputs`' fields in declaration order (serde_json keeps
-/// the order with its `preserve_order` feature), each with the accessor of the
-/// response variable of the same name. `template` is any record (its values are unused).
-pub fn columns(template: &Outputs) -> Vec<Column> {
-    let value = serde_json::to_value(template).unwrap_or_default();
-    let Some(fields) = value.as_object() else {
-        return Vec::new();
-    };
-    fields
+/// The columns of a time series: the core's outputs in table order, each with the accessor
+/// of the response variable of the same name. `template` is any record (unused; kept so
+/// that callers need not change).
+pub fn columns(_template: &Outputs) -> Vec<Column> {
+    OUTPUTS
         .iter()
-        .filter_map(|(name, v)| {
-            // Every field is a variable (tested in `variables`), so nothing is dropped.
-            let var = *variable(name)?;
-            let kind = match v {
-                serde_json::Value::Number(n) if !n.is_f64() => ColumnKind::Count,
-                serde_json::Value::String(_) => ColumnKind::Code,
-                _ => ColumnKind::Float,
-            };
-            Some(Column {
-                name: var.name,
-                kind,
-                index: index_of(var.name),
-            })
+        .enumerate()
+        .map(|(index, o)| Column {
+            name: o.name,
+            kind: match o.kind {
+                OutputKind::Real => ColumnKind::Float,
+                OutputKind::Count => ColumnKind::Count,
+                OutputKind::Contact => ColumnKind::Code,
+            },
+            index,
         })
         .collect()
 }

@@ -39,7 +39,7 @@ pub fn iso6336_mesh_stiffness(
         return Err(ParamError::OutOfRange {
             field: "youngs_modulus",
             value: Compact(youngs_modulus).to_string(),
-            allowed: "finite and > 0",
+            allowed: "finite and > 0".into(),
         });
     }
     let load_factor = match line_load {
@@ -126,7 +126,7 @@ mod tests {
         let b = iso6336_mesh_stiffness(&g, 412e9, None).unwrap();
         assert!((b.mean / a.mean - 2.0).abs() < 1e-12);
         let mut p = Params::default();
-        p.face_width *= 3.0;
+        p.design.face_width *= 3.0;
         let wide = iso6336_mesh_stiffness(&Geometry::new(&p).unwrap(), 206e9, None).unwrap();
         assert!((wide.mean / a.mean - 3.0).abs() < 1e-12);
         assert_eq!(wide.c_prime, a.c_prime);

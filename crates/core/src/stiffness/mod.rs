@@ -88,7 +88,7 @@ pub struct MeshStiffness {
 impl MeshStiffness {
     /// The model selected by `params.stiffness_model`.
     pub fn new(params: &Params, geom: &Geometry) -> Result<Self, ParamError> {
-        Self::with_model(params, geom, params.stiffness_model)
+        Self::with_model(params, geom, params.design.stiffness_model)
     }
 
     /// The potential-energy curve, whatever `params.stiffness_model` says.
@@ -115,10 +115,11 @@ impl MeshStiffness {
         let needs_pe = match model {
             StiffnessModel::PotentialEnergy => true,
             StiffnessModel::Rectangular => {
-                params.mesh_stiffness_single == 0.0 || params.mesh_stiffness_double == 0.0
+                params.design.mesh_stiffness_single == 0.0
+                    || params.design.mesh_stiffness_double == 0.0
             }
             StiffnessModel::Harmonic | StiffnessModel::Constant => {
-                params.mesh_stiffness_mean == 0.0
+                params.design.mesh_stiffness_mean == 0.0
             }
         };
         let pe = if needs_pe {
@@ -159,9 +160,9 @@ impl MeshStiffness {
                     }
                 };
                 let (double, d_derived) =
-                    derived(params.mesh_stiffness_double, |s| s.double_zone_mean);
+                    derived(params.design.mesh_stiffness_double, |s| s.double_zone_mean);
                 let (single, s_derived) =
-                    derived(params.mesh_stiffness_single, |s| s.single_zone_mean);
+                    derived(params.design.mesh_stiffness_single, |s| s.single_zone_mean);
                 // Two pairs in parallel are stiffer than one: a single-zone value above the
                 // double-zone value is almost surely swapped inputs, so refuse it.
                 if single > double {
@@ -199,7 +200,7 @@ impl MeshStiffness {
             }
             StiffnessModel::Harmonic => {
                 let mean = mean_or_pe(params, summary.as_ref());
-                let kappa = params.mesh_stiffness_harmonic_ratio;
+                let kappa = params.design.mesh_stiffness_harmonic_ratio;
                 // ∫₀^β cos 2πφ dφ = sin(2πβ)/(2π) = −∫_β^1 cos 2πφ dφ.
                 let s = (2.0 * PI * boundary).sin() / (2.0 * PI);
                 MeshStiffness {
@@ -374,8 +375,8 @@ fn wrap(p: f64) -> f64 {
 }
 
 fn mean_or_pe(params: &Params, pe: Option<&PotentialEnergySummary>) -> f64 {
-    if params.mesh_stiffness_mean > 0.0 {
-        params.mesh_stiffness_mean
+    if params.design.mesh_stiffness_mean > 0.0 {
+        params.design.mesh_stiffness_mean
     } else {
         pe.expect("built when the mean is derived").mean
     }
@@ -385,24 +386,24 @@ fn mean_or_pe(params: &Params, pe: Option<&PotentialEnergySummary>) -> f64 {
 /// `Params::validate` still gets an error instead of NaN.
 fn check_params(p: &Params) -> Result<(), ParamError> {
     for (field, v) in [
-        ("mesh_stiffness_mean", p.mesh_stiffness_mean),
-        ("mesh_stiffness_single", p.mesh_stiffness_single),
-        ("mesh_stiffness_double", p.mesh_stiffness_double),
+        ("mesh_stiffness_mean", p.design.mesh_stiffness_mean),
+        ("mesh_stiffness_single", p.design.mesh_stiffness_single),
+        ("mesh_stiffness_double", p.design.mesh_stiffness_double),
     ] {
         if !(v.is_finite() && v >= 0.0) {
             return Err(ParamError::OutOfRange {
                 field,
                 value: Compact(v).to_string(),
-                allowed: "finite and >= 0 (0 = derive from the potential-energy curve)",
+                allowed: "finite and >= 0 (0 = derive from the potential-energy curve)".into(),
             });
         }
     }
-    let kappa = p.mesh_stiffness_harmonic_ratio;
+    let kappa = p.design.mesh_stiffness_harmonic_ratio;
     if !(kappa.is_finite() && (0.0..1.0).contains(&kappa)) {
         return Err(ParamError::OutOfRange {
             field: "mesh_stiffness_harmonic_ratio",
             value: Compact(kappa).to_string(),
-            allowed: "in [0, 1)",
+            allowed: "in [0, 1)".into(),
         });
     }
     Ok(())

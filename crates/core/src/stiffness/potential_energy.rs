@@ -33,8 +33,8 @@ pub struct Material {
 impl Material {
     pub fn from_params(p: &Params) -> Material {
         Material {
-            youngs_modulus: p.youngs_modulus,
-            poisson_ratio: p.poisson_ratio,
+            youngs_modulus: p.design.youngs_modulus,
+            poisson_ratio: p.design.poisson_ratio,
         }
     }
 
@@ -49,7 +49,7 @@ impl Material {
             return Err(ParamError::OutOfRange {
                 field: "youngs_modulus",
                 value: Compact(e).to_string(),
-                allowed: "finite and > 0",
+                allowed: "finite and > 0".into(),
             });
         }
         let nu = self.poisson_ratio;
@@ -57,7 +57,7 @@ impl Material {
             return Err(ParamError::OutOfRange {
                 field: "poisson_ratio",
                 value: Compact(nu).to_string(),
-                allowed: "in (-1, 0.5)",
+                allowed: "in (-1, 0.5)".into(),
             });
         }
         Ok(())
@@ -367,7 +367,7 @@ impl ToothPair {
             return Err(ParamError::OutOfRange {
                 field: "face_width",
                 value: Compact(geom.face_width).to_string(),
-                allowed: "finite and > 0",
+                allowed: "finite and > 0".into(),
             });
         }
         let pinion = ToothProfile::new(
@@ -633,7 +633,7 @@ mod tests {
             let c = pair.compliance(s);
             let (a1p, a1g) = pair.load_angles(s);
             for (t, a1) in [(c.pinion, a1p), (c.gear, a1g)] {
-                let want = 2.4 * (1.0 + p.poisson_ratio) / a1.tan().powi(2);
+                let want = 2.4 * (1.0 + p.design.poisson_ratio) / a1.tan().powi(2);
                 assert!((t.shear / t.axial / want - 1.0).abs() < 1e-12);
             }
         }
@@ -674,10 +674,13 @@ mod tests {
         }
         // Many teeth: the root circle is above the base circle and the involute starts there.
         let p = Params {
-            teeth_pinion: 60,
-            teeth_gear: 80,
-            bore_diameter_pinion: 30e-3,
-            bore_diameter_gear: 40e-3,
+            design: crate::params::Design {
+                teeth_pinion: 60,
+                teeth_gear: 80,
+                bore_diameter_pinion: 30e-3,
+                bore_diameter_gear: 40e-3,
+                ..Params::default().design
+            },
             ..Params::default()
         };
         let (_, pair) = setup(&p);
@@ -702,7 +705,7 @@ mod tests {
         let stiff = ToothPair::new(
             &g,
             Material {
-                youngs_modulus: 2.0 * p.youngs_modulus,
+                youngs_modulus: 2.0 * p.design.youngs_modulus,
                 ..Material::from_params(&p)
             },
         )
@@ -734,7 +737,10 @@ mod tests {
         assert!((nu2.hertz / c0.hertz - 0.99 / 0.91).abs() < 1e-12);
         // Face width: all terms are per unit width, so k is proportional to b.
         let wide = Params {
-            face_width: 3.0 * p.face_width,
+            design: crate::params::Design {
+                face_width: 3.0 * p.design.face_width,
+                ..p.clone().design
+            },
             ..p.clone()
         };
         let (gw, pw) = setup(&wide);
@@ -778,13 +784,19 @@ mod tests {
         // the clamp and the tooth, hence more compliance. The change must match the exact
         // elastic torsion of the annulus (the bulk of that body deflection) within 10 %.
         let small = Params {
-            bore_diameter_pinion: 10e-3,
-            bore_diameter_gear: 15e-3,
+            design: crate::params::Design {
+                bore_diameter_pinion: 10e-3,
+                bore_diameter_gear: 15e-3,
+                ..Params::default().design
+            },
             ..Params::default()
         };
         let large = Params {
-            bore_diameter_pinion: 20e-3,
-            bore_diameter_gear: 30e-3,
+            design: crate::params::Design {
+                bore_diameter_pinion: 20e-3,
+                bore_diameter_gear: 30e-3,
+                ..Params::default().design
+            },
             ..Params::default()
         };
         let (g, ps) = setup(&small);
@@ -792,8 +804,8 @@ mod tests {
         let gm = Material::from_params(&small).shear_modulus();
         let b = g.face_width;
         let tors = |p: &Params| {
-            disc_torsion(g.r_bp, p.bore_diameter_pinion / 2.0, g.r_fp, gm, b)
-                + disc_torsion(g.r_bg, p.bore_diameter_gear / 2.0, g.r_fg, gm, b)
+            disc_torsion(g.r_bp, p.design.bore_diameter_pinion / 2.0, g.r_fp, gm, b)
+                + disc_torsion(g.r_bg, p.design.bore_diameter_gear / 2.0, g.r_fg, gm, b)
         };
         let d_torsion = tors(&small) - tors(&large);
         for s in path(&g, 8) {
@@ -812,8 +824,11 @@ mod tests {
     #[test]
     fn identical_gears_give_a_symmetric_pair_curve() {
         let p = Params {
-            teeth_gear: 27,
-            bore_diameter_gear: Params::default().bore_diameter_pinion,
+            design: crate::params::Design {
+                teeth_gear: 27,
+                bore_diameter_gear: Params::default().design.bore_diameter_pinion,
+                ..Params::default().design
+            },
             ..Params::default()
         };
         let (g, pair) = setup(&p);
@@ -837,7 +852,10 @@ mod tests {
     #[test]
     fn bad_geometry_and_positions_are_errors() {
         let p = Params {
-            bore_diameter_gear: 0.0,
+            design: crate::params::Design {
+                bore_diameter_gear: 0.0,
+                ..Params::default().design
+            },
             ..Params::default()
         };
         let g = Geometry::new(&p).unwrap();

@@ -8,8 +8,11 @@ fn build(p: &Params) -> (Geometry, MeshStiffness) {
 
 fn with_bores(pinion: f64, gear: f64) -> Params {
     Params {
-        bore_diameter_pinion: pinion,
-        bore_diameter_gear: gear,
+        design: crate::params::Design {
+            bore_diameter_pinion: pinion,
+            bore_diameter_gear: gear,
+            ..Params::default().design
+        },
         ..Params::default()
     }
 }
@@ -50,7 +53,7 @@ fn pe_equals_iso_tooth_pair_plus_body_torsion() {
         let torsion = disc_torsion(g.r_bp, bp / 2.0, g.r_fp, gm, g.face_width)
             + disc_torsion(g.r_bg, bg / 2.0, g.r_fg, gm, g.face_width);
         let tooth_pair = 1.0 / (1.0 / pe.max_pair - torsion);
-        let iso = iso6336_mesh_stiffness(&g, p.youngs_modulus, None).unwrap();
+        let iso = iso6336_mesh_stiffness(&g, p.design.youngs_modulus, None).unwrap();
         let rel = tooth_pair / iso.single_pair - 1.0;
         assert!(
             rel.abs() < 0.10,
@@ -71,8 +74,8 @@ fn pe_reaches_the_literature_band_when_body_torsion_is_small() {
     // see `thin_bores_soften_the_pe_figures`.
     assert_eq!(
         (
-            Params::default().bore_diameter_pinion,
-            Params::default().bore_diameter_gear
+            Params::default().design.bore_diameter_pinion,
+            Params::default().design.bore_diameter_gear
         ),
         (30e-3, 45e-3)
     );
@@ -100,7 +103,7 @@ fn thin_bores_soften_the_pe_figures() {
     let gm = Material::from_params(&p).shear_modulus();
     let torsion = disc_torsion(g.r_bp, 5e-3, g.r_fp, gm, g.face_width)
         + disc_torsion(g.r_bg, 7.5e-3, g.r_fg, gm, g.face_width);
-    let iso = iso6336_mesh_stiffness(&g, p.youngs_modulus, None).unwrap();
+    let iso = iso6336_mesh_stiffness(&g, p.design.youngs_modulus, None).unwrap();
     let predicted_single = 1.0 / (1.0 / iso.single_pair + torsion);
     let single = m.single_zone_mean();
     assert!(
@@ -190,7 +193,10 @@ fn phase_is_wrapped_and_odd_phases_do_not_panic() {
 fn rectangular_model() {
     // Zero values: zone means of the PE curve.
     let p = Params {
-        stiffness_model: StiffnessModel::Rectangular,
+        design: crate::params::Design {
+            stiffness_model: StiffnessModel::Rectangular,
+            ..Params::default().design
+        },
         ..Params::default()
     };
     let (g, m) = build(&p);
@@ -203,9 +209,12 @@ fn rectangular_model() {
     assert_eq!(m.switch_phases(), &[0.0, beta]);
     // Explicit values.
     let p = Params {
-        stiffness_model: StiffnessModel::Rectangular,
-        mesh_stiffness_single: 1.0e8,
-        mesh_stiffness_double: 2.0e8,
+        design: crate::params::Design {
+            stiffness_model: StiffnessModel::Rectangular,
+            mesh_stiffness_single: 1.0e8,
+            mesh_stiffness_double: 2.0e8,
+            ..Params::default().design
+        },
         ..Params::default()
     };
     let (_, m) = build(&p);
@@ -219,15 +228,21 @@ fn rectangular_model() {
     assert!(m.potential_energy().is_none(), "PE not needed");
     // Equal values: no jumps.
     let p = Params {
-        mesh_stiffness_single: 1.5e8,
-        mesh_stiffness_double: 1.5e8,
+        design: crate::params::Design {
+            mesh_stiffness_single: 1.5e8,
+            mesh_stiffness_double: 1.5e8,
+            ..p.design
+        },
         ..p
     };
     assert!(build(&p).1.switch_phases().is_empty());
     // Single above double is refused, naming both fields.
     let p = Params {
-        mesh_stiffness_single: 3e8,
-        mesh_stiffness_double: 2e8,
+        design: crate::params::Design {
+            mesh_stiffness_single: 3e8,
+            mesh_stiffness_double: 2e8,
+            ..p.design
+        },
         ..p
     };
     let g = Geometry::new(&p).unwrap();
@@ -235,8 +250,11 @@ fn rectangular_model() {
     assert!(err.contains("mesh_stiffness_single") && err.contains("mesh_stiffness_double"));
     // …also when the double value is derived from the PE curve.
     let p = Params {
-        mesh_stiffness_single: 5e8,
-        mesh_stiffness_double: 0.0,
+        design: crate::params::Design {
+            mesh_stiffness_single: 5e8,
+            mesh_stiffness_double: 0.0,
+            ..p.design
+        },
         ..p
     };
     let err = MeshStiffness::new(&p, &g).unwrap_err().to_string();
@@ -246,9 +264,12 @@ fn rectangular_model() {
 #[test]
 fn harmonic_model() {
     let p = Params {
-        stiffness_model: StiffnessModel::Harmonic,
-        mesh_stiffness_mean: 1.8e8,
-        mesh_stiffness_harmonic_ratio: 0.25,
+        design: crate::params::Design {
+            stiffness_model: StiffnessModel::Harmonic,
+            mesh_stiffness_mean: 1.8e8,
+            mesh_stiffness_harmonic_ratio: 0.25,
+            ..Params::default().design
+        },
         ..Params::default()
     };
     let (g, m) = build(&p);
@@ -272,7 +293,10 @@ fn harmonic_model() {
     assert!((zone(beta, 1.0) / m.single_zone_mean() - 1.0).abs() < 1e-9);
     // Mean 0: the PE mean.
     let p0 = Params {
-        mesh_stiffness_mean: 0.0,
+        design: crate::params::Design {
+            mesh_stiffness_mean: 0.0,
+            ..p.design
+        },
         ..p
     };
     let (_, m0) = build(&p0);
@@ -283,8 +307,11 @@ fn harmonic_model() {
 #[test]
 fn constant_model() {
     let p = Params {
-        stiffness_model: StiffnessModel::Constant,
-        mesh_stiffness_mean: 2.2e8,
+        design: crate::params::Design {
+            stiffness_model: StiffnessModel::Constant,
+            mesh_stiffness_mean: 2.2e8,
+            ..Params::default().design
+        },
         ..Params::default()
     };
     let (g, m) = build(&p);
@@ -294,7 +321,10 @@ fn constant_model() {
     assert_eq!(m.mean(), 2.2e8);
     assert!(m.switch_phases().is_empty());
     let p0 = Params {
-        mesh_stiffness_mean: 0.0,
+        design: crate::params::Design {
+            mesh_stiffness_mean: 0.0,
+            ..p.design
+        },
         ..p
     };
     let (_, m0) = build(&p0);
@@ -308,28 +338,40 @@ fn bad_inputs_are_errors_not_nan() {
     let cases: Vec<(Params, &str)> = vec![
         (
             Params {
-                mesh_stiffness_mean: f64::NAN,
+                design: crate::params::Design {
+                    mesh_stiffness_mean: f64::NAN,
+                    ..Params::default().design
+                },
                 ..Params::default()
             },
             "mesh_stiffness_mean",
         ),
         (
             Params {
-                mesh_stiffness_single: -1.0,
+                design: crate::params::Design {
+                    mesh_stiffness_single: -1.0,
+                    ..Params::default().design
+                },
                 ..Params::default()
             },
             "mesh_stiffness_single",
         ),
         (
             Params {
-                mesh_stiffness_harmonic_ratio: 1.0,
+                design: crate::params::Design {
+                    mesh_stiffness_harmonic_ratio: 1.0,
+                    ..Params::default().design
+                },
                 ..Params::default()
             },
             "mesh_stiffness_harmonic_ratio",
         ),
         (
             Params {
-                youngs_modulus: f64::INFINITY,
+                design: crate::params::Design {
+                    youngs_modulus: f64::INFINITY,
+                    ..Params::default().design
+                },
                 ..Params::default()
             },
             "youngs_modulus",
@@ -346,8 +388,11 @@ fn bad_inputs_are_errors_not_nan() {
     assert!(err.contains("bore_diameter_pinion"), "{err}");
     // …but it is not needed when the stiffness is given explicitly.
     let p = Params {
-        stiffness_model: StiffnessModel::Constant,
-        mesh_stiffness_mean: 1e8,
+        design: crate::params::Design {
+            stiffness_model: StiffnessModel::Constant,
+            mesh_stiffness_mean: 1e8,
+            ..p.design
+        },
         ..p
     };
     assert_eq!(MeshStiffness::new(&p, &g0).unwrap().at(0.5), 1e8);
@@ -357,14 +402,20 @@ fn bad_inputs_are_errors_not_nan() {
 fn mean_scales_with_modulus_and_face_width() {
     let base = build(&Params::default()).1.mean();
     let stiff = build(&Params {
-        youngs_modulus: 2.0 * 207e9,
+        design: crate::params::Design {
+            youngs_modulus: 2.0 * 207e9,
+            ..Params::default().design
+        },
         ..Params::default()
     })
     .1
     .mean();
     assert!((stiff / base - 2.0).abs() < 1e-9);
     let wide = build(&Params {
-        face_width: 20e-3,
+        design: crate::params::Design {
+            face_width: 20e-3,
+            ..Params::default().design
+        },
         ..Params::default()
     })
     .1
