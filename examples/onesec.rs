@@ -24,10 +24,12 @@ fn main() {
     };
     let duration: f64 = value("--duration").map_or(1.0, |v| v.parse().unwrap());
     let repeat: usize = value("--repeat").map_or(5, |v| v.parse().unwrap());
-    let fresh = Simulator::new(params).unwrap_or_else(|e| {
+    let mut fresh = Simulator::new(params).unwrap_or_else(|e| {
         eprintln!("error: {e}");
         std::process::exit(2)
     });
+    // One call of `--duration` simulated seconds, whatever its length: no work limit.
+    fresh.set_max_steps_per_call(None);
     let mut times = Vec::new();
     let mut last = None;
     for _ in 0..repeat {

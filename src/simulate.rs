@@ -423,6 +423,12 @@ fn write_error(path: &Path, e: std::io::Error) -> CliError {
 pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let run = resolve(args)?;
     let mut sim = Simulator::new(run.params.clone())?;
+    // No work limit: `drive` advances from one output or stroboscopic time to the next, and
+    // the interval between them (`--dt`, the Poincaré period, `--duration`) is the user's
+    // choice; a long interval is a legitimate run, not a call that blocks a host (the limit
+    // exists for the FMU and interactive library users). Ctrl-C and the progress bar are per
+    // output row, as before.
+    sim.set_max_steps_per_call(None);
     sim.set_inputs(run.omega, run.drive_torque, run.load_torque)
         .map_err(|e| usage(e.to_string()))?;
     let t0 = sim.time();

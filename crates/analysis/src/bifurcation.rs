@@ -540,6 +540,21 @@ pub fn sweep(
     Ok(results.into_iter().flatten().collect())
 }
 
+/// The simulator of one speed or chain, without a work limit: [`run_speed`] advances a
+/// speed's transient (`transient_periods` mesh periods, the sweep's option) in one call, and
+/// at low speeds or with a long transient that is a legitimate call of more than the core's
+/// default limit (`DEFAULT_MAX_STEPS_PER_CALL`), not one that blocks a host by accident. A
+/// simulator that a caller hands to [`run_speed`] keeps the caller's limit.
+fn simulator(
+    cfg: &SweepConfig,
+    model: BacklashModel,
+    speed_rpm: f64,
+) -> Result<Simulator, ParamError> {
+    let mut sim = Simulator::new(params_for(cfg, model, speed_rpm))?;
+    sim.set_max_steps_per_call(None);
+    Ok(sim)
+}
+
 fn run_task(
     cfg: &SweepConfig,
     task: Task,
@@ -552,7 +567,7 @@ fn run_task(
                 return Ok(vec![]);
             }
             let speed = cfg.speeds_rpm[i];
-            let mut sim = Simulator::new(params_for(cfg, model, speed))?;
+            let mut sim = simulator(cfg, model, speed)?;
             let r = run_speed(&mut sim, cfg, Direction::Independent, speed).unwrap_or_else(|e| {
                 SpeedResult::failed(model, Direction::Independent, speed, e.to_string())
             });
@@ -564,7 +579,7 @@ fn run_task(
                 Direction::Down => cfg.speeds_rpm.iter().rev().copied().collect(),
                 _ => cfg.speeds_rpm.clone(),
             };
-            let mut sim = Simulator::new(params_for(cfg, model, speeds[0]))?;
+            let mut sim = simulator(cfg, model, speeds[0])?;
             let mut out = Vec::with_capacity(speeds.len());
             for speed in speeds {
                 if cancel.load(Ordering::Relaxed) {
@@ -576,7 +591,7 @@ fn run_task(
                         // A failed state cannot be continued from: restart the chain from
                         // the initial state at the next speed, and say so in the result.
                         out.push(SpeedResult::failed(model, direction, speed, e.to_string()));
-                        sim = Simulator::new(params_for(cfg, model, speed))?;
+                        sim = simulator(cfg, model, speed)?;
                     }
                 }
                 progress();

@@ -99,6 +99,52 @@ pub enum SimError {
     StepUnderflow(f64),
     #[error("the state became non-finite at t = {}", Compact(*.0))]
     NonFinite(f64),
+    /// Reaching `target` would take more integrator steps than the work limit of one call
+    /// ([`Simulator::set_max_steps_per_call`]); the simulator is unchanged.
+    #[error("{}", work_limit_message(*.target, *.estimate, *.limit, .taken.as_ref()))]
+    WorkLimit {
+        /// The requested time (s).
+        target: f64,
+        /// Integrator steps the call would take: a lower bound when `taken` is `None`, else
+        /// the prediction from the steps taken.
+        estimate: f64,
+        /// The limit (integrator steps per call).
+        limit: u64,
+        /// The integration done before the prediction refused the call (and then undone);
+        /// `None` when the lower bound refused it before any step.
+        taken: Option<StepsTaken>,
+    },
+}
+
+/// The part of a call that was integrated, and undone, before the work limit refused it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepsTaken {
+    /// Integrator steps taken.
+    pub steps: u64,
+    /// Their average size (s).
+    pub average_step: f64,
+    /// The time they reached (s).
+    pub reached: f64,
+}
+
+fn work_limit_message(
+    target: f64,
+    estimate: f64,
+    limit: u64,
+    taken: Option<&StepsTaken>,
+) -> String {
+    let target = Compact(target);
+    match taken {
+        None => format!(
+            "advancing to t = {target} needs at least {estimate:.3e} integrator steps, more than the limit of {limit} per call; nothing changed"
+        ),
+        Some(s) => format!(
+            "advancing to t = {target} would take about {estimate:.2e} integrator steps at the {:.2e} s average of the {} taken up to t = {}, more than the limit of {limit} per call; nothing changed",
+            s.average_step,
+            s.steps,
+            Compact(s.reached)
+        ),
+    }
 }
 
 /// A serialised state that cannot be restored.
@@ -145,7 +191,37 @@ pub struct Simulator {
     at_out: Snapshot,
     inputs: Inputs,
     fingerprint: u64,
+    /// The work limit of one `advance_to` (integrator steps; `None`: no limit). A setting,
+    /// not state: `reset` and `restore_state` keep it, `serialize_state` does not write it.
+    max_steps_per_call: Option<u64>,
+    /// Average integrator step of the last limited `advance_to` (s; 0 = unknown): decides
+    /// whether a call is integrated in one go or in chunks. A heuristic only: chunking does
+    /// not change the trajectory, so it is not serialised, and `restore_state` forgets it.
+    step_estimate: f64,
 }
+
+/// The work limit of one [`Simulator::advance_to`] unless
+/// [`Simulator::set_max_steps_per_call`] sets another: 10⁶ integrator steps, ≈ 0.5–0.8 s in a
+/// release build on the project machine (a debug build is ~10 times slower), so that one
+/// call cannot block its caller for minutes. Some accepted parameters (e.g. a mass of 1e-9 kg)
+/// make the adaptive step collapse to ~1e-12 s without reaching its underflow threshold.
+///
+/// Two checks enforce it. The a-priori bound (steps of at most [`Simulator::largest_step`]
+/// plus a step ending at each of the two contact-zone changes per mesh period; the largest
+/// step is ≈ 6.1e-5 s at the defaults, the single-contact zone's cap) refuses a call longer
+/// than ≈ 56 s at 1500 rpm at once. A call longer than 100 integrator steps of the last
+/// average is integrated in chunks of that many steps, and after each chunk the work for the
+/// rest is predicted from the steps actually taken; this prediction is the one that binds:
+/// at the defaults the error control and the double-contact zone's smaller cap keep the
+/// steps at ≈ 2.9e-5 s on average, so calls up to ≈ 28 s pass. A refused call leaves the
+/// simulator where it was (chunking does not change the trajectory, so the results are the
+/// same bits either way). The FMU uses this default (docs/fmu.md; test
+/// `the_work_limit_is_where_the_documentation_says` in tests/fmu_audit.rs); the CLI's runs
+/// and the bifurcation sweep, whose lengths are the user's options, set no limit.
+pub const DEFAULT_MAX_STEPS_PER_CALL: u64 = 1_000_000;
+
+/// Integration steps per chunk when a call is integrated in chunks under the work limit.
+const STEPS_PER_CHUNK: f64 = 100.0;
 
 /// The step cap of a stiffness zone when `max_step` = 0, from the linearised pair at the
 /// zone's largest mesh stiffness k: 0.35 of its shortest natural period, raised up to 0.45
@@ -266,6 +342,8 @@ impl Simulator {
             at_out,
             inputs,
             fingerprint,
+            max_steps_per_call: Some(DEFAULT_MAX_STEPS_PER_CALL),
+            step_estimate: 0.0,
         })
     }
 
@@ -283,6 +361,39 @@ impl Simulator {
 
     pub fn inputs(&self) -> Inputs {
         self.inputs
+    }
+
+    /// Sets the work limit of one [`Simulator::advance_to`] (integrator steps; `None`: no
+    /// limit); [`DEFAULT_MAX_STEPS_PER_CALL`] until set. A call that would take more is
+    /// refused with [`SimError::WorkLimit`] and changes nothing. The limit changes no result:
+    /// a call under it gives the same bits as one without it.
+    pub fn set_max_steps_per_call(&mut self, limit: Option<u64>) {
+        self.max_steps_per_call = limit;
+    }
+
+    /// The work limit of one [`Simulator::advance_to`] (integrator steps; `None`: no limit).
+    pub fn max_steps_per_call(&self) -> Option<u64> {
+        self.max_steps_per_call
+    }
+
+    /// The integrator's largest step (s): `fixed_step`, or the largest of the zones' step caps
+    /// (`max_step`, given or derived from the highest natural frequency).
+    pub fn largest_step(&self) -> f64 {
+        let o = &self.opts;
+        if o.fixed_step > 0.0 {
+            o.fixed_step
+        } else {
+            o.max_step
+        }
+    }
+
+    /// A lower bound on the integrator steps over a duration `h` (s): steps of at most
+    /// [`Simulator::largest_step`], plus a step ending at each of the two contact-zone
+    /// changes per mesh period.
+    fn min_integrator_steps(&self, h: f64) -> f64 {
+        let zones = 2.0 * h / self.mesh_period(); // 0 at standstill (infinite period)
+        let n = h / self.largest_step() + if zones.is_finite() { zones } else { 0.0 };
+        if n.is_nan() { f64::INFINITY } else { n }
     }
 
     /// The time of the last `advance_to` (the output time).
@@ -405,6 +516,10 @@ impl Simulator {
     }
 
     /// Integrates to time `t` (≥ the current time). Any chunking gives the same trajectory.
+    ///
+    /// A call that would take more integrator steps than the work limit
+    /// ([`Simulator::set_max_steps_per_call`], [`DEFAULT_MAX_STEPS_PER_CALL`] unless set) is
+    /// refused with [`SimError::WorkLimit`] and leaves the simulator unchanged.
     pub fn advance_to(&mut self, t: f64) -> Result<(), SimError> {
         if !t.is_finite() {
             return Err(SimError::NonFiniteTime(t));
@@ -418,6 +533,98 @@ impl Simulator {
         if t == self.t_out {
             return Ok(());
         }
+        match self.max_steps_per_call {
+            None => self.integrate_to(t),
+            Some(limit) => self.integrate_within(t, limit),
+        }
+    }
+
+    /// `integrate_to(target)` with at most `limit` integrator steps (see
+    /// [`DEFAULT_MAX_STEPS_PER_CALL`]); keeps the average step taken for the next call.
+    ///
+    /// A call that fits in [`STEPS_PER_CHUNK`] steps of the estimated size is integrated in
+    /// one go. A longer one is integrated in chunks of that many estimated steps; after each
+    /// chunk the work for the rest is predicted from the measured step size, and when the
+    /// limit would be exceeded the simulator is restored to its state before the call
+    /// (chunking leaves the trajectory unchanged, so results are the same bits either way).
+    fn integrate_within(&mut self, target: f64, limit: u64) -> Result<(), SimError> {
+        let max = limit as f64;
+        let start = self.t_out;
+        let needed = self.min_integrator_steps(target - start);
+        if needed > max {
+            return Err(SimError::WorkLimit {
+                target,
+                estimate: needed,
+                limit,
+                taken: None,
+            });
+        }
+        let steps0 = self.counters().steps;
+        let mut est = if self.step_estimate > 0.0 {
+            self.step_estimate
+        } else {
+            self.largest_step()
+        };
+        let average = |sim: &Simulator, from: f64, steps_from: u64| {
+            let n = sim.counters().steps.saturating_sub(steps_from);
+            if n > 0 {
+                (sim.time() - from) / n as f64
+            } else {
+                f64::NAN
+            }
+        };
+        if target - start <= STEPS_PER_CHUNK * est {
+            self.integrate_to(target)?;
+            let avg = average(self, start, steps0);
+            self.step_estimate = if avg > 0.0 { avg } else { est };
+            return Ok(());
+        }
+        let before = self.clone();
+        loop {
+            let t = self.time();
+            let end = if target - t <= STEPS_PER_CHUNK * est {
+                target
+            } else {
+                t + STEPS_PER_CHUNK * est
+            };
+            let steps_before = self.counters().steps;
+            if let Err(e) = self.integrate_to(end) {
+                *self = before;
+                return Err(e);
+            }
+            let avg = average(self, t, steps_before);
+            if avg > 0.0 {
+                est = avg;
+            } else {
+                // The chunk ended inside one step: the steps are longer than estimated.
+                est *= 2.0;
+            }
+            if end >= target {
+                self.step_estimate = est;
+                return Ok(());
+            }
+            let done = self.counters().steps.saturating_sub(steps0);
+            let predicted = done as f64 + (target - end) / est;
+            if predicted > max {
+                let reached = self.time();
+                let average_step = (reached - start) / done.max(1) as f64;
+                *self = before;
+                return Err(SimError::WorkLimit {
+                    target,
+                    estimate: predicted,
+                    limit,
+                    taken: Some(StepsTaken {
+                        steps: done,
+                        average_step,
+                        reached,
+                    }),
+                });
+            }
+        }
+    }
+
+    /// Integrates to `t` (> the output time) without a work limit.
+    fn integrate_to(&mut self, t: f64) -> Result<(), SimError> {
         while self.integ.t < t {
             if let Err(e) = self.integ.step(&self.model, &self.opts) {
                 return Err(match e {
@@ -578,6 +785,8 @@ impl Simulator {
         if let Some(why) = r.bad {
             return Err(StateError::Invalid(why));
         }
+        // The step estimate belongs to the trajectory that was replaced.
+        candidate.step_estimate = 0.0;
         *self = candidate;
         Ok(())
     }
@@ -641,10 +850,12 @@ impl Simulator {
         visit_counters(w, &mut s.counters);
     }
 
-    /// Back to t = 0 with the parameters' initial state and default inputs.
+    /// Back to t = 0 with the parameters' initial state and default inputs (the work limit
+    /// stays as set).
     pub fn reset(&mut self) {
-        let fresh = Simulator::new(self.model.params.clone())
+        let mut fresh = Simulator::new(self.model.params.clone())
             .expect("parameters were validated when this simulator was made");
+        fresh.max_steps_per_call = self.max_steps_per_call;
         *self = fresh;
     }
 }
@@ -760,4 +971,145 @@ fn visit_counters(w: &mut impl Words, c: &mut Counters) {
     w.count(&mut c.contact_losses);
     w.count(&mut c.back_flank_impacts);
     w.count(&mut c.drive_flank_impacts);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::BacklashModel;
+
+    fn simulator(model: BacklashModel) -> Simulator {
+        Simulator::new(Params {
+            backlash_model: model,
+            ..Params::default()
+        })
+        .unwrap()
+    }
+
+    /// Everything a caller can observe, bit for bit: the serialised dynamic state (time,
+    /// inputs, integrator, output snapshot, counters) and the outputs.
+    fn observed(sim: &Simulator) -> (Vec<u8>, u64, String) {
+        (
+            sim.serialize_state(),
+            sim.time().to_bits(),
+            // `{:?}` prints each f64 in its shortest round-trip form: equal text, equal bits.
+            format!("{:?}", sim.outputs()),
+        )
+    }
+
+    #[test]
+    fn advance_to_beyond_the_work_limit_fails_and_changes_nothing() {
+        let mut sim = simulator(BacklashModel::TimeVarying);
+        assert_eq!(sim.max_steps_per_call(), Some(DEFAULT_MAX_STEPS_PER_CALL));
+        sim.advance_to(0.01).unwrap();
+        let before = observed(&sim);
+        let counters = sim.counters();
+        let t = sim.time();
+
+        // The default limit (docs/fmu.md): 100 s exceeds the a-priori bound (≈ 56 s) and
+        // is refused before a step; 40 s passes the bound, and the steps of the first
+        // chunk predict more than 1e6.
+        match sim.advance_to(t + 100.0) {
+            Err(SimError::WorkLimit {
+                estimate,
+                limit,
+                taken: None,
+                ..
+            }) => assert!(estimate > 1e6 && limit == DEFAULT_MAX_STEPS_PER_CALL),
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(observed(&sim), before);
+        match sim.advance_to(t + 40.0) {
+            Err(SimError::WorkLimit {
+                estimate,
+                taken: Some(taken),
+                ..
+            }) => {
+                assert!(estimate > 1e6, "{estimate}");
+                assert!(taken.steps > 0 && taken.reached > t && taken.reached < t + 1.0);
+                assert!((2.5e-5..3.3e-5).contains(&taken.average_step), "{taken:?}");
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(observed(&sim), before);
+        assert_eq!(sim.counters(), counters);
+
+        // A small limit: 0.05 s needs ≈ 880 steps by the bound, ≈ 1700 as taken.
+        sim.set_max_steps_per_call(Some(1000));
+        let err = sim.advance_to(t + 0.05).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                SimError::WorkLimit {
+                    limit: 1000,
+                    taken: Some(_),
+                    ..
+                }
+            ),
+            "{err:?}"
+        );
+        let msg = err.to_string();
+        assert!(msg.contains("limit of 1000 per call") && msg.contains("nothing changed"));
+        assert_eq!(observed(&sim), before);
+        let err = sim.advance_to(t + 1.0).unwrap_err();
+        assert!(
+            matches!(err, SimError::WorkLimit { taken: None, .. }),
+            "{err:?}"
+        );
+        let msg = err.to_string();
+        assert!(
+            msg.contains("needs at least ") && msg.contains("limit of 1000"),
+            "{msg}"
+        );
+        assert_eq!(observed(&sim), before);
+
+        // The refusals left no trace: going on gives the bits of a run never refused.
+        let mut reference = simulator(BacklashModel::TimeVarying);
+        reference.advance_to(0.01).unwrap();
+        reference.advance_to(t + 0.05).unwrap();
+        sim.set_max_steps_per_call(None);
+        sim.advance_to(t + 0.05).unwrap();
+        assert_eq!(observed(&sim), observed(&reference));
+    }
+
+    #[test]
+    fn a_run_under_the_work_limit_gives_the_bits_of_one_without() {
+        for model in [BacklashModel::Fixed, BacklashModel::TimeVarying] {
+            // Without a limit `advance_to` is the integration loop as it always was.
+            let mut free = simulator(model);
+            free.set_max_steps_per_call(None);
+            let mut limited = simulator(model);
+            let mut tight = simulator(model);
+            tight.set_max_steps_per_call(Some(20_000));
+            // One long call (chunked under the limit), short ones (in one go), an input
+            // change, and a long call again.
+            let mut t = 0.0;
+            for (h, speed) in [(0.3, None), (1e-4, None), (2e-3, None), (0.2, Some(120.0))] {
+                t += h;
+                for sim in [&mut free, &mut limited, &mut tight] {
+                    if let Some(speed) = speed {
+                        sim.set_inputs(speed, 12.0, 17.0).unwrap();
+                    }
+                    sim.advance_to(t).unwrap();
+                }
+                assert_eq!(observed(&limited), observed(&free), "{model:?} t = {t}");
+                assert_eq!(observed(&tight), observed(&free), "{model:?} t = {t}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_work_limit_is_a_setting_not_state() {
+        let mut sim = simulator(BacklashModel::Fixed);
+        sim.set_max_steps_per_call(Some(5000));
+        sim.advance_to(0.05).unwrap();
+        let bytes = sim.serialize_state();
+        let mut other = simulator(BacklashModel::Fixed);
+        other.restore_state(&bytes).unwrap();
+        assert_eq!(other.max_steps_per_call(), Some(DEFAULT_MAX_STEPS_PER_CALL));
+        assert_eq!(other.serialize_state(), bytes);
+        sim.reset();
+        assert_eq!(sim.max_steps_per_call(), Some(5000));
+        assert_eq!(sim.time(), 0.0);
+    }
 }
