@@ -3,8 +3,8 @@
 //!
 //! - [`variables`]: the variable table, single source of truth for value references,
 //!   get/set, the model description and the documentation;
-//! - [`model`]: the adapter — parameters and inputs, the simulator, the work limit of a
-//!   communication step, this model's part of the FMU state;
+//! - [`model`]: the adapter — parameters and inputs, the simulator (whose `advance_to`
+//!   enforces the work limit of a communication step), this model's part of the FMU state;
 //! - [`xml`], [`docs`]: `modelDescription.xml`, the GUID, `documentation/index.html` and the
 //!   table of `docs/fmu.md`, rendered by the layer from the table;
 //! - [`functions`]: the `fmi2*` functions for in-process use; the FMU binary itself is the

@@ -1,6 +1,6 @@
 //! The gear pair on the FMI layer: its parameters and inputs, the simulator built from
-//! them at the end of initialisation, the work limit of a communication step, and its part
-//! of the serialised FMU state. Everything FMI-generic (handles, state machine, logging,
+//! them at the end of initialisation (whose `advance_to` enforces the work limit of a
+//! communication step), and its part of the serialised FMU state. Everything FMI-generic (handles, state machine, logging,
 //! argument checks, the state envelope) is in `fmi-layer`.
 
 use crate::codec;
@@ -8,7 +8,7 @@ use crate::variables::{self, Binding, Input};
 use fmi_layer::codec::{Reader, Writer, fnv1a_64};
 use fmi_layer::{Context, Failure, ModelInfo, Phase};
 use gearpair_core::params::{Compact, ParamError, Params};
-use gearpair_core::simulator::{InputError, Outputs, Simulator};
+use gearpair_core::simulator::{InputError, Outputs, SimError, Simulator};
 
 /// One instance's model: what `fmi2Reset` puts back and an FMU state holds, besides the
 /// layer's phase and times.
@@ -23,10 +23,6 @@ pub struct GearPair {
     sim_stale: bool,
     /// Outputs at the current time, computed on the first get after a change.
     outputs: Option<Outputs>,
-    /// Average integrator step of the last fmi2DoStep (s; 0 = unknown): decides whether
-    /// a step is integrated in one go or in chunks with a work limit. A heuristic only:
-    /// chunking does not change the trajectory, so it is not part of the FMU state.
-    step_estimate: f64,
 }
 
 // Masters call one instance from several threads (one at a time): everything it owns must
@@ -239,7 +235,6 @@ impl fmi_layer::Model for GearPair {
             sim: None,
             sim_stale: true,
             outputs: None,
-            step_estimate: 0.0,
         }
     }
 
@@ -336,38 +331,40 @@ impl fmi_layer::Model for GearPair {
             .sim
             .as_mut()
             .ok_or_else(|| Failure::model(format!("{F}: no simulator")))?;
-        let needed = min_integrator_steps(sim, h);
-        if needed > MAX_STEPS_PER_CALL {
-            return Err(Failure::rejected(format!(
-                "{F}: communicationStepSize = {h} s needs at least {needed:.3e} integrator steps (largest step {:.3e} s, {:.3e} mesh periods); this FMU takes at most {MAX_STEPS_PER_CALL:.0e} per call, so that one call cannot block the master for minutes: use a smaller communication step (if the largest step is absurdly small, check the parameters)",
-                step_bound(sim),
+        // The core refuses a step over its work limit (`DEFAULT_MAX_STEPS_PER_CALL`: 1e6
+        // integrator steps) and leaves the simulator where it was; the messages say so in
+        // FMU terms.
+        let limit = sim.max_steps_per_call().map_or(f64::INFINITY, |n| n as f64);
+        let largest = sim.largest_step();
+        sim.advance_to(sim_target).map_err(|e| match e {
+            SimError::WorkLimit {
+                estimate,
+                taken: None,
+                ..
+            } => Failure::rejected(format!(
+                "{F}: communicationStepSize = {h} s needs at least {estimate:.3e} integrator steps (largest step {largest:.3e} s, {:.3e} mesh periods); this FMU takes at most {limit:.0e} per call, so that one call cannot block the master for minutes: use a smaller communication step (if the largest step is absurdly small, check the parameters)",
                 h / sim.mesh_period(),
                 h = Compact(h)
-            )));
-        }
-        let estimate = self.step_estimate;
-        let largest = step_bound(sim);
-        self.step_estimate = advance_with_limit(sim, sim_target, estimate).map_err(|e| {
-            match e {
-                Advance::Failed(e) => Failure::model(format!(
-                    "{F}: integration from t = {now} to {target} failed: {e}",
-                    now = Compact(now),
-                    target = Compact(target)
-                )),
-                // What happened, in numbers: the steps the integrator actually takes (set by
-                // its error control and the step caps), and what they make of this step.
-                Advance::TooMuchWork {
-                    steps,
-                    avg,
-                    reached,
-                    predicted,
-                } => Failure::rejected(format!(
-                    "{F}: refused after {steps} integrator steps of {avg:.2e} s on average (largest allowed {largest:.2e} s) up to t = {reached}: at that rate reaching t + h = {target} takes about {predicted:.2e} steps, more than the {MAX_STEPS_PER_CALL:.0e} one call takes at most (so that a call cannot block the master for long); nothing changed: use communication steps up to about {limit:.2e} s",
-                    reached = Compact(reached + cx.start_time),
-                    target = Compact(target),
-                    limit = MAX_STEPS_PER_CALL * avg,
-                )),
-            }
+            )),
+            // What happened, in numbers: the steps the integrator actually takes (set by its
+            // error control and the step caps), and what they make of this step.
+            SimError::WorkLimit {
+                estimate,
+                taken: Some(taken),
+                ..
+            } => Failure::rejected(format!(
+                "{F}: refused after {steps} integrator steps of {avg:.2e} s on average (largest allowed {largest:.2e} s) up to t = {reached}: at that rate reaching t + h = {target} takes about {estimate:.2e} steps, more than the {limit:.0e} one call takes at most (so that a call cannot block the master for long); nothing changed: use communication steps up to about {fits:.2e} s",
+                steps = taken.steps,
+                avg = taken.average_step,
+                reached = Compact(taken.reached + cx.start_time),
+                target = Compact(target),
+                fits = limit * taken.average_step,
+            )),
+            e => Failure::model(format!(
+                "{F}: integration from t = {now} to {target} failed: {e}",
+                now = Compact(now),
+                target = Compact(target)
+            )),
         })?;
         // Outputs stay lazy (computing them here cost ~7 % of a step for masters that do
         // not read every step): the core keeps the state finite (a non-finite state is a
@@ -434,7 +431,6 @@ impl fmi_layer::Model for GearPair {
             sim,
             sim_stale,
             outputs: None,
-            step_estimate: 0.0,
         })
     }
 
@@ -457,121 +453,6 @@ impl fmi_layer::Model for GearPair {
             ));
         }
         Ok(())
-    }
-}
-
-/// At most this many integrator steps in one fmi2DoStep: ≈ 0.5–0.8 s in a release build on
-/// the project machine (a debug build is ~10 times slower). Two checks enforce it: the
-/// a-priori bound [`min_integrator_steps`], from the largest step (≈ 6.1e-5 s at the
-/// defaults, the single-contact zone's cap; it refuses h > ≈ 56 s at 1500 rpm at once), and
-/// the prediction in [`advance_with_limit`] from the steps actually taken, which is the one
-/// that binds: at the defaults the error control and the double-contact zone's smaller cap
-/// keep the steps at ≈ 2.9e-5 s on average, so communication steps up to ≈ 28 s pass
-/// (test `the_work_limit_is_where_the_documentation_says` in tests/fmu_audit.rs).
-const MAX_STEPS_PER_CALL: f64 = 1e6;
-
-/// The integrator's largest step: `fixed_step`, or `max_step` (given, or derived by the
-/// core from the highest natural frequency).
-fn step_bound(sim: &Simulator) -> f64 {
-    let o = sim.solver_options();
-    if o.fixed_step > 0.0 {
-        o.fixed_step
-    } else {
-        o.max_step
-    }
-}
-
-/// A lower bound on the integrator steps over `h`: steps of at most [`step_bound`], plus
-/// a step ending at each of the two contact-zone changes per mesh period.
-fn min_integrator_steps(sim: &Simulator, h: f64) -> f64 {
-    let zones = 2.0 * h / sim.mesh_period(); // 0 at standstill (infinite period)
-    let n = h / step_bound(sim) + if zones.is_finite() { zones } else { 0.0 };
-    if n.is_nan() { f64::INFINITY } else { n }
-}
-
-/// Integration steps per chunk when a communication step is integrated in chunks.
-const STEPS_PER_CHUNK: f64 = 100.0;
-
-enum Advance {
-    Failed(gearpair_core::simulator::SimError),
-    /// The work limit would be exceeded; the simulator is back where it started.
-    TooMuchWork {
-        steps: u64,
-        avg: f64,
-        reached: f64,
-        /// Integrator steps the whole call would take at the measured rate.
-        predicted: f64,
-    },
-}
-
-/// `sim.advance_to(target)` with at most [`MAX_STEPS_PER_CALL`] integrator steps.
-/// Returns the average step size taken (the next call's `estimate`).
-///
-/// The core's `advance_to` has no work limit, and some accepted parameters (e.g. a mass of
-/// 1e-9 kg) make its adaptive step collapse to ~1e-12 s without reaching its underflow
-/// threshold: one call would run for minutes. A step that fits in [`STEPS_PER_CHUNK`]
-/// steps of the estimated size is integrated in one call, as before. A longer one is
-/// integrated in chunks of that many estimated steps; after each chunk the work for the
-/// rest is predicted from the measured step size, and when the limit would be exceeded
-/// the simulator is restored to its state before the call (chunking leaves the trajectory
-/// unchanged, so results are the same bits either way).
-fn advance_with_limit(sim: &mut Simulator, target: f64, estimate: f64) -> Result<f64, Advance> {
-    let start = sim.time();
-    let steps0 = sim.counters().steps;
-    let mut est = if estimate > 0.0 {
-        estimate
-    } else {
-        step_bound(sim)
-    };
-    let average = |sim: &Simulator, from: f64, steps_from: u64| {
-        let n = sim.counters().steps.saturating_sub(steps_from);
-        if n > 0 {
-            (sim.time() - from) / n as f64
-        } else {
-            f64::NAN
-        }
-    };
-    if target - start <= STEPS_PER_CHUNK * est {
-        sim.advance_to(target).map_err(Advance::Failed)?;
-        let avg = average(sim, start, steps0);
-        return Ok(if avg > 0.0 { avg } else { est });
-    }
-    let before = sim.clone();
-    loop {
-        let t = sim.time();
-        let end = if target - t <= STEPS_PER_CHUNK * est {
-            target
-        } else {
-            t + STEPS_PER_CHUNK * est
-        };
-        let steps_before = sim.counters().steps;
-        if let Err(e) = sim.advance_to(end) {
-            *sim = before;
-            return Err(Advance::Failed(e));
-        }
-        let avg = average(sim, t, steps_before);
-        if avg > 0.0 {
-            est = avg;
-        } else {
-            // The chunk ended inside one step: the steps are longer than estimated.
-            est *= 2.0;
-        }
-        if end >= target {
-            return Ok(est);
-        }
-        let done = sim.counters().steps.saturating_sub(steps0);
-        let predicted = done as f64 + (target - end) / est;
-        if predicted > MAX_STEPS_PER_CALL {
-            let reached = sim.time();
-            let avg = (reached - start) / done.max(1) as f64;
-            *sim = before;
-            return Err(Advance::TooMuchWork {
-                steps: done,
-                avg,
-                reached,
-                predicted,
-            });
-        }
     }
 }
 
