@@ -41,11 +41,8 @@ pub const ALL_STATES: [St; 6] = [
     St::Error,
 ];
 
-pub fn fnv1a_64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
-    })
-}
+/// The envelope's checksum: the layer's own function, not a copy.
+pub use fmi_layer::codec::fnv1a_64;
 
 pub fn u32_at(b: &[u8], off: usize) -> u32 {
     u32::from_le_bytes(b[off..off + 4].try_into().unwrap())

@@ -875,15 +875,23 @@ fn segment(model: &Model, t0: f64, phase0: f64, inputs: &Inputs) -> Segment {
 const STATE_MAGIC: u32 = u32::from_le_bytes(*b"SGPs");
 const STATE_VERSION: u32 = 1;
 
-/// FNV-1a 64: a checksum and fingerprint needing no dependency (not cryptographic: it
-/// guards against truncation and corruption, not against forgery).
+/// FNV-1a 64: the checksum of a serialised state and the parameter fingerprint in it (not
+/// cryptographic: it guards against truncation and corruption, not against forgery).
+///
+/// Both are persisted (the state is public bytes, and the FMU stores it in its FMU states,
+/// which a master may write to a file and read back in another build), so the hash must be
+/// a fixed function of the bytes: std's `DefaultHasher` may change between Rust releases.
+/// The `fnv` crate computes FNV-1a (`FnvHasher::write` is the plain loop over the bytes,
+/// with the standard offset basis and prime; `write`, not `Hash::hash`, which would add a
+/// length prefix), so the states stay bit for bit what they were. The workspace's one
+/// hand-written FNV-1a is `fmi_layer::codec`'s, kept there because the layer depends on no
+/// crate; the core cannot use it (the layer is above the core: core ← FMU adapter →
+/// fmi-layer).
 pub fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    h
+    use std::hash::Hasher;
+    let mut h = fnv::FnvHasher::default();
+    h.write(bytes);
+    h.finish()
 }
 
 fn fingerprint(params: &Params) -> u64 {
@@ -1096,6 +1104,14 @@ mod tests {
                 assert_eq!(observed(&tight), observed(&free), "{model:?} t = {t}");
             }
         }
+    }
+
+    #[test]
+    fn fnv1a_is_fnv_1a_64() {
+        // FNV-1a 64 test vectors: "", "a" and "foobar".
+        assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(fnv1a(b"a"), 0xaf63_dc4c_8601_ec8c);
+        assert_eq!(fnv1a(b"foobar"), 0x8594_4171_f739_67e8);
     }
 
     #[test]

@@ -1,5 +1,6 @@
 //! Little-endian byte encoding for serialised FMU states: a writer, a bounds-checked
-//! reader and the FNV-1a checksum of the envelope. One codec for every model on the layer.
+//! reader and FNV-1a (the checksum of the envelope, and the hash of the GUID in `xml`).
+//! One codec for every model on the layer.
 
 #[derive(Default)]
 pub struct Writer {
@@ -85,12 +86,31 @@ impl<'a> Reader<'a> {
     }
 }
 
-/// FNV-1a 64: checksum and fingerprint of serialised states, needing no dependency (not
-/// cryptographic: it guards against truncation and corruption, not against forgery).
+/// FNV-1a 64: checksum and fingerprint of serialised states (not cryptographic: it guards
+/// against truncation and corruption, not against forgery).
 pub fn fnv1a_64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
-    })
+    fnv1a(bytes, 0xcbf2_9ce4_8422_2325, 0x0000_0100_0000_01b3) as u64
+}
+
+/// FNV-1a 128: the hash behind the GUID (`xml`).
+pub fn fnv1a_128(bytes: &[u8]) -> u128 {
+    fnv1a(
+        bytes,
+        0x6c62_272e_07bb_0142_62b8_2175_6295_c58d,
+        0x0000_0000_0100_0000_0000_0000_0000_013b,
+    )
+}
+
+/// FNV-1a with the offset basis and prime of one width, in 128-bit arithmetic: the one
+/// implementation of FNV in the workspace (written out because the layer depends on no
+/// crate, and because std's hashers may change between Rust releases while checksums and
+/// GUIDs are persisted). The low 64 bits of a sum, product or XOR depend only on the low 64
+/// bits of the operands, so with the 64-bit constants the low half of the result is FNV-1a
+/// 64 exactly (the tests check both widths against the published vectors).
+fn fnv1a(bytes: &[u8], offset_basis: u128, prime: u128) -> u128 {
+    bytes
+        .iter()
+        .fold(offset_basis, |h, &b| (h ^ b as u128).wrapping_mul(prime))
 }
 
 #[cfg(test)]
@@ -99,9 +119,29 @@ mod tests {
 
     #[test]
     fn fnv_reference_values() {
-        // Published FNV-1a 64 test vectors: "" and "a".
+        // FNV-1a test vectors: "", "a" and "foobar", 64 and 128 bits.
         assert_eq!(fnv1a_64(b""), 0xcbf2_9ce4_8422_2325);
         assert_eq!(fnv1a_64(b"a"), 0xaf63_dc4c_8601_ec8c);
+        assert_eq!(fnv1a_64(b"foobar"), 0x8594_4171_f739_67e8);
+        assert_eq!(fnv1a_128(b""), 0x6c62272e07bb014262b821756295c58d);
+        assert_eq!(fnv1a_128(b"a"), 0xd228cb696f1a8caf78912b704e4a8964);
+        assert_eq!(fnv1a_128(b"foobar"), 0x343e1662793c64bf6f0d3597ba446f18);
+    }
+
+    #[test]
+    fn the_64_bit_hash_is_the_plain_64_bit_loop() {
+        // The 128-bit arithmetic must not change a bit of the persisted 64-bit checksums.
+        let plain = |bytes: &[u8]| {
+            bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
+                (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+            })
+        };
+        let data: Vec<u8> = (0..4096u32)
+            .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+            .collect();
+        for n in [0, 1, 2, 7, 8, 9, 100, 1000, 4096] {
+            assert_eq!(fnv1a_64(&data[..n]), plain(&data[..n]), "{n} bytes");
+        }
     }
 
     #[test]

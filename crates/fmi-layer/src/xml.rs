@@ -4,23 +4,15 @@
 //! of the GUID), formatted as a UUID. Any change of the interface — a name, a unit, a start
 //! value, a capability flag — therefore changes the GUID, and the binary refuses a
 //! modelDescription from another build (`fmi2Instantiate` compares the GUID). The hash is
-//! written out here rather than taken from `std::hash` because std's hashers may change
-//! between Rust releases and the checked-in XML must not.
+//! written out (`codec::fnv1a_128`) rather than taken from `std::hash` because std's hashers
+//! may change between Rust releases and the checked-in XML must not.
 
+use crate::codec::fnv1a_128;
 use crate::description::{Causality, ModelInfo, Start, VarInfo};
 use crate::logging::LOG_CATEGORIES;
 use std::fmt::Write;
 
 const GUID_PLACEHOLDER: &str = "{00000000-0000-0000-0000-000000000000}";
-
-/// 128-bit FNV-1a.
-fn fnv1a_128(bytes: &[u8]) -> u128 {
-    const OFFSET: u128 = 0x6c62272e07bb014262b821756295c58d;
-    const PRIME: u128 = 0x0000000001000000000000000000013B;
-    bytes
-        .iter()
-        .fold(OFFSET, |h, &b| (h ^ b as u128).wrapping_mul(PRIME))
-}
 
 /// The GUID of a model's interface, e.g. `{3f2a…}` (cached by [`ModelInfo::guid`]).
 pub fn guid(info: &ModelInfo) -> String {
@@ -232,13 +224,6 @@ fn render(info: &ModelInfo, guid: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn fnv_reference_values() {
-        // Published FNV-1a 128 test vectors: "" and "a".
-        assert_eq!(fnv1a_128(b""), 0x6c62272e07bb014262b821756295c58d);
-        assert_eq!(fnv1a_128(b"a"), 0xd228cb696f1a8caf78912b704e4a8964);
-    }
 
     #[test]
     fn reals_round_trip_through_the_text() {
