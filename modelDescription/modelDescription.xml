@@ -4,7 +4,7 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="SpurGearPair"
-  guid="{2e91b079-3bcc-826e-a5e4-db2f0ebc9bf6}"
+  guid="{5aa2db09-1a60-8333-88ec-9634054794d1}"
   description="6-DOF bending-torsional spur gear pair with fixed or time-varying backlash, time-varying mesh stiffness and mesh damping"
   version="0.1.0"
   license="MIT OR Apache-2.0"
@@ -210,23 +210,23 @@
       <Real unit="N"/>
     </ScalarVariable>
     <!-- index 33 -->
-    <ScalarVariable name="teeth_pinion" valueReference="33" causality="parameter" variability="fixed" initial="exact" description="Number of pinion teeth z_p">
+    <ScalarVariable name="teeth_pinion" valueReference="33" causality="parameter" variability="fixed" initial="exact" description="Number of pinion teeth z_p (Table 1)">
       <Integer min="5" max="10000" start="27"/>
     </ScalarVariable>
     <!-- index 34 -->
-    <ScalarVariable name="teeth_gear" valueReference="34" causality="parameter" variability="fixed" initial="exact" description="Number of gear teeth z_g">
+    <ScalarVariable name="teeth_gear" valueReference="34" causality="parameter" variability="fixed" initial="exact" description="Number of gear teeth z_g (Table 1)">
       <Integer min="5" max="10000" start="41"/>
     </ScalarVariable>
     <!-- index 35 -->
-    <ScalarVariable name="module" valueReference="35" causality="parameter" variability="fixed" initial="exact" description="Module m">
+    <ScalarVariable name="module" valueReference="35" causality="parameter" variability="fixed" initial="exact" description="Module m (Table 1)">
       <Real unit="m" displayUnit="mm" start="0.0025"/>
     </ScalarVariable>
     <!-- index 36 -->
-    <ScalarVariable name="face_width" valueReference="36" causality="parameter" variability="fixed" initial="exact" description="Face width b">
+    <ScalarVariable name="face_width" valueReference="36" causality="parameter" variability="fixed" initial="exact" description="Face width b (Table 1)">
       <Real unit="m" displayUnit="mm" start="0.01"/>
     </ScalarVariable>
     <!-- index 37 -->
-    <ScalarVariable name="pressure_angle_nominal" valueReference="37" causality="parameter" variability="fixed" initial="exact" description="Nominal (generating) pressure angle α0">
+    <ScalarVariable name="pressure_angle_nominal" valueReference="37" causality="parameter" variability="fixed" initial="exact" description="Nominal (generating) pressure angle α0 (Table 1)">
       <Real unit="rad" displayUnit="deg" start="0.3490658503988659"/>
     </ScalarVariable>
     <!-- index 38 -->
@@ -238,7 +238,7 @@
       <Real unit="m" displayUnit="mm" start="0.045"/>
     </ScalarVariable>
     <!-- index 40 -->
-    <ScalarVariable name="youngs_modulus" valueReference="40" causality="parameter" variability="fixed" initial="exact" description="Young&apos;s modulus E">
+    <ScalarVariable name="youngs_modulus" valueReference="40" causality="parameter" variability="fixed" initial="exact" description="Young&apos;s modulus E (Table 1)">
       <Real unit="Pa" displayUnit="GPa" start="207000000000.0"/>
     </ScalarVariable>
     <!-- index 41 -->
@@ -310,7 +310,7 @@
       <Real unit="N/m" displayUnit="N/um" start="0.0"/>
     </ScalarVariable>
     <!-- index 58 -->
-    <ScalarVariable name="mesh_damping_ratio" valueReference="58" causality="parameter" variability="fixed" initial="exact" description="Mesh damping ratio ξ_m: c_m = 2 ξ_m √(k̄ m_e)">
+    <ScalarVariable name="mesh_damping_ratio" valueReference="58" causality="parameter" variability="fixed" initial="exact" description="Mesh damping ratio ξ_m: c_m = 2 ξ_m √(k̄ m_e) (Table 1)">
       <Real start="0.25"/>
     </ScalarVariable>
     <!-- index 59 -->
@@ -318,7 +318,7 @@
       <Integer min="0" max="2" start="0"/>
     </ScalarVariable>
     <!-- index 60 -->
-    <ScalarVariable name="backlash_nominal" valueReference="60" causality="parameter" variability="fixed" initial="exact" description="Half backlash b0 along the line of action (at most one module)">
+    <ScalarVariable name="backlash_nominal" valueReference="60" causality="parameter" variability="fixed" initial="exact" description="Half backlash b0 along the line of action, at most one module (Table 1)">
       <Real unit="m" displayUnit="um" start="0.0001"/>
     </ScalarVariable>
     <!-- index 61 -->

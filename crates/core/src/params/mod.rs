@@ -82,23 +82,23 @@ parameters! {
     /// The gear pair as built (paper Table 1 and the assumptions for what it leaves out).
     Design in design, Role::Design => {
         teeth_pinion: u32 = 27 => {
-            "Number of pinion teeth z_p",
+            "Number of pinion teeth z_p (Table 1)",
             unit: NONE, display: None, limits: Limits::Integer(5, 10_000), aliases: [],
         },
         teeth_gear: u32 = 41 => {
-            "Number of gear teeth z_g",
+            "Number of gear teeth z_g (Table 1)",
             unit: NONE, display: None, limits: Limits::Integer(5, 10_000), aliases: [],
         },
         module: f64 = 2.5e-3 => {
-            "Module m",
+            "Module m (Table 1)",
             unit: M, display: Some("mm"), limits: Limits::Positive, aliases: [],
         },
         face_width: f64 = 10e-3 => {
-            "Face width b",
+            "Face width b (Table 1)",
             unit: M, display: Some("mm"), limits: Limits::Positive, aliases: [],
         },
         pressure_angle_nominal: f64 = 20f64.to_radians() => {
-            "Nominal (generating) pressure angle α0",
+            "Nominal (generating) pressure angle α0 (Table 1)",
             unit: RAD, display: Some("deg"),
             limits: Limits::Open(0.0, std::f64::consts::FRAC_PI_4),
             aliases: [Alias { name: "pressure_angle_deg", unit: Some("deg") }],
@@ -112,7 +112,7 @@ parameters! {
             unit: M, display: Some("mm"), limits: Limits::NonNegative, aliases: [],
         },
         youngs_modulus: f64 = 207e9 => {
-            "Young's modulus E",
+            "Young's modulus E (Table 1)",
             unit: PA, display: Some("GPa"), limits: Limits::Positive, aliases: [],
         },
         poisson_ratio: f64 = 0.3 => {
@@ -184,7 +184,7 @@ parameters! {
             unit: N_PER_M, display: Some("N/um"), limits: Limits::NonNegative, aliases: [],
         },
         mesh_damping_ratio: f64 = 0.25 => {
-            "Mesh damping ratio ξ_m: c_m = 2 ξ_m √(k̄ m_e)",
+            "Mesh damping ratio ξ_m: c_m = 2 ξ_m √(k̄ m_e) (Table 1)",
             unit: NONE, display: None, limits: Limits::Closed(0.0, 10.0), aliases: [],
         },
         backlash_model: BacklashModel = BacklashModel::Fixed => {
@@ -192,7 +192,7 @@ parameters! {
             unit: NONE, display: None, limits: Limits::Any, aliases: [],
         },
         backlash_nominal: f64 = 1e-4 => {
-            "Half backlash b0 along the line of action (at most one module)",
+            "Half backlash b0 along the line of action, at most one module (Table 1)",
             unit: M, display: Some("um"), limits: Limits::NonNegative,
             aliases: [Alias { name: "backlash", unit: None }],
         },
