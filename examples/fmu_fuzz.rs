@@ -1,6 +1,6 @@
 //! A long randomised run of FMI call sequences on the stable toolchain (the libFuzzer
 //! target in `fuzz/` needs nightly and cargo-fuzz). Same interpreter and invariants as
-//! `tests/fmu_proptest.rs`, but in-process and for as long as asked:
+//! `tests/fmu/random_sequences.rs`, but in-process and for as long as asked:
 //!
 //! ```text
 //! cargo run --release --example fmu_fuzz -- --seconds 600            # 10 minutes

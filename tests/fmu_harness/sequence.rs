@@ -1,6 +1,6 @@
 //! Random FMI call sequences decoded from bytes, run against the FMU with invariants
 //! checked after every call. One interpreter for three drivers:
-//! - `tests/fmu_proptest.rs`: proptest, a few thousand sequences through the cdylib;
+//! - `tests/fmu/random_sequences.rs`: proptest, a few thousand sequences through the cdylib;
 //! - `fuzz/fuzz_targets/call_sequence.rs`: libFuzzer (cargo-fuzz, nightly), in-process;
 //! - `examples/fmu_fuzz.rs`: a long randomised run on the stable toolchain.
 //!

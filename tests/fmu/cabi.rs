@@ -1,10 +1,8 @@
 //! The FMU through its C ABI: the cdylib of this build loaded with libloading, called as a
 //! master would.
 
-mod fmu_common;
-
+use crate::fmu_common::{Api, Fmu, cdylib_path, vr};
 use fmi_rs::fmi2::types::*;
-use fmu_common::{Api, Fmu, cdylib_path, vr};
 use gearpair_core::geometry::Geometry;
 use gearpair_core::{Params, Simulator};
 use gearpair_fmu::{variables, xml};
@@ -97,7 +95,7 @@ fn instantiate_rejects_bad_arguments_with_a_message() {
         // NULL instance name and NULL GUID.
         let fmu = a.instantiate("probe");
         let cb = fmi2CallbackFunctions {
-            logger: fmu_common::collect_log,
+            logger: crate::fmu_common::collect_log,
             allocateMemory: None,
             freeMemory: None,
             stepFinished: None,
@@ -760,7 +758,7 @@ fn step_arguments_are_checked() {
 
 /// Cost of one fmi2DoStep at h = 1e-4 s with the default model, and the FMU's overhead over
 /// the native library for the same simulated time. Run in release:
-/// `cargo test --release --test fmu_cabi -- --ignored --nocapture measure`.
+/// `cargo test --release --test fmu -- --ignored --nocapture measure`.
 /// Rounds alternate between the two and the fastest round of each counts, so that load from
 /// other processes on a shared machine does not bias one side.
 #[test]

@@ -5,15 +5,13 @@
 //! `GEARPAIR_FMU=path.fmu` to test an FMU built by `cargo run --release -p fmu-build`
 //! instead. The co-simulation driver runs the same files unzipped.
 
-mod fmu_common;
-
+use crate::fmu_common::{cdylib_path, package_fmu, stage_fmu, vr};
 use fmi_rs::fmi2::builder::FMU2Builder;
 use fmi_rs::fmi2::log::Logger;
 use fmi_rs::fmi2::types::*;
 use fmi_rs::model_description::fmi2::ModelDescription;
 use fmi_rs::sim::fmi2::recorder::Recorder;
 use fmi_rs::sim::fmi2::{SimulationSettings, Trajectories, VariableValue};
-use fmu_common::{cdylib_path, package_fmu, stage_fmu, vr};
 use gearpair_core::Params;
 use gearpair_fmu::xml;
 use std::ffi::{CString, c_void};
@@ -202,7 +200,7 @@ fn printf_style_logger_receives_messages_verbatim() {
     };
     // SAFETY: fmi-rs's own C proxy, installed as fmi-rs does for every FMU it loads.
     unsafe { add_logger_proxy(&mut callbacks) };
-    let api = fmu_common::Api::load(&cdylib_path());
+    let api = crate::fmu_common::Api::load(&cdylib_path());
     let name = CString::new("printf").unwrap();
     let guid = CString::new(xml::guid()).unwrap();
     let category = CString::new("%s%s%s 100%").unwrap();

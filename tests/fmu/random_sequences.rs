@@ -1,16 +1,13 @@
 //! Random FMI call sequences through the real shared library (proptest), with the
-//! invariants of `fmu_harness::sequence`: no crash, no escaping panic, no NaN after an
+//! invariants of `crate::fmu_harness::sequence`: no crash, no escaping panic, no NaN after an
 //! fmi2OK step, every error logged, illegal calls refused without a state change.
 //!
 //! The default is 2,000 sequences of up to 64 calls (≈ 10 s in a debug build); set
 //! `PROPTEST_CASES` for more. The long run is `examples/fmu_fuzz.rs` or the libFuzzer
 //! target in `fuzz/` (docs/fmu.md, "Robustness").
 
-mod fmu_common;
-mod fmu_harness;
-
-use fmu_common::cdylib_path;
-use fmu_harness::sequence::{Fns, Model, Runner, Stats};
+use crate::fmu_common::cdylib_path;
+use crate::fmu_harness::sequence::{Fns, Model, Runner, Stats};
 use proptest::prelude::*;
 use std::sync::{Mutex, OnceLock};
 

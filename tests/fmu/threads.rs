@@ -4,12 +4,9 @@
 //! and the master errors the standard forbids (two calls on one instance at the same
 //! time, freeing an instance while another thread steps it) do not crash.
 
-mod fmu_common;
-mod fmu_harness;
-
+use crate::fmu_common::{Api, cdylib_path};
+use crate::fmu_harness::real_vrs;
 use fmi_rs::fmi2::types::*;
-use fmu_common::{Api, cdylib_path};
-use fmu_harness::real_vrs;
 use std::sync::{Barrier, OnceLock};
 
 fn api() -> &'static Api {

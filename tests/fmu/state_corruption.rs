@@ -8,12 +8,9 @@
 //! decodes completely into a state that a call sequence of this build could have made;
 //! a handle that is not a live state of the instance is an error, never dereferenced.
 
-mod fmu_common;
-mod fmu_harness;
-
+use crate::fmu_common::{Api, Fmu, cdylib_path};
+use crate::fmu_harness::*;
 use fmi_rs::fmi2::types::*;
-use fmu_common::{Api, Fmu, cdylib_path};
-use fmu_harness::*;
 use std::sync::OnceLock;
 
 fn api() -> &'static Api {

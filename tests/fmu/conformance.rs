@@ -10,12 +10,9 @@
 //! FMU does not support, fmi2Error with the reason and no "Illegal call sequence") and
 //! moves the state machine as the standard says. Nothing crashes.
 
-mod fmu_common;
-mod fmu_harness;
-
+use crate::fmu_common::{Api, Fmu, cdylib_path};
+use crate::fmu_harness::{ALL_STATES, St, contains, phase_of, reach, real_vrs, vr_of};
 use fmi_rs::fmi2::types::*;
-use fmu_common::{Api, Fmu, cdylib_path};
-use fmu_harness::{ALL_STATES, St, contains, phase_of, reach, real_vrs, vr_of};
 use std::ffi::{CStr, CString};
 use std::sync::OnceLock;
 
@@ -197,7 +194,7 @@ fn call(fmu: &Fmu, f: F) -> Option<fmi2Status> {
             // An input: settable wherever setting is legal.
             F::SetReal => (a.fmi2SetReal)(c, [vr_of("drive_torque")].as_ptr(), 1, [10.0].as_ptr()),
             // The FMU has no Integer/Boolean/String inputs: nvr = 0 tests the state check
-            // alone (fixed parameters after initialisation are in fmu_bad_arguments).
+            // alone (fixed parameters after initialisation are in tests/fmu/bad_arguments.rs).
             F::SetInteger => (a.fmi2SetInteger)(c, [0u32].as_ptr(), 0, [0].as_ptr()),
             F::SetBoolean => (a.fmi2SetBoolean)(c, [0u32].as_ptr(), 0, [0].as_ptr()),
             F::SetString => (a.fmi2SetString)(c, [0u32].as_ptr(), 0, [c"x".as_ptr()].as_ptr()),
@@ -225,7 +222,7 @@ fn call(fmu: &Fmu, f: F) -> Option<fmi2Status> {
                 let s = fmu.get_state();
                 let mut n = 0usize;
                 let st = (a.fmi2SerializedFMUstateSize)(c, s, &mut n);
-                assert!(n > fmu_harness::HEADER_LEN);
+                assert!(n > crate::fmu_harness::HEADER_LEN);
                 fmu.free_state(s);
                 st
             }

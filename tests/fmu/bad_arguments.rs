@@ -5,12 +5,9 @@
 //! a defined result (fmi2OK, or fmi2Error with a message naming the problem), never a
 //! crash, and never NaN in the outputs after fmi2OK.
 
-mod fmu_common;
-mod fmu_harness;
-
+use crate::fmu_common::{Api, Fmu, cdylib_path, vr};
+use crate::fmu_harness::{RawCallbacks, St, contains, phase_of, printf_safe, reach, real_vrs};
 use fmi_rs::fmi2::types::*;
-use fmu_common::{Api, Fmu, cdylib_path, vr};
-use fmu_harness::{RawCallbacks, St, contains, phase_of, printf_safe, reach, real_vrs};
 use gearpair_fmu::variables::{self, Causality, VarType};
 use gearpair_fmu::xml;
 use std::ffi::{CString, c_int, c_void};

@@ -3,7 +3,7 @@
 //!
 //! To regenerate after changing the variable table:
 //! `cargo run -p fmu-build -- --write-model-description`
-//! (or `GEARPAIR_WRITE_GENERATED=1 cargo test --test fmu_model_description`).
+//! (or `GEARPAIR_WRITE_GENERATED=1 cargo test --test fmu`).
 
 use fmi_rs::model_description::fmi2::{Causality, ModelDescription, VariableType};
 use gearpair_fmu::{self as fmi2, docs, variables, xml};
@@ -14,7 +14,7 @@ fn root() -> &'static Path {
 }
 
 const HOW: &str = "regenerate with `cargo run -p fmu-build -- --write-model-description` \
-                   (or GEARPAIR_WRITE_GENERATED=1 cargo test --test fmu_model_description)";
+                   (or GEARPAIR_WRITE_GENERATED=1 cargo test --test fmu)";
 
 #[test]
 fn checked_in_files_are_current() {
