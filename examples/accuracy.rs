@@ -15,25 +15,15 @@ fn run(p: &Params, n: usize) -> (Vec<f64>, f64, u64) {
 }
 
 fn main() {
-    let base = Params {
-        design: gearpair_core::params::Design {
-            backlash_model: BacklashModel::TimeVarying,
-            ..Params::default().design
-        },
-        ..Params::default()
-    };
+    let mut base = Params::default();
+    base.design.backlash_model = BacklashModel::TimeVarying;
     let n = 2000;
     let max_step: f64 = std::env::var("MAX_STEP").map_or(0.0, |v| v.parse().unwrap());
     for (rt, at) in [(1e-6, 1e-10), (1e-6, 1e-9), (1e-5, 1e-8), (1e-4, 1e-7)] {
-        let p = Params {
-            solver: gearpair_core::params::SolverSettings {
-                rel_tol: rt,
-                abs_tol: at,
-                max_step,
-                ..base.clone().solver
-            },
-            ..base.clone()
-        };
+        let mut p = base.clone();
+        p.solver.rel_tol = rt;
+        p.solver.abs_tol = at;
+        p.solver.max_step = max_step;
         let (d, secs, steps) = run(&p, n);
         let (r, _, _) = run(
             &Params {

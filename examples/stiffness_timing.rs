@@ -10,13 +10,8 @@ use std::time::Instant;
 fn main() {
     let n: usize = 20_000_000;
     for model in StiffnessModel::ALL.iter().copied() {
-        let p = Params {
-            design: gearpair_core::params::Design {
-                stiffness_model: model,
-                ..Params::default().design
-            },
-            ..Params::default()
-        };
+        let mut p = Params::default();
+        p.design.stiffness_model = model;
         let g = Geometry::new(&p).expect("default geometry");
         let t0 = Instant::now();
         let k = MeshStiffness::new(&p, &g).expect("default stiffness");

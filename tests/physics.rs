@@ -137,20 +137,12 @@ fn free_vibration_frequencies_match_the_eigen_analysis() {
     ] {
         // Tight tolerances: the test is about the model's frequencies, and the perturbation
         // is small (contact must be kept), so integration noise must stay far below it.
-        let p = Params {
-            design: gearpair_core::params::Design {
-                backlash_model: model,
-                mesh_damping_ratio: 0.0,
-                bearing_damping_ratio: 0.0,
-                ..linear_params().design
-            },
-            solver: gearpair_core::params::SolverSettings {
-                rel_tol: 1e-10,
-                abs_tol: 1e-16,
-                ..linear_params().solver
-            },
-            ..linear_params()
-        };
+        let mut p = linear_params();
+        p.design.backlash_model = model;
+        p.design.mesh_damping_ratio = 0.0;
+        p.design.bearing_damping_ratio = 0.0;
+        p.solver.rel_tol = 1e-10;
+        p.solver.abs_tol = 1e-16;
         let base = Simulator::new(p).unwrap();
         let modes = natural_modes(base.model());
         assert_eq!(modes.len(), 5, "6 DOF minus the rigid-body rotation");
@@ -202,14 +194,9 @@ fn the_linearisation_is_the_jacobian_of_the_equations_of_motion() {
         (BacklashModel::TimeVaryingConsistent, false),
         (BacklashModel::TimeVarying, true),
     ] {
-        let p = Params {
-            design: gearpair_core::params::Design {
-                backlash_model: model,
-                bearings_locked: locked,
-                ..linear_params().design
-            },
-            ..linear_params()
-        };
+        let mut p = linear_params();
+        p.design.backlash_model = model;
+        p.design.bearings_locked = locked;
         let sim = Simulator::new(p.clone()).unwrap();
         let m = sim.model();
         let lin = gearpair_core::modal::linearise(m);
@@ -362,14 +349,9 @@ fn dte_at(p: &Params, t: f64) -> f64 {
 fn fixed_step_convergence_is_fifth_order() {
     // Free vibration of all five modes in permanent contact (smooth): the global error of
     // the Dormand–Prince 5(4) solution must fall as h⁵.
-    let p = Params {
-        design: gearpair_core::params::Design {
-            mesh_damping_ratio: 0.0,
-            bearing_damping_ratio: 0.0,
-            ..linear_params().design
-        },
-        ..linear_params()
-    };
+    let mut p = linear_params();
+    p.design.mesh_damping_ratio = 0.0;
+    p.design.bearing_damping_ratio = 0.0;
     let run = |h: f64| {
         let mut sim = Simulator::new(Params {
             solver: gearpair_core::params::SolverSettings {
@@ -466,14 +448,9 @@ fn chunking_does_not_change_the_trajectory() {
 
 #[test]
 fn located_switches_agree_with_bisection_on_a_fine_run() {
-    let p = Params {
-        solver: gearpair_core::params::SolverSettings {
-            rel_tol: 1e-8,
-            abs_tol: 1e-12,
-            ..impacting_params(BacklashModel::Fixed).solver
-        },
-        ..impacting_params(BacklashModel::Fixed)
-    };
+    let mut p = impacting_params(BacklashModel::Fixed);
+    p.solver.rel_tol = 1e-8;
+    p.solver.abs_tol = 1e-12;
     let mut sim = Simulator::new(p.clone()).unwrap();
     sim.record_switches(true);
     sim.advance_to(0.01).unwrap();
@@ -481,14 +458,9 @@ fn located_switches_agree_with_bisection_on_a_fine_run() {
     assert!(switches.len() > 20, "{} switches", switches.len());
     // Reference: a 1000× tighter run; find each switch by bisection on the sign of
     // δ − b in its outputs, starting from a bracket of ±2 µs around the located time.
-    let fine = Params {
-        solver: gearpair_core::params::SolverSettings {
-            rel_tol: p.solver.rel_tol * 1e-3,
-            abs_tol: p.solver.abs_tol * 1e-3,
-            ..p.solver
-        },
-        ..p
-    };
+    let mut fine = p.clone();
+    fine.solver.rel_tol = p.solver.rel_tol * 1e-3;
+    fine.solver.abs_tol = p.solver.abs_tol * 1e-3;
     let mut reference = Simulator::new(fine).unwrap();
     for ev in switches.iter().take(20) {
         let g = |sim: &Simulator, t: f64| {
@@ -530,13 +502,8 @@ fn located_switches_agree_with_bisection_on_a_fine_run() {
 #[test]
 fn fixed_and_time_varying_agree_when_the_centre_distance_cannot_change() {
     let run = |model: BacklashModel, locked: bool| {
-        let p = Params {
-            design: gearpair_core::params::Design {
-                bearings_locked: locked,
-                ..impacting_params(model).design
-            },
-            ..impacting_params(model)
-        };
+        let mut p = impacting_params(model);
+        p.design.bearings_locked = locked;
         let mut sim = Simulator::new(p).unwrap();
         let mut dte = Vec::new();
         for i in 1..=400 {
@@ -663,13 +630,8 @@ fn contact_state_always_matches_the_transmission_error() {
     // Regression: a drive-flank loss located exactly on the boundary (δ − b = 0 to the
     // last bit) once hid the re-contact that followed, and the bodies drifted apart.
     // 4157.9 rpm with the defaults reproduced it (found by a bifurcation sweep).
-    let p = Params {
-        operating_point: gearpair_core::params::OperatingPoint {
-            pinion_speed: gearpair_core::units::rpm_to_rad_s(4157.894736842105),
-            ..Params::default().operating_point
-        },
-        ..Params::default()
-    };
+    let mut p = Params::default();
+    p.operating_point.pinion_speed = gearpair_core::units::rpm_to_rad_s(4157.894736842105);
     let mut sim = Simulator::new(p).unwrap();
     for i in 1..=40_000 {
         sim.advance_to(i as f64 * 1e-6).unwrap();
@@ -726,17 +688,9 @@ fn grazing_separations_between_the_switch_samples_are_found() {
     // samples. The signs of the samples alone missed two dips in three (0.33 losses per
     // period, and the contact state disagreed with δ by up to 3 nm at 67 of 10,000 output
     // points); a run 1000× tighter finds exactly one loss per period.
-    let p = Params {
-        operating_point: gearpair_core::params::OperatingPoint {
-            pinion_speed: gearpair_core::units::rpm_to_rad_s(4463.439065108514),
-            ..Params::default().operating_point
-        },
-        design: gearpair_core::params::Design {
-            backlash_model: BacklashModel::TimeVarying,
-            ..Params::default().design
-        },
-        ..Params::default()
-    };
+    let mut p = Params::default();
+    p.operating_point.pinion_speed = gearpair_core::units::rpm_to_rad_s(4463.439065108514);
+    p.design.backlash_model = BacklashModel::TimeVarying;
     let abs_tol = p.solver.abs_tol;
     let mesh_period = 2.0 * std::f64::consts::PI
         / (p.operating_point.pinion_speed * p.design.teeth_pinion as f64);
@@ -770,13 +724,8 @@ fn loose_tolerances_resolve_the_transient_of_a_stiffness_jump() {
     // ends), time-varying backlash, 1500 rpm, teeth in contact throughout. The cap is pinned
     // at 0.35 of the shortest natural period (|hλ| ≈ 2.2 for the stiff mode), so that the
     // test measures the short first step alone.
-    let mut base = Params {
-        design: gearpair_core::params::Design {
-            backlash_model: BacklashModel::TimeVarying,
-            ..Params::default().design
-        },
-        ..Params::default()
-    };
+    let mut base = Params::default();
+    base.design.backlash_model = BacklashModel::TimeVarying;
     let f_high = natural_modes(Simulator::new(base.clone()).unwrap().model())
         .last()
         .unwrap()
@@ -825,21 +774,12 @@ fn no_contact_switch_is_missed_across_impacting_speeds() {
     let mut mismatches = Vec::new();
     for model in [BacklashModel::Fixed, BacklashModel::TimeVarying] {
         for k in 0..24 {
-            let p = Params {
-                operating_point: gearpair_core::params::OperatingPoint {
-                    pinion_speed: gearpair_core::units::rpm_to_rad_s(
-                        807.3 + 5200.0 * k as f64 / 23.0,
-                    ),
-                    ..Params::default().operating_point
-                },
-                design: gearpair_core::params::Design {
-                    backlash_model: model,
-                    transmission_error_amplitude: 6e-5,
-                    mesh_damping_ratio: 0.05,
-                    ..Params::default().design
-                },
-                ..Params::default()
-            };
+            let mut p = Params::default();
+            p.operating_point.pinion_speed =
+                gearpair_core::units::rpm_to_rad_s(807.3 + 5200.0 * k as f64 / 23.0);
+            p.design.backlash_model = model;
+            p.design.transmission_error_amplitude = 6e-5;
+            p.design.mesh_damping_ratio = 0.05;
             let mesh_period = 2.0 * std::f64::consts::PI
                 / (p.operating_point.pinion_speed * p.design.teeth_pinion as f64);
             let abs_tol = p.solver.abs_tol;

@@ -910,14 +910,9 @@ mod tests {
     #[test]
     fn tighter_tolerance_moves_periodic_points_by_under_one_percent_of_b0() {
         let run = |rel_tol: f64| {
-            let p = Params {
-                solver: gearpair_core::params::SolverSettings {
-                    rel_tol,
-                    abs_tol: rel_tol * 1e-4,
-                    ..Params::default().solver
-                },
-                ..Params::default()
-            };
+            let mut p = Params::default();
+            p.solver.rel_tol = rel_tol;
+            p.solver.abs_tol = rel_tol * 1e-4;
             // 4500 rpm: a periodic orbit with one contact loss per mesh period, so the
             // located contact switches are part of what must converge.
             let mut cfg = quick(p, vec![1500.0, 4500.0]);

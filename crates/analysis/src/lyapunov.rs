@@ -379,18 +379,10 @@ mod tests {
     /// real part of the least damped eigenvalue of the state matrix, at every speed.
     #[test]
     fn linear_pair_gives_the_least_damped_modal_decay_rate() {
-        let params = Params {
-            design: gearpair_core::params::Design {
-                stiffness_model: StiffnessModel::Constant,
-                transmission_error_amplitude: 1e-6,
-                ..Params::default().design
-            },
-            operating_point: gearpair_core::params::OperatingPoint {
-                drive_torque: 50.0,
-                ..Params::default().operating_point
-            },
-            ..Params::default()
-        };
+        let mut params = Params::default();
+        params.design.stiffness_model = StiffnessModel::Constant;
+        params.design.transmission_error_amplitude = 1e-6;
+        params.operating_point.drive_torque = 50.0;
         let model = Model::new(&params).unwrap();
         let metric = TangentMetric::new(&model);
         let (lambda, kappa) = dominant(&reduced_state_matrix(&model), false, metric.w_ref);
@@ -454,13 +446,8 @@ mod tests {
     #[test]
     fn periodic_impacting_orbit_has_the_floquet_exponent() {
         let speed = 4500.0;
-        let params = Params {
-            operating_point: gearpair_core::params::OperatingPoint {
-                pinion_speed: gearpair_core::units::rpm_to_rad_s(speed),
-                ..Params::default().operating_point
-            },
-            ..Params::default()
-        };
+        let mut params = Params::default();
+        params.operating_point.pinion_speed = gearpair_core::units::rpm_to_rad_s(speed);
         let mut cfg = lyap_config(params.clone(), vec![speed]);
         cfg.transient_periods = 300;
         let r = &sweep(&cfg, &|| {}, &AtomicBool::new(false)).unwrap()[0];
@@ -484,13 +471,8 @@ mod tests {
     #[test]
     fn exponent_does_not_depend_on_d0_in_its_linear_range() {
         // Near-linear dependence on d0 would show as a drift between decades.
-        let params = Params {
-            operating_point: gearpair_core::params::OperatingPoint {
-                pinion_speed: gearpair_core::units::rpm_to_rad_s(4500.0),
-                ..Params::default().operating_point
-            },
-            ..Params::default()
-        };
+        let mut params = Params::default();
+        params.operating_point.pinion_speed = gearpair_core::units::rpm_to_rad_s(4500.0);
         let run = |d0: f64| {
             let mut cfg = lyap_config(params.clone(), vec![4500.0]);
             cfg.lyapunov = Some(LyapunovConfig {

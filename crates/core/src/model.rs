@@ -663,13 +663,8 @@ mod tests {
     fn time_varying_pressure_angle_and_backlash_follow_the_centre_distance() {
         // Pull the gear 20 µm away along x: a = a0 + 20 µm exactly, so cos α = L0 / a and
         // b_t − b0 = L0 (inv α − inv α0) can be checked against libm's acos and tan.
-        let params = Params {
-            design: crate::params::Design {
-                backlash_model: BacklashModel::TimeVarying,
-                ..Params::default().design
-            },
-            ..Params::default()
-        };
+        let mut params = Params::default();
+        params.design.backlash_model = BacklashModel::TimeVarying;
         let model = Model::new(&params).unwrap();
         let seg = Segment {
             t0: 0.0,

@@ -159,36 +159,32 @@ impl Variable {
     }
 }
 
-/// A parameter's description as the FMU shows it: a switch lists its codes
-/// ("Backlash model: 0 fixed, 1 time_varying, 2 time_varying_consistent").
+/// A parameter's description as the FMU shows it: a switch lists its codes, since the
+/// FMU has Integer switches ("Backlash model: 0 fixed, 1 time_varying, 2
+/// time_varying_consistent").
 fn description_of(p: &'static Parameter) -> &'static str {
-    match p.kind {
-        Kind::Choice(items) => {
-            static TEXTS: LazyLock<Vec<(&str, &'static str)>> = LazyLock::new(|| {
-                PARAMETERS
+    // The texts with codes are built once per process for the few switches and kept, since
+    // the layer's description is `'static`.
+    static WITH_CODES: LazyLock<Vec<(&'static str, &'static str)>> = LazyLock::new(|| {
+        PARAMETERS
+            .iter()
+            .filter_map(|p| {
+                let Kind::Choice(items) = p.kind else {
+                    return None;
+                };
+                let codes: Vec<String> = items
                     .iter()
-                    .filter_map(|p| match p.kind {
-                        Kind::Choice(items) => {
-                            let codes: Vec<String> = items
-                                .iter()
-                                .map(|i| format!("{} {}", i.code, i.name))
-                                .collect();
-                            // Built once per process for a handful of switches.
-                            let text = format!("{}: {}", p.description, codes.join(", "));
-                            Some((p.name, &*Box::leak(text.into_boxed_str())))
-                        }
-                        _ => None,
-                    })
-                    .collect()
-            });
-            let _ = items;
-            TEXTS
-                .iter()
-                .find(|(n, _)| *n == p.name)
-                .map_or(p.description, |(_, t)| t)
-        }
-        _ => p.description,
-    }
+                    .map(|i| format!("{} {}", i.code, i.name))
+                    .collect();
+                let text = format!("{}: {}", p.description, codes.join(", "));
+                Some((p.name, &*Box::leak(text.into_boxed_str())))
+            })
+            .collect()
+    });
+    WITH_CODES
+        .iter()
+        .find(|(name, _)| *name == p.name)
+        .map_or(p.description, |(_, text)| text)
 }
 
 /// The value reference of the first row of [`VARIABLES`].

@@ -673,16 +673,11 @@ mod tests {
             assert!((r_corner - t.root_radius).abs() < 1e-15);
         }
         // Many teeth: the root circle is above the base circle and the involute starts there.
-        let p = Params {
-            design: crate::params::Design {
-                teeth_pinion: 60,
-                teeth_gear: 80,
-                bore_diameter_pinion: 30e-3,
-                bore_diameter_gear: 40e-3,
-                ..Params::default().design
-            },
-            ..Params::default()
-        };
+        let mut p = Params::default();
+        p.design.teeth_pinion = 60;
+        p.design.teeth_gear = 80;
+        p.design.bore_diameter_pinion = 30e-3;
+        p.design.bore_diameter_gear = 40e-3;
         let (_, pair) = setup(&p);
         for t in [&pair.pinion, &pair.gear] {
             assert!(t.root_radius > t.base_radius);
@@ -736,13 +731,8 @@ mod tests {
         assert!((nu2.pinion.shear / c0.pinion.shear - 1.1 / 1.3).abs() < 1e-12);
         assert!((nu2.hertz / c0.hertz - 0.99 / 0.91).abs() < 1e-12);
         // Face width: all terms are per unit width, so k is proportional to b.
-        let wide = Params {
-            design: crate::params::Design {
-                face_width: 3.0 * p.design.face_width,
-                ..p.clone().design
-            },
-            ..p.clone()
-        };
+        let mut wide = p.clone();
+        wide.design.face_width = 3.0 * p.design.face_width;
         let (gw, pw) = setup(&wide);
         let kw = pw.stiffness(gw.contact_position(0.8));
         assert!((kw / c0.stiffness() - 3.0).abs() < 1e-12);
@@ -783,22 +773,12 @@ mod tests {
         // Sainsot's FE bodies are clamped at the bore: a smaller bore means more body between
         // the clamp and the tooth, hence more compliance. The change must match the exact
         // elastic torsion of the annulus (the bulk of that body deflection) within 10 %.
-        let small = Params {
-            design: crate::params::Design {
-                bore_diameter_pinion: 10e-3,
-                bore_diameter_gear: 15e-3,
-                ..Params::default().design
-            },
-            ..Params::default()
-        };
-        let large = Params {
-            design: crate::params::Design {
-                bore_diameter_pinion: 20e-3,
-                bore_diameter_gear: 30e-3,
-                ..Params::default().design
-            },
-            ..Params::default()
-        };
+        let mut small = Params::default();
+        small.design.bore_diameter_pinion = 10e-3;
+        small.design.bore_diameter_gear = 15e-3;
+        let mut large = Params::default();
+        large.design.bore_diameter_pinion = 20e-3;
+        large.design.bore_diameter_gear = 30e-3;
         let (g, ps) = setup(&small);
         let (_, pl) = setup(&large);
         let gm = Material::from_params(&small).shear_modulus();
@@ -823,14 +803,9 @@ mod tests {
 
     #[test]
     fn identical_gears_give_a_symmetric_pair_curve() {
-        let p = Params {
-            design: crate::params::Design {
-                teeth_gear: 27,
-                bore_diameter_gear: Params::default().design.bore_diameter_pinion,
-                ..Params::default().design
-            },
-            ..Params::default()
-        };
+        let mut p = Params::default();
+        p.design.teeth_gear = 27;
+        p.design.bore_diameter_gear = Params::default().design.bore_diameter_pinion;
         let (g, pair) = setup(&p);
         let (sa, se) = (pair.start, pair.end);
         for j in 0..=10 {
@@ -851,13 +826,8 @@ mod tests {
 
     #[test]
     fn bad_geometry_and_positions_are_errors() {
-        let p = Params {
-            design: crate::params::Design {
-                bore_diameter_gear: 0.0,
-                ..Params::default().design
-            },
-            ..Params::default()
-        };
+        let mut p = Params::default();
+        p.design.bore_diameter_gear = 0.0;
         let g = Geometry::new(&p).unwrap();
         let err = ToothPair::new(&g, Material::from_params(&p)).unwrap_err();
         assert!(err.to_string().contains("bore_diameter_gear"), "{err}");

@@ -192,13 +192,8 @@ fn phase_is_wrapped_and_odd_phases_do_not_panic() {
 #[test]
 fn rectangular_model() {
     // Zero values: zone means of the PE curve.
-    let p = Params {
-        design: crate::params::Design {
-            stiffness_model: StiffnessModel::Rectangular,
-            ..Params::default().design
-        },
-        ..Params::default()
-    };
+    let mut p = Params::default();
+    p.design.stiffness_model = StiffnessModel::Rectangular;
     let (g, m) = build(&p);
     let pe = MeshStiffness::potential_energy_curve(&p, &g).unwrap();
     let beta = g.contact_ratio - 1.0;
@@ -208,15 +203,10 @@ fn rectangular_model() {
     assert!((m.mean() / pe.mean() - 1.0).abs() < 1e-12);
     assert_eq!(m.switch_phases(), &[0.0, beta]);
     // Explicit values.
-    let p = Params {
-        design: crate::params::Design {
-            stiffness_model: StiffnessModel::Rectangular,
-            mesh_stiffness_single: 1.0e8,
-            mesh_stiffness_double: 2.0e8,
-            ..Params::default().design
-        },
-        ..Params::default()
-    };
+    let mut p = Params::default();
+    p.design.stiffness_model = StiffnessModel::Rectangular;
+    p.design.mesh_stiffness_single = 1.0e8;
+    p.design.mesh_stiffness_double = 2.0e8;
     let (_, m) = build(&p);
     assert_eq!(m.at(0.0), 2.0e8);
     assert_eq!(m.at(beta - 1e-12), 2.0e8);
@@ -263,15 +253,10 @@ fn rectangular_model() {
 
 #[test]
 fn harmonic_model() {
-    let p = Params {
-        design: crate::params::Design {
-            stiffness_model: StiffnessModel::Harmonic,
-            mesh_stiffness_mean: 1.8e8,
-            mesh_stiffness_harmonic_ratio: 0.25,
-            ..Params::default().design
-        },
-        ..Params::default()
-    };
+    let mut p = Params::default();
+    p.design.stiffness_model = StiffnessModel::Harmonic;
+    p.design.mesh_stiffness_mean = 1.8e8;
+    p.design.mesh_stiffness_harmonic_ratio = 0.25;
     let (g, m) = build(&p);
     assert_eq!(m.mean(), 1.8e8);
     assert!((m.at(0.0) - 1.8e8 * 1.25).abs() < 1.0);
@@ -292,13 +277,8 @@ fn harmonic_model() {
     assert!((zone(0.0, beta) / m.double_zone_mean() - 1.0).abs() < 1e-9);
     assert!((zone(beta, 1.0) / m.single_zone_mean() - 1.0).abs() < 1e-9);
     // Mean 0: the PE mean.
-    let p0 = Params {
-        design: crate::params::Design {
-            mesh_stiffness_mean: 0.0,
-            ..p.design
-        },
-        ..p
-    };
+    let mut p0 = p;
+    p0.design.mesh_stiffness_mean = 0.0;
     let (_, m0) = build(&p0);
     let pe = MeshStiffness::potential_energy_curve(&p0, &g).unwrap();
     assert_eq!(m0.mean(), pe.mean());
@@ -306,27 +286,17 @@ fn harmonic_model() {
 
 #[test]
 fn constant_model() {
-    let p = Params {
-        design: crate::params::Design {
-            stiffness_model: StiffnessModel::Constant,
-            mesh_stiffness_mean: 2.2e8,
-            ..Params::default().design
-        },
-        ..Params::default()
-    };
+    let mut p = Params::default();
+    p.design.stiffness_model = StiffnessModel::Constant;
+    p.design.mesh_stiffness_mean = 2.2e8;
     let (g, m) = build(&p);
     for phi in [0.0, 0.3, 0.99] {
         assert_eq!(m.at(phi), 2.2e8);
     }
     assert_eq!(m.mean(), 2.2e8);
     assert!(m.switch_phases().is_empty());
-    let p0 = Params {
-        design: crate::params::Design {
-            mesh_stiffness_mean: 0.0,
-            ..p.design
-        },
-        ..p
-    };
+    let mut p0 = p;
+    p0.design.mesh_stiffness_mean = 0.0;
     let (_, m0) = build(&p0);
     let pe = MeshStiffness::potential_energy_curve(&p0, &g).unwrap();
     assert_eq!(m0.at(0.42), pe.mean());
