@@ -1,4 +1,4 @@
-//! The one description of every output: the [`outputs!`] macro declares each field of
+//! The one description of every output: the `outputs!` macro declares each field of
 //! [`Outputs`] once — type, unit, display unit, description — and generates the struct, the
 //! [`OUTPUTS`] table and [`values`]. The CLI's CSV columns and plot labels, the sweeps'
 //! response variables, the FMU's output variables and the docs' tables all read the table.

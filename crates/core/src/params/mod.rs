@@ -1,6 +1,7 @@
 //! Model parameters by role — design data, operating point, solver settings, initial state —
-//! each described once in the table below, from which everything else is generated (see
-//! [`table`](self::Parameter)).
+//! each described once in the `parameters!` table below ([`PARAMETERS`], one [`Parameter`]
+//! per row), from which the group structs, validation, parameter files, the CLI's listing,
+//! the FMU's variables and `docs/parameters.md` are generated.
 //!
 //! Defaults are the paper's Table 1 (27/41 teeth, module 2.5 mm, face width 10 mm,
 //! E = 207 GPa, α0 = 20°, ξ_m = 0.25, b0 = 1e-4 m) plus documented assumptions for what the

@@ -1,4 +1,4 @@
-//! The one description of every parameter: the [`parameters!`] macro declares each field
+//! The one description of every parameter: the `parameters!` macro declares each field
 //! once — its type, default, limits, unit, display unit, description and former spellings —
 //! and generates from that the group structs, their defaults and the [`PARAMETERS`] table.
 //! Validation, parameter files, `gearpair params`, the FMU's variables and
