@@ -4,7 +4,7 @@
 
 use super::number::NumberBuffer;
 use crate::TangentMetric;
-use crate::bifurcation::{Jump, SpeedResult, SweepConfig, SweepMode};
+use crate::bifurcation::{Direction, Jump, SpeedResult, SweepConfig, SweepMode};
 use gearpair_core::params::Params;
 use serde::Serialize;
 use std::io::{self, Write};
@@ -167,13 +167,16 @@ pub fn write_summary_csv<W: Write>(out: W, rows: &[SummaryRow]) -> io::Result<()
     w.flush()
 }
 
-/// How long a sweep took and how much integration it did.
+/// How long a sweep took and how much integration it did. The step counts are the sums of
+/// the results'; the times and the thread count are what the caller measured, or None when
+/// they are not known (a summary rebuilt from a sweep's files, see [`read_sweep_files`]).
 #[derive(Debug, Clone, Serialize)]
 pub struct SweepTiming {
-    pub wall_seconds: f64,
-    /// CPU time of all threads during the sweep (None where it cannot be read).
+    /// Elapsed time of the sweep (s).
+    pub wall_seconds: Option<f64>,
+    /// CPU time of all threads during the sweep (s; None where it cannot be read).
     pub cpu_seconds: Option<f64>,
-    pub threads: usize,
+    pub threads: Option<usize>,
     /// Accepted integration steps of the main trajectories and of the Lyapunov pairs.
     pub steps: u64,
     pub lyapunov_steps: u64,
@@ -182,7 +185,19 @@ pub struct SweepTiming {
 }
 
 impl SweepTiming {
+    /// The timing of a sweep that ran here: `wall` seconds on `threads` threads.
     pub fn new(results: &[SpeedResult], wall: f64, cpu: Option<f64>, threads: usize) -> Self {
+        SweepTiming::reported(results, Some(wall), cpu, Some(threads))
+    }
+
+    /// The timing with the times and thread count as reported by whoever ran the sweep
+    /// (None: not known).
+    pub fn reported(
+        results: &[SpeedResult],
+        wall: Option<f64>,
+        cpu: Option<f64>,
+        threads: Option<usize>,
+    ) -> Self {
         let steps = results.iter().map(|r| r.steps).sum();
         let lyapunov_steps = results.iter().map(|r| r.lyapunov_steps).sum();
         let total = (steps + lyapunov_steps) as f64;
@@ -278,10 +293,610 @@ pub fn write_summary_json<W: Write>(out: W, json: &SummaryJson) -> io::Result<()
     out.flush()
 }
 
+// ---------------------------------------------------------------------------------------------
+// Reading a sweep's files back.
+
+/// One of the two CSV files of a sweep.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SweepFile {
+    /// The long-format samples ([`write_long_csv`]).
+    Long,
+    /// The per-speed summary ([`write_summary_csv`]).
+    Summary,
+}
+
+impl std::fmt::Display for SweepFile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            SweepFile::Long => "the long CSV",
+            SweepFile::Summary => "the summary CSV",
+        })
+    }
+}
+
+/// Why a sweep's files cannot be turned back into its results.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ReadError {
+    /// A file is not what [`write_long_csv`] or [`write_summary_csv`] write, or the two
+    /// files are not of one sweep; `line` (1-based) is where the problem shows.
+    File {
+        file: SweepFile,
+        line: Option<u64>,
+        reason: String,
+    },
+    /// The files are a sweep's, but not of a sweep with these settings: `setting` names
+    /// the [`SweepConfig`] field (`models`, `mode`, `speeds_rpm`, `record_periods`,
+    /// `max_sample_step`, `lyapunov`, `tolerance`).
+    Settings {
+        setting: &'static str,
+        reason: String,
+    },
+}
+
+impl std::fmt::Display for ReadError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ReadError::File {
+                file,
+                line: Some(line),
+                reason,
+            } => write!(f, "{file}, line {line}: {reason}"),
+            ReadError::File {
+                file,
+                line: None,
+                reason,
+            } => write!(f, "{file}: {reason}"),
+            ReadError::Settings { setting, reason } => {
+                write!(
+                    f,
+                    "sweep setting `{setting}` does not match the files: {reason}"
+                )
+            }
+        }
+    }
+}
+
+impl std::error::Error for ReadError {}
+
+fn file_err(file: SweepFile, line: Option<u64>, reason: impl Into<String>) -> ReadError {
+    ReadError::File {
+        file,
+        line,
+        reason: reason.into(),
+    }
+}
+
+/// A csv error as a [`ReadError`] of `file`.
+fn csv_err(file: SweepFile, e: csv::Error) -> ReadError {
+    let line = e.position().map(csv::Position::line);
+    let reason = match e.kind() {
+        csv::ErrorKind::Io(io) => format!("cannot read it: {io}"),
+        csv::ErrorKind::Utf8 { .. } => "not UTF-8 text, so not a file gearpair wrote".to_string(),
+        _ => e.to_string(),
+    };
+    file_err(file, line, reason)
+}
+
+/// A record as its line reads (fields joined by commas), for messages.
+fn record_text(rec: &csv::ByteRecord) -> String {
+    rec.iter()
+        .map(String::from_utf8_lossy)
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// At most `max` characters of `s`, control characters escaped, for messages that quote
+/// a file.
+fn excerpt(s: &str, max: usize) -> String {
+    let mut out = String::new();
+    for (n, c) in s.chars().enumerate() {
+        if n == max {
+            out.push('…');
+            break;
+        }
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+fn model_named(s: &str) -> Option<gearpair_core::BacklashModel> {
+    gearpair_core::BacklashModel::ALL
+        .iter()
+        .copied()
+        .find(|m| m.name() == s)
+}
+
+fn direction_named(s: &str) -> Option<Direction> {
+    [Direction::Independent, Direction::Up, Direction::Down]
+        .into_iter()
+        .find(|d| d.name() == s)
+}
+
+/// A summary row with what the long CSV must hold for it.
+struct SummaryRecord {
+    line: u64,
+    result: SpeedResult,
+    maxima: usize,
+    poincare: usize,
+    value_min: f64,
+    value_max: f64,
+}
+
+/// "fixed, independent, 3700 rpm": a speed run as the messages name it.
+fn run_name(r: &SpeedResult) -> String {
+    format!(
+        "{}, {}, {} rpm",
+        r.backlash_model.name(),
+        r.direction.name(),
+        super::number::format_number(r.pinion_speed_rpm)
+    )
+}
+
+fn parse_summary_record(rec: &csv::StringRecord, line: u64) -> Result<SummaryRecord, ReadError> {
+    let err = |reason: String| file_err(SweepFile::Summary, Some(line), reason);
+    if rec.len() != SUMMARY_COLUMNS.len() {
+        return Err(err(format!(
+            "{} fields, where the header has {} columns",
+            rec.len(),
+            SUMMARY_COLUMNS.len()
+        )));
+    }
+    let field = |i: usize| &rec[i];
+    let bad = |i: usize, what: &str| {
+        err(format!(
+            "column `{}`: `{}` is not {what}",
+            SUMMARY_COLUMNS[i],
+            excerpt(field(i), 40)
+        ))
+    };
+    let number = |i: usize| field(i).parse::<f64>().map_err(|_| bad(i, "a number"));
+    let count = |i: usize| {
+        field(i)
+            .parse::<u64>()
+            .map_err(|_| bad(i, "a count (0, 1, 2, …)"))
+    };
+    let size = |i: usize| {
+        count(i)
+            .and_then(|n| usize::try_from(n).map_err(|_| bad(i, "a count this machine can hold")))
+    };
+    let text = |i: usize| (!field(i).is_empty()).then(|| field(i).to_string());
+    let backlash_model = model_named(field(0)).ok_or_else(|| {
+        bad(
+            0,
+            "a backlash model (fixed, time_varying or time_varying_consistent)",
+        )
+    })?;
+    let direction =
+        direction_named(field(1)).ok_or_else(|| bad(1, "a direction (independent, up or down)"))?;
+    let error = text(19);
+    let period = match field(5) {
+        "failed" | "non-periodic" => None,
+        label => Some(
+            label
+                .strip_prefix("period-")
+                .and_then(|n| n.parse::<usize>().ok())
+                .filter(|n| *n >= 1 && label == format!("period-{n}"))
+                .ok_or_else(|| bad(5, "a period label (period-n, non-periodic or failed)"))?,
+        ),
+    };
+    if (field(5) == "failed") != error.is_some() {
+        return Err(err(if error.is_some() {
+            format!(
+                "the run failed (column `error`) but its period is `{}`, not `failed`",
+                field(5)
+            )
+        } else {
+            "the period is `failed` but the column `error` says nothing".to_string()
+        }));
+    }
+    let lyapunov = match field(14) {
+        "" => None,
+        _ => Some(number(14)?),
+    };
+    let samples_per_period = u32::try_from(count(13)?).map_err(|_| bad(13, "a sample count"))?;
+    Ok(SummaryRecord {
+        line,
+        maxima: size(6)?,
+        poincare: size(3)?,
+        value_min: number(11)?,
+        value_max: number(12)?,
+        result: SpeedResult {
+            backlash_model,
+            direction,
+            pinion_speed_rpm: number(2)?,
+            poincare: Vec::new(),
+            maxima: Vec::new(),
+            distinct_poincare: size(4)?,
+            period,
+            distinct_maxima: size(7)?,
+            contact_losses_per_period: number(8)?,
+            back_flank_impacts: count(9)?,
+            peak_mesh_force: number(10)?,
+            samples_per_period,
+            lyapunov,
+            steps: count(15)?,
+            lyapunov_steps: count(16)?,
+            contact_mismatches: count(17)?,
+            lyapunov_error: text(18),
+            error,
+        },
+    })
+}
+
+fn parse_summary(text: &[u8]) -> Result<Vec<SummaryRecord>, ReadError> {
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .from_reader(text);
+    let mut records = reader.records();
+    let header = match records.next() {
+        None => {
+            return Err(file_err(
+                SweepFile::Summary,
+                None,
+                "the file is empty, not a bifurcation summary",
+            ));
+        }
+        Some(h) => h.map_err(|e| csv_err(SweepFile::Summary, e))?,
+    };
+    if !header.iter().eq(SUMMARY_COLUMNS) {
+        return Err(file_err(
+            SweepFile::Summary,
+            Some(1),
+            format!(
+                "not a bifurcation summary: its header is `{}`, not `{}`",
+                excerpt(&header.iter().collect::<Vec<_>>().join(","), 120),
+                SUMMARY_COLUMNS.join(",")
+            ),
+        ));
+    }
+    let mut out = Vec::new();
+    for rec in records {
+        let rec = rec.map_err(|e| csv_err(SweepFile::Summary, e))?;
+        let line = rec.position().map_or(0, csv::Position::line);
+        out.push(parse_summary_record(&rec, line)?);
+    }
+    Ok(out)
+}
+
+/// Reads the samples of each summary row from the long CSV, in the order
+/// [`write_long_csv`] writes them: per row its maxima, then its Poincaré points.
+fn read_samples<R: io::Read>(long: R, rows: &mut [SummaryRecord]) -> Result<(), ReadError> {
+    let err = |line: Option<u64>, reason: String| file_err(SweepFile::Long, line, reason);
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .buffer_capacity(1 << 20)
+        .from_reader(long);
+    let mut rec = csv::ByteRecord::new();
+    let more = |reader: &mut csv::Reader<R>, rec: &mut csv::ByteRecord| {
+        reader
+            .read_byte_record(rec)
+            .map_err(|e| csv_err(SweepFile::Long, e))
+    };
+    if !more(&mut reader, &mut rec)? {
+        return Err(err(None, "the file is empty, not a bifurcation CSV".into()));
+    }
+    if !rec.iter().eq(LONG_COLUMNS.iter().map(|c| c.as_bytes())) {
+        return Err(err(
+            Some(1),
+            format!(
+                "not a bifurcation CSV: its header is `{}`, not `{}`",
+                excerpt(&record_text(&rec), 120),
+                LONG_COLUMNS.join(",")
+            ),
+        ));
+    }
+    let mut last_line = 1;
+    for row in rows.iter_mut() {
+        let r = &mut row.result;
+        let model = r.backlash_model.name().as_bytes();
+        let direction = r.direction.name().as_bytes();
+        for (kind, count) in [("maxima", row.maxima), ("poincare", row.poincare)] {
+            let mut values = Vec::new();
+            for k in 0..count {
+                if !more(&mut reader, &mut rec)? {
+                    return Err(err(
+                        None,
+                        format!(
+                            "ends after line {last_line}, but the summary (line {}) counts {count} {kind} samples of {} and the file has {k} of them",
+                            row.line,
+                            run_name(r)
+                        ),
+                    ));
+                }
+                let line = rec.position().map_or(0, csv::Position::line);
+                last_line = line;
+                let same_speed = || {
+                    std::str::from_utf8(&rec[2])
+                        .ok()
+                        .and_then(|s| s.parse::<f64>().ok())
+                        .is_some_and(|s| s.to_bits() == r.pinion_speed_rpm.to_bits())
+                };
+                if rec.len() != 5
+                    || &rec[0] != model
+                    || &rec[1] != direction
+                    || &rec[3] != kind.as_bytes()
+                    || !same_speed()
+                {
+                    return Err(err(
+                        Some(line),
+                        format!(
+                            "`{}` is not the {kind} sample of {} that the summary (line {}) counts next: the two files are not of one sweep",
+                            excerpt(&record_text(&rec), 80),
+                            run_name(r),
+                            row.line
+                        ),
+                    ));
+                }
+                let value = std::str::from_utf8(&rec[4])
+                    .ok()
+                    .and_then(|s| s.parse::<f64>().ok())
+                    .ok_or_else(|| {
+                        err(
+                            Some(line),
+                            format!(
+                                "the value `{}` is not a number",
+                                excerpt(&String::from_utf8_lossy(&rec[4]), 40)
+                            ),
+                        )
+                    })?;
+                values.push(value);
+            }
+            match kind {
+                "maxima" => r.maxima = values,
+                _ => r.poincare = values,
+            }
+        }
+    }
+    if more(&mut reader, &mut rec)? {
+        let line = rec.position().map_or(0, csv::Position::line);
+        return Err(err(
+            Some(line),
+            format!(
+                "`{}` is a sample that the summary does not count (its rows end {}): the two files are not of one sweep",
+                excerpt(&record_text(&rec), 80),
+                rows.last()
+                    .map_or("before its first row".to_string(), |r| format!(
+                        "with {} at line {}",
+                        run_name(&r.result),
+                        r.line
+                    ))
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The results of a sweep from the files it wrote: the summary CSV ([`write_summary_csv`])
+/// and the long CSV ([`write_long_csv`]). Every number is read back bit for bit (the CSV
+/// number format round-trips), so [`summary_rows`], [`super::super::bifurcation::detect_jumps`]
+/// and a figure drawn from the results are those of the sweep that wrote the files.
+///
+/// Checked: each file's header and fields; that the long CSV holds, row by row of the
+/// summary, that row's maxima and Poincaré points with its model, direction and speed, and
+/// nothing else; that each row's `value_min`, `value_max` are its samples' range; and that
+/// writing the summary again gives the file read, byte for byte. Whether the files belong
+/// to a given [`SweepConfig`] is [`check_sweep_files`]'s part.
+pub fn read_sweep_files<L: io::Read, S: io::Read>(
+    long: L,
+    mut summary: S,
+) -> Result<Vec<SpeedResult>, ReadError> {
+    let mut text = Vec::new();
+    summary
+        .read_to_end(&mut text)
+        .map_err(|e| file_err(SweepFile::Summary, None, format!("cannot read it: {e}")))?;
+    let mut rows = parse_summary(&text)?;
+    read_samples(long, &mut rows)?;
+    let results: Vec<SpeedResult> = rows.iter().map(|r| r.result.clone()).collect();
+    for (row, written) in rows.iter().zip(summary_rows(&results)) {
+        for (name, read, range) in [
+            ("value_min", row.value_min, written.value_min),
+            ("value_max", row.value_max, written.value_max),
+        ] {
+            if read.to_bits() != range.to_bits() {
+                return Err(file_err(
+                    SweepFile::Summary,
+                    Some(row.line),
+                    format!(
+                        "{name} = {} of {}, but its {} samples in the long CSV give {}: the two files are not of one sweep",
+                        super::number::format_number(read),
+                        run_name(&row.result),
+                        row.maxima + row.poincare,
+                        super::number::format_number(range)
+                    ),
+                ));
+            }
+        }
+    }
+    // Every field was read; writing them again must give the file (no other spelling of a
+    // number, no column that is not read back).
+    let mut again = Vec::with_capacity(text.len());
+    write_summary_csv(&mut again, &summary_rows(&results))
+        .map_err(|e| file_err(SweepFile::Summary, None, e.to_string()))?;
+    if again != text {
+        let read = String::from_utf8_lossy(&text);
+        let written = String::from_utf8_lossy(&again);
+        let (n, (a, b)) = read
+            .split('\n')
+            .zip(written.split('\n'))
+            .enumerate()
+            .find(|(_, (a, b))| a != b)
+            .unwrap_or((
+                read.split('\n').count().min(written.split('\n').count()),
+                ("", ""),
+            ));
+        return Err(file_err(
+            SweepFile::Summary,
+            Some(n as u64 + 1),
+            format!(
+                "`{}` is not as gearpair writes these values (`{}`): the file was changed after the sweep",
+                excerpt(a, 120),
+                excerpt(b, 120)
+            ),
+        ));
+    }
+    Ok(results)
+}
+
+fn settings_err(setting: &'static str, reason: String) -> ReadError {
+    ReadError::Settings { setting, reason }
+}
+
+/// Checks that `results` read back from files ([`read_sweep_files`]) are those of a
+/// complete sweep with `cfg`: its models, directions and speeds in the order
+/// [`super::super::bifurcation::sweep`] returns them, and at each speed that ran, the
+/// recorded mesh periods, the samples per period of the maxima search, whether the
+/// Lyapunov exponent was computed, and the distinct points and period under
+/// `cfg.tolerance`. What the files do not record (the parameters, the variable, the
+/// transient, the Lyapunov d0 and alignment) cannot be checked and is taken from `cfg`.
+pub fn check_sweep_files(cfg: &SweepConfig, results: &[SpeedResult]) -> Result<(), ReadError> {
+    let directions: &[Direction] = match cfg.mode {
+        SweepMode::Independent => &[Direction::Independent],
+        SweepMode::Continuation => &[Direction::Up, Direction::Down],
+    };
+    let expected: Vec<(gearpair_core::BacklashModel, Direction, f64)> = cfg
+        .models
+        .iter()
+        .flat_map(|&m| {
+            directions.iter().flat_map(move |&d| {
+                let speeds: Box<dyn Iterator<Item = &f64>> = match d {
+                    Direction::Down => Box::new(cfg.speeds_rpm.iter().rev()),
+                    _ => Box::new(cfg.speeds_rpm.iter()),
+                };
+                speeds.map(move |&s| (m, d, s))
+            })
+        })
+        .collect();
+    let name = |(m, d, s): (gearpair_core::BacklashModel, Direction, f64)| {
+        format!(
+            "{}, {}, {} rpm",
+            m.name(),
+            d.name(),
+            super::number::format_number(s)
+        )
+    };
+    for (i, (r, &e)) in results.iter().zip(&expected).enumerate() {
+        let got = (r.backlash_model, r.direction, r.pinion_speed_rpm);
+        if (got.0, got.1, got.2.to_bits()) != (e.0, e.1, e.2.to_bits()) {
+            let setting = if got.0 != e.0 {
+                "models"
+            } else if got.1 != e.1 {
+                "mode"
+            } else {
+                "speeds_rpm"
+            };
+            return Err(settings_err(
+                setting,
+                format!(
+                    "summary row {} is {}, where a sweep with these settings has {}",
+                    i + 1,
+                    name(got),
+                    name(e)
+                ),
+            ));
+        }
+    }
+    if results.len() != expected.len() {
+        return Err(settings_err(
+            "speeds_rpm",
+            if results.len() < expected.len() {
+                format!(
+                    "the files hold {} speed runs, a sweep with these settings has {} (the next would be {}); an interrupted run's files hold only the speeds that finished",
+                    results.len(),
+                    expected.len(),
+                    name(expected[results.len()])
+                )
+            } else {
+                format!(
+                    "the files hold {} speed runs, more than the {} of a sweep with these settings",
+                    results.len(),
+                    expected.len()
+                )
+            },
+        ));
+    }
+    let tol = cfg.tolerance;
+    for r in results.iter().filter(|r| r.error.is_none()) {
+        if r.poincare.len() != cfg.record_periods as usize {
+            return Err(settings_err(
+                "record_periods",
+                format!(
+                    "{} has {} Poincaré points (one per recorded mesh period), this setting records {}",
+                    run_name(r),
+                    r.poincare.len(),
+                    cfg.record_periods
+                ),
+            ));
+        }
+        let m = cfg.samples_per_period(r.pinion_speed_rpm);
+        if r.samples_per_period != m {
+            return Err(settings_err(
+                "max_sample_step",
+                format!(
+                    "{} was searched for maxima with {} samples per mesh period, this setting gives {m}",
+                    run_name(r),
+                    r.samples_per_period
+                ),
+            ));
+        }
+        let has_lyapunov = r.lyapunov.is_some() || r.lyapunov_error.is_some();
+        if cfg.lyapunov.is_some() != has_lyapunov
+            || (cfg.lyapunov.is_none() && r.lyapunov_steps > 0)
+        {
+            return Err(settings_err(
+                "lyapunov",
+                if has_lyapunov || r.lyapunov_steps > 0 {
+                    format!(
+                        "{} has a Lyapunov exponent (or the reason it has none), so the run computed them",
+                        run_name(r)
+                    )
+                } else {
+                    format!(
+                        "{} has no Lyapunov exponent and no reason why, so the run computed none",
+                        run_name(r)
+                    )
+                },
+            ));
+        }
+        let counted = (
+            crate::distinct_points(&r.poincare, tol),
+            crate::sequence_period(&r.poincare, tol, cfg.max_period),
+            crate::distinct_points(&r.maxima, tol),
+        );
+        if counted != (r.distinct_poincare, r.period, r.distinct_maxima) {
+            let again = SpeedResult {
+                distinct_poincare: counted.0,
+                period: counted.1,
+                distinct_maxima: counted.2,
+                ..r.clone()
+            };
+            return Err(settings_err(
+                "tolerance",
+                format!(
+                    "with the tolerance {} the samples of {} give {} distinct Poincaré points, {} and {} distinct maxima, where the summary has {}, {} and {}",
+                    super::number::format_number(tol),
+                    run_name(r),
+                    counted.0,
+                    again.period_label(),
+                    counted.2,
+                    r.distinct_poincare,
+                    r.period_label(),
+                    r.distinct_maxima
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bifurcation::Direction;
     use crate::variable;
     use gearpair_core::BacklashModel;
 
@@ -305,6 +920,290 @@ mod tests {
             contact_mismatches: 0,
             lyapunov_error: None,
             error: error.map(String::from),
+        }
+    }
+
+    /// Both files of `results`, as the CLI writes them.
+    fn files(results: &[SpeedResult]) -> (Vec<u8>, Vec<u8>) {
+        let (mut long, mut summary) = (Vec::new(), Vec::new());
+        write_long_csv(&mut long, results).unwrap();
+        write_summary_csv(&mut summary, &summary_rows(results)).unwrap();
+        (long, summary)
+    }
+
+    /// Results equal bit for bit (Debug prints every f64 in its shortest round-trip form,
+    /// the sign of zero included).
+    fn assert_same(a: &[SpeedResult], b: &[SpeedResult]) {
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(b) {
+            assert_eq!(format!("{x:?}"), format!("{y:?}"));
+        }
+    }
+
+    #[test]
+    fn written_files_read_back_to_the_same_results() {
+        let failed = SpeedResult {
+            poincare: vec![],
+            maxima: vec![],
+            distinct_poincare: 0,
+            period: None,
+            distinct_maxima: 0,
+            contact_losses_per_period: f64::NAN,
+            peak_mesh_force: f64::NAN,
+            samples_per_period: 0,
+            steps: 0,
+            ..result(
+                4000.0,
+                vec![],
+                Some("diverged at t = 1, \"badly\"\nand on a second line"),
+            )
+        };
+        let odd = SpeedResult {
+            backlash_model: BacklashModel::TimeVaryingConsistent,
+            direction: Direction::Down,
+            poincare: vec![-0.0, 1e30, 5e-324, -2.5e20],
+            maxima: vec![1.0300786997423634e-4, 0.1 + 0.2],
+            period: None,
+            lyapunov: Some(-221.86 - 1e-13),
+            lyapunov_steps: 12,
+            lyapunov_error: None,
+            ..result(3931.55, vec![], None)
+        };
+        let lost = SpeedResult {
+            lyapunov_error: Some("Lyapunov pair: step size underflow, at t = 0.5".into()),
+            contact_mismatches: 3,
+            back_flank_impacts: 7,
+            ..result(1e-3, vec![2e-4], None)
+        };
+        let results = [result(100.0, vec![1e-4, 2e-4], None), failed, odd, lost];
+        let (long, summary) = files(&results);
+        let back = read_sweep_files(&long[..], &summary[..]).unwrap();
+        assert_same(&results, &back);
+        // The files written again are the files read.
+        assert_eq!(files(&back), (long, summary));
+    }
+
+    fn small_sweep() -> SweepConfig {
+        let mut cfg = SweepConfig::new(Params::default(), *variable("dte").unwrap());
+        cfg.models = vec![BacklashModel::Fixed];
+        cfg.speeds_rpm = crate::bifurcation::linspace(3900.0, 4300.0, 3);
+        cfg.transient_periods = 40;
+        cfg.record_periods = 12;
+        cfg.max_sample_step = 2e-5;
+        cfg.lyapunov = Some(crate::LyapunovConfig::default());
+        cfg
+    }
+
+    #[test]
+    fn a_sweep_read_back_gives_its_summary_and_jumps_and_matches_its_settings() {
+        use crate::bifurcation::{detect_jumps, sweep};
+        let cfg = small_sweep();
+        let results = sweep(&cfg, &|| {}, &std::sync::atomic::AtomicBool::new(false)).unwrap();
+        let (long, summary) = files(&results);
+        let back = read_sweep_files(&long[..], &summary[..]).unwrap();
+        assert_same(&results, &back);
+        assert_eq!(detect_jumps(&results, 0.1), detect_jumps(&back, 0.1));
+        check_sweep_files(&cfg, &back).unwrap();
+
+        // Settings the files contradict, each named.
+        type Change = Box<dyn Fn(&mut SweepConfig)>;
+        let cases: Vec<(Change, &str, &str)> = vec![
+            (
+                Box::new(|c| c.record_periods = 20),
+                "record_periods",
+                "12 Poincaré points",
+            ),
+            (
+                Box::new(|c| c.max_sample_step = 1e-5),
+                "max_sample_step",
+                "samples per mesh period",
+            ),
+            (
+                Box::new(|c| c.lyapunov = None),
+                "lyapunov",
+                "has a Lyapunov exponent",
+            ),
+            (
+                Box::new(|c| c.tolerance = 0.0),
+                "tolerance",
+                "distinct Poincaré points",
+            ),
+            (
+                Box::new(|c| c.models = vec![BacklashModel::TimeVarying]),
+                "models",
+                "summary row 1 is fixed",
+            ),
+            (
+                Box::new(|c| c.mode = SweepMode::Continuation),
+                "mode",
+                "fixed, up, 3900 rpm",
+            ),
+            (
+                Box::new(|c| c.speeds_rpm = crate::bifurcation::linspace(3900.0, 4300.0, 4)),
+                "speeds_rpm",
+                "summary row 2",
+            ),
+            (
+                Box::new(|c| c.models.push(BacklashModel::TimeVarying)),
+                "speeds_rpm",
+                "the next would be time_varying, independent, 3900 rpm",
+            ),
+            (
+                Box::new(|c| c.speeds_rpm.pop().map(drop).unwrap()),
+                "speeds_rpm",
+                "more than the 2",
+            ),
+        ];
+        for (change, setting, needle) in cases {
+            let mut c = cfg.clone();
+            change(&mut c);
+            let e = check_sweep_files(&c, &back).unwrap_err();
+            let text = e.to_string();
+            assert!(
+                matches!(&e, ReadError::Settings { setting: s, .. } if s == &setting),
+                "{setting}: {text}"
+            );
+            assert!(text.contains(needle), "{setting}: {text}");
+        }
+        let mut none = small_sweep();
+        none.lyapunov = None;
+        let plain: Vec<SpeedResult> = results
+            .iter()
+            .map(|r| SpeedResult {
+                lyapunov: None,
+                lyapunov_steps: 0,
+                ..r.clone()
+            })
+            .collect();
+        check_sweep_files(&none, &plain).unwrap();
+        let e = check_sweep_files(&cfg, &plain).unwrap_err().to_string();
+        assert!(e.contains("no Lyapunov exponent"), "{e}");
+    }
+
+    #[test]
+    fn files_that_are_not_a_sweeps_or_disagree_are_refused_naming_the_line() {
+        let results = [
+            result(3700.0, vec![1e-4, 2e-4], None),
+            result(3800.0, vec![3e-4], None),
+        ];
+        let (long, summary) = files(&results);
+        let (long, summary) = (
+            String::from_utf8(long).unwrap(),
+            String::from_utf8(summary).unwrap(),
+        );
+        let read = |l: &str, s: &str| read_sweep_files(l.as_bytes(), s.as_bytes()).unwrap_err();
+        let cases: Vec<(String, String, SweepFile, Option<u64>, &str)> = vec![
+            (
+                long.clone(),
+                String::new(),
+                SweepFile::Summary,
+                None,
+                "empty",
+            ),
+            (
+                String::new(),
+                summary.clone(),
+                SweepFile::Long,
+                None,
+                "empty",
+            ),
+            (
+                long.clone(),
+                "time,dte\n0,1\n".into(),
+                SweepFile::Summary,
+                Some(1),
+                "not a bifurcation summary: its header is `time,dte`",
+            ),
+            (
+                "time,dte\n0,1\n".into(),
+                summary.clone(),
+                SweepFile::Long,
+                Some(1),
+                "not a bifurcation CSV",
+            ),
+            (
+                long.clone(),
+                summary.replace(",531.8,", ",5x1,"),
+                SweepFile::Summary,
+                Some(2),
+                "column `peak_mesh_force`: `5x1` is not a number",
+            ),
+            (
+                long.clone(),
+                summary.replace("period-2", "period-0"),
+                SweepFile::Summary,
+                Some(2),
+                "column `period`",
+            ),
+            (
+                long.clone(),
+                summary.replace(",1000,0,0,,\n", ",1000,0,0,\n"),
+                SweepFile::Summary,
+                Some(2),
+                "19 fields",
+            ),
+            (
+                long.replace("time_varying,up,3800,maxima,0.0003\n", ""),
+                summary.clone(),
+                SweepFile::Long,
+                Some(6),
+                "not the maxima sample of time_varying, up, 3800 rpm",
+            ),
+            (
+                long.replace(",3800,poincare,1.5e-12\n", ",3800,poincare,1.5e-12\nx\n"),
+                summary.clone(),
+                SweepFile::Long,
+                Some(9),
+                "a sample that the summary does not count",
+            ),
+            (
+                long.replace("time_varying,up,3800,poincare,1.5e-12\n", ""),
+                summary.clone(),
+                SweepFile::Long,
+                None,
+                "counts 2 poincare samples of time_varying, up, 3800 rpm and the file has 1",
+            ),
+            (
+                long.replace("3700,maxima,0.0002", "3700,maxima,nope"),
+                summary.clone(),
+                SweepFile::Long,
+                Some(3),
+                "`nope` is not a number",
+            ),
+            (
+                long.replace("3700,maxima,0.0002", "3700,maxima,0.00021"),
+                summary.clone(),
+                SweepFile::Summary,
+                Some(2),
+                "value_max = 0.0002 of time_varying, up, 3700 rpm, but its 4 samples",
+            ),
+            (
+                long.clone(),
+                summary.replace(",531.8,", ",531.80,"),
+                SweepFile::Summary,
+                Some(2),
+                "is not as gearpair writes these values",
+            ),
+            (
+                long.clone(),
+                summary.replacen(",,\n", ",,boom\n", 1),
+                SweepFile::Summary,
+                Some(2),
+                "its period is `period-2`, not `failed`",
+            ),
+        ];
+        for (l, s, file, line, needle) in cases {
+            let e = read(&l, &s);
+            let text = e.to_string();
+            match &e {
+                ReadError::File {
+                    file: f, line: n, ..
+                } => {
+                    assert_eq!((*f, *n), (file, line), "{text}");
+                }
+                other => panic!("{other}"),
+            }
+            assert!(text.contains(needle), "{needle}: {text}");
         }
     }
 
