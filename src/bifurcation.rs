@@ -10,9 +10,10 @@ use gearpair_analysis::bifurcation::{
     Direction, SpeedResult, SweepConfig, SweepMode, detect_jumps, linspace, sweep,
 };
 use gearpair_analysis::output::sweep::{
-    SummaryJson, SweepTiming, summary_rows, write_long_csv, write_summary_csv, write_summary_json,
+    ReadError, SummaryJson, SweepFile, SweepTiming, check_sweep_files, read_sweep_files,
+    summary_rows, write_long_csv, write_summary_csv, write_summary_json,
 };
-use gearpair_analysis::output::{TimeSeriesFormat, commit_all};
+use gearpair_analysis::output::{MemoryEstimate, TimeSeriesFormat, commit_all};
 use gearpair_analysis::{variable, variable_names};
 use gearpair_core::{BacklashModel, StiffnessModel};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -118,10 +119,11 @@ pub struct BifurcationArgs {
     #[arg(long, value_name = "FILE", default_value = "bifurcation.csv")]
     pub out: PathBuf,
     /// Per-speed summary CSV (a JSON with the same content and the jumps is written next
-    /// to it, extension .json). Default: `<out stem>_summary.csv`.
+    /// to it, extension .json). Default: `<out stem>_summary.csv` (with --from-csv: the
+    /// summary read, default `<FILE stem>_summary.csv`).
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
-    /// PNG figure. Default: `<out stem>.png`.
+    /// PNG figure. Default: `<out stem>.png` (with --from-csv: `<FILE stem>.png`).
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
     /// Do not draw the figure.
@@ -130,7 +132,41 @@ pub struct BifurcationArgs {
     /// Size of the figure in pixels.
     #[arg(long, value_name = "WxH", default_value = "1800x1200", value_parser = crate::simulate::parse_size)]
     pub plot_size: (u32, u32),
+    /// --from-csv and its timing options (boxed: they would make this the one large
+    /// variant of the command enum).
+    #[command(flatten)]
+    pub files: Box<FromFilesArgs>,
 }
+
+/// Options of `gearpair bifurcation --from-csv`.
+#[derive(Debug, Args)]
+pub struct FromFilesArgs {
+    /// Run no sweep: read the long CSV FILE and the summary CSV (--summary) that a finished
+    /// sweep wrote and write its summary JSON and figure as that run did (the same rows,
+    /// jumps and parameters). Give the options of that run: the files are checked against
+    /// them where they can be. --out and --threads are refused.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["out", "threads"])]
+    pub from_csv: Option<PathBuf>,
+    /// With --from-csv: the elapsed time of the sweep that wrote the files, for the JSON's
+    /// `timing.wall_seconds` (s; default: null, not known).
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    pub timing_wall: Option<f64>,
+    /// With --from-csv: the CPU time of that sweep, for `timing.cpu_seconds` and
+    /// `steps_per_cpu_second` (s; default: null).
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    pub timing_cpu: Option<f64>,
+    /// With --from-csv: the worker threads of that sweep, for `timing.threads` (default:
+    /// null).
+    #[arg(long, value_name = "N")]
+    pub timing_threads: Option<usize>,
+}
+
+/// How messages name the summary JSON, which has no option of its own.
+const JSON_OUTPUT: &str = "the summary JSON (the --summary name with .json)";
+
+/// Jumps are changes of the largest maximum by more than this fraction of its range (see
+/// `detect_jumps`).
+const JUMP_REL: f64 = 0.1;
 
 fn usage(msg: impl Into<String>) -> CliError {
     CliError::Usage(msg.into())
@@ -184,14 +220,18 @@ enum Sampling {
     Poincare,
 }
 
-/// The validated run: the sweep configuration and the output paths.
+/// The validated run: the sweep configuration and the paths. A sweep writes `long` and
+/// `summary_csv`; with --from-csv they are read.
 struct Plan {
     cfg: SweepConfig,
     sampling: Sampling,
-    out: PathBuf,
+    /// --out, or the file of --from-csv.
+    long: PathBuf,
     summary_csv: PathBuf,
     summary_json: PathBuf,
     plot: Option<PathBuf>,
+    /// --from-csv: the files of a finished sweep are read instead of running it.
+    from_files: bool,
 }
 
 fn with_suffix(path: &Path, suffix: &str, ext: &str) -> PathBuf {
@@ -304,10 +344,20 @@ fn plan(args: &BifurcationArgs) -> Result<Plan, CliError> {
             cfg.max_sample_step
         )));
     }
+    let f = &args.files;
+    let from_files = f.from_csv.is_some();
+    if !from_files
+        && (f.timing_wall.is_some() || f.timing_cpu.is_some() || f.timing_threads.is_some())
+    {
+        return Err(usage(
+            "--timing-wall, --timing-cpu and --timing-threads go with --from-csv: a sweep measures its own timing",
+        ));
+    }
+    let long = f.from_csv.clone().unwrap_or_else(|| args.out.clone());
     let summary_csv = args
         .summary
         .clone()
-        .unwrap_or_else(|| with_suffix(&args.out, "_summary", "csv"));
+        .unwrap_or_else(|| with_suffix(&long, "_summary", "csv"));
     let summary_json = summary_csv.with_extension("json");
     let plot = if args.no_plot {
         None
@@ -315,10 +365,10 @@ fn plan(args: &BifurcationArgs) -> Result<Plan, CliError> {
         Some(
             args.plot
                 .clone()
-                .unwrap_or_else(|| with_suffix(&args.out, "", "png")),
+                .unwrap_or_else(|| with_suffix(&long, "", "png")),
         )
     };
-    if TimeSeriesFormat::for_path(&args.out) != Ok(TimeSeriesFormat::Csv) {
+    if !from_files && TimeSeriesFormat::for_path(&args.out) != Ok(TimeSeriesFormat::Csv) {
         return Err(usage(format!(
             "--out {}: the sweep samples are written as CSV (.csv, .txt, .dat or no extension)",
             args.out.display()
@@ -327,28 +377,37 @@ fn plan(args: &BifurcationArgs) -> Result<Plan, CliError> {
     if let Some(p) = &plot {
         crate::check_png("--plot", p)?;
     }
-    let mut outputs: Vec<(&str, &Path)> = vec![
-        ("--out", &args.out),
-        ("--summary", &summary_csv),
-        (
-            "the summary JSON (the --summary name with .json)",
-            &summary_json,
-        ),
-    ];
-    outputs.extend(plot.as_deref().map(|p| ("--plot", p)));
-    crate::check_outputs(&outputs)?;
-    let mut estimate = cfg.memory_estimate(args.speeds, args.rpm_min, args.rpm_max);
-    let threads = match args.threads {
-        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        n => n,
+    let mut estimate = if from_files {
+        let mut estimate = check_inputs(args, &long, &summary_csv, &summary_json, plot.as_deref())?;
+        // The grid and the order of the runs it implies, which the files are checked against.
+        estimate.add(
+            format!("the grid of {} speeds", args.speeds),
+            "--speeds",
+            args.speeds as f64 * (8.0 + 2.0 * 24.0 * cfg.models.len() as f64),
+        );
+        estimate
+    } else {
+        let mut outputs: Vec<(&str, &Path)> = vec![
+            ("--out", &args.out),
+            ("--summary", &summary_csv),
+            (JSON_OUTPUT, &summary_json),
+        ];
+        outputs.extend(plot.as_deref().map(|p| ("--plot", p)));
+        crate::check_outputs(&outputs)?;
+        let mut estimate = cfg.memory_estimate(args.speeds, args.rpm_min, args.rpm_max);
+        let threads = match args.threads {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            n => n,
+        };
+        // Each worker reserves a 2 MiB stack (Rust's default, which rayon keeps) and holds a
+        // simulator (well under 1 MiB).
+        estimate.add(
+            format!("{threads} worker threads"),
+            "--threads",
+            threads as f64 * 3.0 * 1024.0 * 1024.0,
+        );
+        estimate
     };
-    // Each worker reserves a 2 MiB stack (Rust's default, which rayon keeps) and holds a
-    // simulator (well under 1 MiB).
-    estimate.add(
-        format!("{threads} worker threads"),
-        "--threads",
-        threads as f64 * 3.0 * 1024.0 * 1024.0,
-    );
     if plot.is_some() {
         let (w, h) = args.plot_size;
         estimate.add(
@@ -357,7 +416,14 @@ fn plan(args: &BifurcationArgs) -> Result<Plan, CliError> {
             3.0 * w as f64 * h as f64,
         );
     }
-    crate::check_memory("the sweep", &estimate)?;
+    crate::check_memory(
+        if from_files {
+            "reading the sweep's files"
+        } else {
+            "the sweep"
+        },
+        &estimate,
+    )?;
     cfg.speeds_rpm = linspace(args.rpm_min, args.rpm_max, args.speeds);
     if let Some((start, end)) = args.speed_indices {
         // Checked above: a slice of the same grid, so the rpm values are those of a full run.
@@ -377,15 +443,94 @@ fn plan(args: &BifurcationArgs) -> Result<Plan, CliError> {
     Ok(Plan {
         cfg,
         sampling,
-        out: args.out.clone(),
+        long,
         summary_csv,
         summary_json,
         plot,
+        from_files,
     })
+}
+
+/// --from-csv: the two input files exist and are distinct, the outputs (the summary JSON,
+/// the figure) can be created and replace neither input, and the timing options are
+/// numbers a run can have. Returns the memory the results read will hold.
+fn check_inputs(
+    args: &BifurcationArgs,
+    long: &Path,
+    summary_csv: &Path,
+    summary_json: &Path,
+    plot: Option<&Path>,
+) -> Result<MemoryEstimate, CliError> {
+    for (name, v) in [
+        ("--timing-wall", args.files.timing_wall),
+        ("--timing-cpu", args.files.timing_cpu),
+    ] {
+        if let Some(v) = v
+            && !(v.is_finite() && v >= 0.0)
+        {
+            return Err(usage(format!(
+                "{name} = {} is invalid: must be finite and >= 0 s",
+                gearpair_core::params::Compact(v)
+            )));
+        }
+    }
+    let mut inputs: Vec<(&str, PathBuf, u64)> = Vec::new();
+    for (option, path) in [("--from-csv", long), ("--summary", summary_csv)] {
+        let resolved = std::fs::canonicalize(path)
+            .and_then(|p| std::fs::metadata(&p).map(|m| (p, m)))
+            .map_err(|e| usage(format!("{option} {}: cannot read it: {e}", path.display())))?;
+        if !resolved.1.is_file() {
+            return Err(usage(format!(
+                "{option} {}: not a file (the {} of a finished sweep is read)",
+                path.display(),
+                if option == "--summary" {
+                    "summary CSV"
+                } else {
+                    "long CSV"
+                }
+            )));
+        }
+        if let Some((other, _, _)) = inputs.iter().find(|(_, p, _)| *p == resolved.0) {
+            return Err(usage(format!(
+                "{other} and {option} name the same file {}: the long CSV and the summary CSV are two files",
+                resolved.0.display()
+            )));
+        }
+        inputs.push((option, resolved.0, resolved.1.len()));
+    }
+    let mut outputs: Vec<(&str, &Path)> = vec![(JSON_OUTPUT, summary_json)];
+    outputs.extend(plot.map(|p| ("--plot", p)));
+    let resolved = crate::check_outputs(&outputs)?;
+    for ((output, _), target) in outputs.iter().zip(&resolved) {
+        if let Some((input, path, _)) = inputs.iter().find(|(_, p, _)| p == target) {
+            return Err(usage(format!(
+                "{output} would replace {input}'s file {}: give the inputs other names",
+                path.display()
+            )));
+        }
+    }
+    // The values read are 8 bytes each, at most 16 while a vector grows, and every sample
+    // line holds at least 30 bytes; a summary row of about 100 bytes becomes a result and
+    // a row of the JSON of a few hundred.
+    let mut estimate = MemoryEstimate::default();
+    estimate.add(
+        format!("the samples of --from-csv ({} bytes)", inputs[0].2),
+        "--from-csv",
+        0.6 * inputs[0].2 as f64,
+    );
+    estimate.add(
+        format!("the speed runs of --summary ({} bytes)", inputs[1].2),
+        "--summary",
+        8.0 * inputs[1].2 as f64,
+    );
+    Ok(estimate)
 }
 
 pub fn run(args: &BifurcationArgs) -> Result<(), CliError> {
     let plan = plan(args)?;
+    if plan.from_files {
+        return rebuild(args, &plan);
+    }
     let cfg = &plan.cfg;
     let tasks = cfg.models.len()
         * cfg.speeds_rpm.len()
@@ -410,7 +555,7 @@ pub fn run(args: &BifurcationArgs) -> Result<(), CliError> {
     );
     // Created before the sweep, so that an unwritable directory is reported before hours
     // of work; replaced together after it.
-    let out_file = crate::create_output("--out", &plan.out)?;
+    let out_file = crate::create_output("--out", &plan.long)?;
     let summary_file = crate::create_output("--summary", &plan.summary_csv)?;
     let json_file = crate::create_output("--summary", &plan.summary_json)?;
     let plot_file = match &plan.plot {
@@ -433,12 +578,12 @@ pub fn run(args: &BifurcationArgs) -> Result<(), CliError> {
     let interrupted = CANCEL.load(Ordering::SeqCst);
     let timing = SweepTiming::new(&results, elapsed, cpu, threads);
 
-    let jumps = detect_jumps(&results, 0.1);
+    let jumps = detect_jumps(&results, JUMP_REL);
     let err = |path: &Path| {
         let path = path.to_path_buf();
         move |e: std::io::Error| CliError::Runtime(format!("cannot write {}: {e}", path.display()))
     };
-    write_long_csv(out_file.file(), &results).map_err(err(&plan.out))?;
+    write_long_csv(out_file.file(), &results).map_err(err(&plan.long))?;
     write_summary_csv(summary_file.file(), &summary_rows(&results))
         .map_err(err(&plan.summary_csv))?;
     let json = SummaryJson::new(cfg, &timing, interrupted, summary_rows(&results), &jumps);
@@ -447,7 +592,7 @@ pub fn run(args: &BifurcationArgs) -> Result<(), CliError> {
         "{} of {tasks} speed runs in {elapsed:.1} s on {threads} threads\n{}\nwrote {}\nwrote {}\nwrote {}\n",
         results.len(),
         timing_line(&timing),
-        plan.out.display(),
+        plan.long.display(),
         plan.summary_csv.display(),
         plan.summary_json.display()
     );
@@ -478,6 +623,104 @@ pub fn run(args: &BifurcationArgs) -> Result<(), CliError> {
         )));
     }
     Ok(())
+}
+
+/// --from-csv: reads a finished sweep's files, checks them against the options, and writes
+/// the summary JSON and the figure from the results read, as the sweep did. Nothing is
+/// simulated; the JSON's `timing` holds the row sums of the steps and the --timing-*
+/// values (null without them).
+fn rebuild(args: &BifurcationArgs, plan: &Plan) -> Result<(), CliError> {
+    // There is nothing to finish early: a Ctrl-C deletes the temporary files and leaves at
+    // once, with every existing output as it was. Installed before any file is created.
+    let _ = ctrlc::set_handler(|| {
+        gearpair_analysis::output::remove_pending_files();
+        eprintln!("\ninterrupted: nothing written");
+        std::process::exit(130);
+    });
+    let cfg = &plan.cfg;
+    // Created before reading, so that an output that cannot be written is reported first.
+    let json_file = crate::create_output("--summary", &plan.summary_json)?;
+    let plot_file = match &plan.plot {
+        Some(p) => Some(crate::create_output("--plot", p)?),
+        None => None,
+    };
+    let open = |option: &str, path: &Path| {
+        std::fs::File::open(path)
+            .map_err(|e| usage(format!("{option} {}: cannot read it: {e}", path.display())))
+    };
+    let long = std::io::BufReader::with_capacity(1 << 20, open("--from-csv", &plan.long)?);
+    let summary = open("--summary", &plan.summary_csv)?;
+    let results = read_sweep_files(long, summary).map_err(|e| files_error(e, plan))?;
+    check_sweep_files(cfg, &results).map_err(|e| files_error(e, plan))?;
+    let timing = SweepTiming::reported(
+        &results,
+        args.files.timing_wall,
+        args.files.timing_cpu,
+        args.files.timing_threads,
+    );
+    let jumps = detect_jumps(&results, JUMP_REL);
+    let err = |path: &Path| {
+        let path = path.to_path_buf();
+        move |e: std::io::Error| CliError::Runtime(format!("cannot write {}: {e}", path.display()))
+    };
+    let json = SummaryJson::new(cfg, &timing, false, summary_rows(&results), &jumps);
+    write_summary_json(json_file.file(), &json).map_err(err(&plan.summary_json))?;
+    let mut text = format!(
+        "read {} speed runs from {} and {}\nwrote {}\n",
+        results.len(),
+        plan.long.display(),
+        plan.summary_csv.display(),
+        plan.summary_json.display()
+    );
+    let mut files = vec![json_file];
+    if let (Some(path), Some(file)) = (&plan.plot, plot_file) {
+        let t = Instant::now();
+        draw(file.temp_path(), args.plot_size, plan, &results)?;
+        text.push_str(&format!(
+            "wrote {} in {:.2} s\n",
+            path.display(),
+            t.elapsed().as_secs_f64()
+        ));
+        files.push(file);
+    }
+    commit_all(files).map_err(|(path, e)| err(&path)(e))?;
+    let failed = results.iter().filter(|r| r.error.is_some()).count();
+    if failed > 0 {
+        text.push_str(&format!(
+            "{failed} speed runs failed (see the `error` column)\n"
+        ));
+    }
+    text.push_str(&jump_report(&jumps, &cfg.variable));
+    print_stdout(&text)
+}
+
+/// A file or settings error of --from-csv, naming the file (and line) or the options.
+fn files_error(e: ReadError, plan: &Plan) -> CliError {
+    match e {
+        ReadError::File { file, line, reason } => {
+            let (option, path) = match file {
+                SweepFile::Long => ("--from-csv", &plan.long),
+                SweepFile::Summary => ("--summary", &plan.summary_csv),
+            };
+            let at = line.map(|l| format!(", line {l}")).unwrap_or_default();
+            usage(format!("{option} {}{at}: {reason}", path.display()))
+        }
+        ReadError::Settings { setting, reason } => {
+            let options = match setting {
+                "models" => "--backlash",
+                "mode" => "--mode",
+                "speeds_rpm" => "--rpm-min, --rpm-max, --speeds, --speed-indices or --backlash",
+                "record_periods" => "--record",
+                "max_sample_step" => "--max-sample-step",
+                "lyapunov" => "--lyapunov",
+                "tolerance" => "--tolerance (default 1e-3 of backlash_nominal)",
+                other => other,
+            };
+            usage(format!(
+                "the files of --from-csv are not those of a sweep with these options; check {options}: {reason}"
+            ))
+        }
+    }
 }
 
 /// CPU time of this process (s; all threads, user + system), from /proc/self/stat (Linux;

@@ -478,3 +478,313 @@ fn a_first_ctrl_c_writes_the_finished_speeds_completely() {
         Vec::<String>::new()
     );
 }
+
+// ---------------------------------------------------------------------------------------------
+// --from-csv: the summary JSON and the figure of a finished sweep, from its files.
+
+/// The options of a short sweep (those of `short_sweep`, and `--backlash fixed`), with the
+/// values of `extra`'s options replacing theirs and its other arguments appended.
+fn grid(extra: &[&str]) -> Vec<String> {
+    let mut args: Vec<String> = [
+        "--rpm-min",
+        "3700",
+        "--rpm-max",
+        "4300",
+        "--speeds",
+        "4",
+        "--transient",
+        "60",
+        "--record",
+        "20",
+        "--max-sample-step",
+        "2e-5",
+        "--backlash",
+        "fixed",
+    ]
+    .map(String::from)
+    .to_vec();
+    let options = args.len();
+    let mut rest = extra.iter();
+    while let Some(&a) = rest.next() {
+        match (0..options).step_by(2).find(|&i| args[i] == a) {
+            Some(i) => args[i + 1] = rest.next().unwrap().to_string(),
+            None => args.push(a.to_string()),
+        }
+    }
+    args
+}
+
+/// `gearpair bifurcation` with `grid(options)` and then `files`.
+fn bifurcation(options: &[&str], files: &[&str]) -> Output {
+    let mut args = vec!["bifurcation".to_string()];
+    args.extend(grid(options));
+    args.extend(files.iter().map(|f| f.to_string()));
+    gearpair(&args.iter().map(String::as_str).collect::<Vec<_>>())
+}
+
+/// The members of `timing` that describe the run rather than the results: with
+/// --from-csv they are the --timing-* values (null without them).
+const RUN_TIMING: [&str; 4] = [
+    "wall_seconds",
+    "cpu_seconds",
+    "threads",
+    "steps_per_cpu_second",
+];
+
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// The JSON without the run's timing members.
+fn without_run_timing(mut json: serde_json::Value) -> serde_json::Value {
+    let timing = json["timing"].as_object_mut().unwrap();
+    for key in RUN_TIMING {
+        assert!(timing.remove(key).is_some(), "timing.{key} is missing");
+    }
+    json
+}
+
+/// What a run printed from its jump report on (after the last `wrote` line).
+fn jump_report(stdout: &str) -> String {
+    let at = stdout.rfind("\nwrote ").unwrap();
+    let rest = &stdout[at + 1..];
+    rest[rest.find('\n').unwrap() + 1..].to_string()
+}
+
+#[test]
+fn from_csv_writes_the_summary_json_and_the_figure_of_the_direct_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name);
+    let p = |name: &str| path(name).to_str().unwrap().to_string();
+    let cases: [&[&str]; 2] = [
+        &["--backlash", "both", "--mode", "continuation", "--lyapunov"],
+        &[
+            "--backlash",
+            "all",
+            "--sampling",
+            "poincare",
+            "--plot-size",
+            "900x600",
+            "--set",
+            "mesh_damping_ratio=0.1",
+            "--speeds",
+            "5",
+            "--speed-indices",
+            "1:4",
+        ],
+    ];
+    for (i, options) in cases.iter().enumerate() {
+        let o = bifurcation(
+            options,
+            &["--threads", "2", "--out", &p(&format!("d{i}.csv"))],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        let direct_out = String::from_utf8(o.stdout).unwrap();
+        // The direct run's CSVs under other names, so that its JSON and PNG stay.
+        for (from, to) in [
+            ("d{}.csv", "r{}.csv"),
+            ("d{}_summary.csv", "r{}_summary.csv"),
+        ] {
+            let name = |pattern: &str| pattern.replace("{}", &i.to_string());
+            std::fs::copy(path(&name(from)), path(&name(to))).unwrap();
+        }
+        let o = bifurcation(options, &["--from-csv", &p(&format!("r{i}.csv"))]);
+        let out = String::from_utf8(o.stdout.clone()).unwrap();
+        assert!(o.status.success(), "{options:?}: {}", stderr(&o));
+        let a = read_json(&path(&format!("d{i}_summary.json")));
+        let b = read_json(&path(&format!("r{i}_summary.json")));
+        let runs = a["speeds"].as_array().unwrap().len();
+        assert_eq!(runs, if i == 0 { 16 } else { 9 });
+        assert!(
+            out.starts_with(&format!("read {runs} speed runs from ")),
+            "{out}"
+        );
+        assert!(
+            out.contains(&format!("wrote {}", p(&format!("r{i}.png")))),
+            "{out}"
+        );
+        assert_eq!(jump_report(&out), jump_report(&direct_out), "{options:?}");
+        for key in RUN_TIMING {
+            assert!(b["timing"][key].is_null(), "{key}: {}", b["timing"]);
+            assert!(!a["timing"][key].is_null(), "{key}: {}", a["timing"]);
+        }
+        assert!(b["timing"]["steps"].as_u64().unwrap() > 0);
+        if i == 0 {
+            assert!(!b["jumps"].as_array().unwrap().is_empty(), "{b}");
+        }
+        assert_eq!(without_run_timing(a), without_run_timing(b), "{options:?}");
+        // The same figure, byte for byte.
+        assert!(
+            std::fs::read(path(&format!("d{i}.png"))).unwrap()
+                == std::fs::read(path(&format!("r{i}.png"))).unwrap(),
+            "{options:?}: the figures differ"
+        );
+    }
+
+    // The run's timing, when given, is in the JSON; the rate is computed from it.
+    let mut with_timing = cases[0].to_vec();
+    with_timing.extend(["--no-plot", "--timing-wall", "12.5", "--timing-cpu", "20"]);
+    with_timing.extend(["--timing-threads", "8"]);
+    std::fs::remove_file(path("r0.png")).unwrap();
+    let o = bifurcation(&with_timing, &["--from-csv", &p("r0.csv")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!path("r0.png").exists(), "--no-plot");
+    let t = &read_json(&path("r0_summary.json"))["timing"];
+    assert_eq!(t["wall_seconds"], 12.5);
+    assert_eq!(t["cpu_seconds"], 20.0);
+    assert_eq!(t["threads"], 8);
+    let steps = t["steps"].as_u64().unwrap() + t["lyapunov_steps"].as_u64().unwrap();
+    assert_eq!(
+        t["steps_per_cpu_second"].as_f64().unwrap(),
+        steps as f64 / 20.0
+    );
+    assert_eq!(
+        cli_common::files_starting_with(dir.path(), "."),
+        Vec::<String>::new()
+    );
+}
+
+#[test]
+fn from_csv_refuses_bad_input_with_exit_2_naming_the_problem() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name);
+    let p = |name: &str| path(name).to_str().unwrap().to_string();
+    // Two runs over different speeds (one model, independent speeds, no figure).
+    for (name, extra) in [("a", &[][..]), ("b", &["--rpm-min", "3600"][..])] {
+        let o = bifurcation(extra, &["--no-plot", "--out", &p(&format!("{name}.csv"))]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let long = std::fs::read_to_string(path("a.csv")).unwrap();
+    let mut lines: Vec<&str> = long.lines().collect();
+    lines.remove(7);
+    std::fs::write(path("short.csv"), lines.join("\n") + "\n").unwrap();
+    std::fs::write(path("time.csv"), "time,dte\n0,0.0001\n").unwrap();
+    std::fs::write(path("binary.csv"), [0xff, 0xfe, 0x00, 0x41]).unwrap();
+    std::fs::copy(path("a_summary.csv"), path("s.json")).unwrap();
+    // The outputs of --from-csv a.csv exist: an error leaves them as they are.
+    std::fs::write(path("a_summary.json"), "old").unwrap();
+    std::fs::write(path("a.png"), "old").unwrap();
+    let (a, a_summary, b_summary) = (p("a.csv"), p("a_summary.csv"), p("b_summary.csv"));
+    let jpg = p("a.jpg");
+    let plot_jpg = ["--plot", jpg.as_str()];
+    let (none, time, binary, short, s_json) = (
+        p("none.csv"),
+        p("time.csv"),
+        p("binary.csv"),
+        p("short.csv"),
+        p("s.json"),
+    );
+    let cases: Vec<(&[&str], Vec<&str>, &str)> = vec![
+        // Missing, unreadable and foreign files.
+        (&[], vec![&none], "--from-csv"),
+        (&[], vec![&none], "none.csv: cannot read it"),
+        (&[], vec![&a, "--summary", &none], "--summary"),
+        (
+            &[],
+            vec![&time, "--summary", &a_summary],
+            "not a bifurcation CSV: its header is `time,dte`",
+        ),
+        (
+            &[],
+            vec![&a, "--summary", &a],
+            "--from-csv and --summary name the same file",
+        ),
+        (
+            &[],
+            vec![&a, "--summary", &short],
+            "line 1: not a bifurcation summary",
+        ),
+        (
+            &[],
+            vec![&binary, "--summary", &a_summary],
+            "not a bifurcation CSV",
+        ),
+        (&[], vec![&a, "--summary", &binary], "not UTF-8"),
+        // Files that are not of one sweep.
+        (
+            &[],
+            vec![&short, "--summary", &a_summary],
+            "not of one sweep",
+        ),
+        (&[], vec![&a, "--summary", &b_summary], "not of one sweep"),
+        // Options that are not the run's.
+        (
+            &["--speeds", "5"],
+            vec![&a],
+            "check --rpm-min, --rpm-max, --speeds",
+        ),
+        (
+            &["--rpm-min", "3600"],
+            vec![&a],
+            "summary row 1 is fixed, independent, 3700 rpm",
+        ),
+        (&["--record", "30"], vec![&a], "check --record"),
+        (
+            &["--max-sample-step", "1e-5"],
+            vec![&a],
+            "check --max-sample-step",
+        ),
+        (&["--lyapunov"], vec![&a], "check --lyapunov"),
+        (&["--tolerance", "1e-12"], vec![&a], "check --tolerance"),
+        (
+            &["--backlash", "time-varying"],
+            vec![&a],
+            "check --backlash",
+        ),
+        (
+            &["--backlash", "both"],
+            vec![&a],
+            "the next would be time_varying",
+        ),
+        (&["--mode", "continuation"], vec![&a], "check --mode"),
+        (
+            &["--variable", "mesh_force"],
+            vec![&a],
+            "--tolerance is required",
+        ),
+        // Options only a sweep has, outputs that would replace an input, bad values.
+        (&["--threads", "2"], vec![&a], "'--threads <N>'"),
+        (&["--out", "x.csv"], vec![&a], "'--out <FILE>'"),
+        (
+            &[],
+            vec![&a, "--summary", &s_json],
+            "would replace --summary's file",
+        ),
+        (&plot_jpg, vec![&a], ".png"),
+        (
+            &["--timing-cpu", "-1"],
+            vec![&a],
+            "--timing-cpu = -1 is invalid",
+        ),
+        (&["--timing-wall", "inf"], vec![&a], "--timing-wall"),
+    ];
+    for (options, files, needle) in &cases {
+        let mut args = vec!["--from-csv"];
+        args.extend(files);
+        let o = bifurcation(options, &args);
+        let err = stderr(&o);
+        let what = format!("{options:?} {files:?}");
+        assert_eq!(o.status.code(), Some(2), "{what}: {err}");
+        assert!(err.contains(needle), "{what}: `{needle}` not in {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(o.stdout.is_empty(), "{what}");
+        assert_eq!(
+            std::fs::read_to_string(path("a_summary.json")).unwrap(),
+            "old"
+        );
+        assert_eq!(std::fs::read_to_string(path("a.png")).unwrap(), "old");
+        assert_eq!(
+            cli_common::files_starting_with(dir.path(), "."),
+            Vec::<String>::new()
+        );
+    }
+    // --timing-* without --from-csv: a sweep measures its own.
+    let o = bifurcation(&["--timing-cpu", "1"], &["--out", &p("c.csv")]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--from-csv"), "{}", stderr(&o));
+    assert!(!path("c.csv").exists());
+    // With the run's own options the same files are accepted.
+    let o = bifurcation(&[], &["--from-csv", &a]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(read_json(&path("a_summary.json"))["speeds"].is_array());
+}
