@@ -1,22 +1,30 @@
 """`gearpair bifurcation` spread over a dask.distributed cluster, chunk by chunk of the speed grid.
 
     python tools/dask_sweep.py --rpm-min 1000 --rpm-max 6000 --speeds 200 \\
-        [--backlash both|fixed|time-varying|consistent|all|LIST] [--params FILE] [--stiffness MODEL]
-        [--torque NM] [--variable dte] [--transient 300] [--record 100] [--tolerance TOL]
-        [--max-sample-step 1e-5] [--lyapunov [--lyapunov-d0 1e-8] [--lyapunov-align 20]]
+        [--backlash both|fixed|time-varying|consistent|all|LIST] [--params FILE] [--set NAME=VALUE ...]
+        [--stiffness MODEL] [--torque NM] [--variable dte] [--transient 300] [--record 100]
+        [--tolerance TOL] [--max-sample-step 1e-5] [--lyapunov [--lyapunov-d0 1e-8] [--lyapunov-align 20]]
         [--workers 2 | --scheduler tcp://HOST:8786] [--chunk-size N] [--gearpair PATH]
-        [--out sweep.csv] [--summary FILE] [--quiet]
+        [--out sweep.csv] [--summary FILE] [--plot FILE | --no-plot] [--sampling maxima|poincare]
+        [--plot-size 1800x1200] [--quiet]
 
 Every Dask task runs the native CLI, `gearpair bifurcation --speed-indices START:END`, on one
 chunk of the grid that --rpm-min, --rpm-max and --speeds define, with the model options given
-here passed through unchanged. The chunks' rows are those of one run over the whole grid (the
-CLI computes the rpm values of the whole grid and each speed independently), so the tool only
-puts them in the CLI's order: the CSV and the summary CSV are byte for byte those of
+here (--params, every --set, ...) passed through unchanged. The chunks' rows are those of one
+run over the whole grid (the CLI computes the rpm values of the whole grid and each speed
+independently), so the tool only puts them in the CLI's order. Then it runs the CLI once more,
+here, as `gearpair bifurcation --from-csv` on the assembled CSVs with the same options: the CLI
+reads them back and writes the summary JSON (rows, parameters, the jumps between neighbouring
+speeds) and the figure. So all four outputs are those of
 
-    gearpair bifurcation <the same options> --out sweep.csv --no-plot
+    gearpair bifurcation <the same options> --out sweep.csv
 
-(the summary JSON with the jumps and the timing, and the figure, need the whole sweep in one
-process and are not written). Independent mode only: a continuation sweep is sequential.
+the CSV and the summary CSV byte for byte, the figure byte for byte, and the summary JSON except
+its run timing: `timing.wall_seconds` is the time from submitting the chunks to the last one
+finished, `timing.cpu_seconds` the sum of the CPU times the chunks' CLIs measured for their
+sweeps, `timing.threads` the cluster's worker threads, and `steps_per_cpu_second` is
+(steps + lyapunov_steps) / cpu_seconds (the step counts are the rows' sums, as in one run). Nothing is computed here but the
+order of the rows. Independent mode only: a continuation sweep is sequential.
 
 Without --scheduler a LocalCluster of --workers processes (one thread each) is started. The
 gearpair binary (and the parameter file) are sent to the workers, so they need Python with
@@ -25,8 +33,9 @@ dask/distributed and the same OS and architecture, not this repository.
 Exit codes as the CLI's: 0 done (speeds that failed are in the summary's `error` column), 2 bad
 arguments or an output that cannot be created (checked before any work is submitted), 1 the run
 failed (a chunk's gearpair failed, a worker was lost, writing failed); 130 on Ctrl-C, which
-cancels the running chunks and writes nothing. The outputs are written to temporary files
-beside the targets and renamed at the end, so an existing file is never truncated.
+cancels the running chunks (or stops the final `--from-csv` run) and writes nothing. The outputs
+are written to temporary files beside the targets (the CLI writes the JSON and the figure into
+theirs) and renamed together at the end, so an existing file is never truncated.
 """
 
 from __future__ import annotations
@@ -34,6 +43,7 @@ from __future__ import annotations
 import argparse
 import csv
 import hashlib
+import json
 import math
 import os
 import signal
@@ -49,8 +59,10 @@ DEFAULT_GEARPAIR = Path(os.environ.get("GEARPAIR_CLI", REPO / "target" / "releas
 
 # Options of `gearpair bifurcation` passed through verbatim (as text, so the CLI parses them
 # exactly as in a single run); None = not given, the CLI's default applies.
+# --sampling and --plot-size only matter to the figure (the chunks run --no-plot), but the chunks
+# get them too, so that the CLI refuses a bad value before the sweep rather than after it.
 PASSED = ("rpm_min", "rpm_max", "speeds", "mode", "backlash", "stiffness", "torque", "variable", "transient",
-          "record", "tolerance", "max_sample_step", "lyapunov_d0", "lyapunov_align")
+          "record", "tolerance", "max_sample_step", "lyapunov_d0", "lyapunov_align", "sampling", "plot_size")
 
 EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
 
@@ -94,14 +106,16 @@ def _binary(blob: bytes, digest: str) -> str:
 def run_chunk(binary: bytes, digest: str, cli_args: list, params: tuple | None, start: int, end: int,
               token: str) -> dict:
     """Runs `gearpair bifurcation ... --speed-indices START:END` in a temporary directory and
-    returns its CSV and summary CSV as text (or its exit code and stderr)."""
+    returns its CSV and summary CSV as text and the CPU time its sweep took (the `cpu_seconds`
+    of the chunk's summary JSON), or its exit code and stderr."""
     import subprocess
 
     from distributed import get_worker
 
     t0 = time.perf_counter()
     reg = _registry(get_worker())
-    result = {"start": start, "end": end, "returncode": None, "stderr": "", "long": "", "summary": ""}
+    result = {"start": start, "end": end, "returncode": None, "stderr": "", "long": "", "summary": "",
+              "cpu_seconds": None}
     proc = None
     try:
         with tempfile.TemporaryDirectory(prefix="gearpair-chunk-") as tmp:
@@ -142,6 +156,8 @@ def run_chunk(binary: bytes, digest: str, cli_args: list, params: tuple | None, 
                     result["long"] = f.read()
                 with open(os.path.join(tmp, "chunk_summary.csv"), encoding="utf-8", newline="") as f:
                     result["summary"] = f.read()
+                with open(os.path.join(tmp, "chunk_summary.json"), encoding="utf-8") as f:
+                    result["cpu_seconds"] = json.load(f)["timing"]["cpu_seconds"]
     finally:
         if proc is not None:
             with reg["cond"]:
@@ -177,22 +193,45 @@ def summary_path(out: Path, summary: str | None) -> Path:
     return Path(summary) if summary else out.with_name(f"{out.stem or 'bifurcation'}_summary.csv")
 
 
+def plot_path(out: Path, args) -> Path | None:
+    # The CLI's default: <out stem>.png beside the CSV; None with --no-plot.
+    if args.no_plot:
+        return None
+    return Path(args.plot) if args.plot else out.with_name(f"{out.stem or 'bifurcation'}.png")
+
+
+def json_path(summary: Path) -> Path:
+    # The CLI writes the JSON beside the summary CSV: its name with the extension .json.
+    return summary.with_suffix(".json")
+
+
 class Outputs:
     """The output files: a temporary file beside each target, created before any work (that is
-    the check that the target can be written), renamed over the target at the end."""
+    the check that the target can be written), filled, and renamed over the targets together
+    at the end. The summary JSON's temporary file is the summary CSV's with the extension .json,
+    where `gearpair bifurcation --from-csv` puts it when it reads the CSV's temporary file; the
+    figure's ends in .png, as the CLI requires."""
 
-    def __init__(self, targets: list[tuple[Path, str]]):
+    def __init__(self, targets: list[tuple[Path, str, str]]):
+        """`targets`: (path, the option that names it, what it is), the summary JSON right after
+        the summary CSV (its temporary file is derived from the CSV's)."""
         self.temps: dict[Path, str] = {}
+        distinct(targets)
         try:
-            for path, what in targets:
-                self._reserve(path, what)
+            for path, _, what in targets:
+                if what == "summary JSON":
+                    continue
+                self._reserve(path, what, ".png" if what == "figure" else "")
+                if what == "summary":
+                    json_target = next(p for p, _, w in targets if w == "summary JSON")
+                    self._check(json_target, "summary JSON")
+                    self.temps[json_target] = self._create(json_path(Path(self.temps[path])), json_target)
         except BaseException:
             self.discard()
             raise
 
-    def _reserve(self, path: Path, what: str) -> None:
-        if path in self.temps:  # --summary = --out: the CLI too leaves the summary there
-            return
+    @staticmethod
+    def _check(path: Path, what: str) -> None:
         parent = path.parent
         if not parent.is_dir():
             raise Failure(EXIT_USAGE, f"cannot write the {what} {path}: directory {parent} does not exist")
@@ -200,31 +239,67 @@ class Outputs:
             raise Failure(EXIT_USAGE, f"cannot create {path}: it is a directory")
         if path.exists() and not os.access(path, os.W_OK):
             raise Failure(EXIT_USAGE, f"cannot create {path}: permission denied")
-        try:
-            fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".part")
-        except OSError as e:
-            raise Failure(EXIT_USAGE, f"cannot create {path}: {e.strerror or e}") from None
-        os.close(fd)
+
+    @staticmethod
+    def _mode(target: Path) -> int:
         # The mode the CLI's file would have: the existing file's, else 0666 less the umask.
-        if path.exists():
-            mode = stat.S_IMODE(path.stat().st_mode)
-        else:
-            umask = os.umask(0)
-            os.umask(umask)
-            mode = 0o666 & ~umask
-        os.chmod(tmp, mode)
+        if target.exists():
+            return stat.S_IMODE(target.stat().st_mode)
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+    def _create(self, tmp: Path, target: Path) -> str:
+        """Creates `tmp` (it must not exist) with the target's mode."""
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        except OSError as e:
+            raise Failure(EXIT_USAGE, f"cannot create {target}: {e.strerror or e}") from None
+        os.close(fd)
+        os.chmod(tmp, self._mode(target))
+        return str(tmp)
+
+    def _reserve(self, path: Path, what: str, suffix: str) -> None:
+        self._check(path, what)
+        for _ in range(100):
+            try:
+                fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part" + suffix)
+            except OSError as e:
+                raise Failure(EXIT_USAGE, f"cannot create {path}: {e.strerror or e}") from None
+            os.close(fd)
+            if what != "summary" or not json_path(Path(tmp)).exists():
+                break
+            os.unlink(tmp)  # the JSON's name is taken: another name
+        os.chmod(tmp, self._mode(path))
         self.temps[path] = tmp
 
-    def commit(self, contents: dict[Path, str]) -> None:
-        for path, text in contents.items():
-            tmp = self.temps[path]
-            try:
-                with open(tmp, "w", encoding="utf-8", newline="") as f:
-                    f.write(text)
-            except OSError as e:
-                raise Failure(EXIT_FAILED, f"cannot write {path}: {e.strerror or e}") from None
-        for path in contents:
-            os.replace(self.temps.pop(path), path)
+    def temp(self, path: Path) -> str:
+        return self.temps[path]
+
+    def write(self, path: Path, text: str) -> None:
+        """Fills the temporary file of `path` and syncs it (so that a crash after the rename
+        cannot leave an empty file)."""
+        try:
+            with open(self.temps[path], "w", encoding="utf-8", newline="") as f:
+                f.write(text)
+                f.flush()
+                os.fsync(f.fileno())
+        except OSError as e:
+            raise Failure(EXIT_FAILED, f"cannot write {path}: {e.strerror or e}") from None
+
+    def commit(self) -> None:
+        """Renames every temporary file over its target. A Ctrl-C during these few renames is
+        ignored, so that the outputs are replaced together."""
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            for path in list(self.temps):
+                try:
+                    os.replace(self.temps[path], path)
+                except OSError as e:
+                    raise Failure(EXIT_FAILED, f"cannot write {path}: {e.strerror or e}") from None
+                del self.temps[path]
+        finally:
+            signal.signal(signal.SIGINT, previous)
 
     def discard(self) -> None:
         for tmp in self.temps.values():
@@ -233,6 +308,17 @@ class Outputs:
             except OSError:
                 pass
         self.temps.clear()
+
+
+def distinct(targets: list[tuple[Path, str, str]]) -> None:
+    """Refuses two outputs that are one file (also through `..` or a link), as the CLI does."""
+    seen: dict[str, str] = {}
+    for path, option, _ in targets:
+        real = os.path.realpath(path)
+        if real in seen:
+            raise Failure(EXIT_USAGE, f"{seen[real]} and {option} name the same file {real}: "
+                                      "each output needs its own file")
+        seen[real] = option
 
 
 def records(text: str) -> list[tuple[list[str], str]]:
@@ -305,12 +391,6 @@ def assemble(chunks: list[dict]) -> tuple[str, str]:
     return "".join(long_out), "".join(summary_out)
 
 
-def failed_speeds(summary: str) -> int:
-    rows = records(summary)
-    col = rows[0][0].index("error") if rows and "error" in rows[0][0] else None
-    return 0 if col is None else sum(1 for row, _ in rows[1:] if row[col])
-
-
 def cli_message(stderr: str) -> str:
     """The CLI's own message (clap's too): from its `error:` line on, without the prefix."""
     text = stderr.strip()
@@ -326,9 +406,58 @@ def passthrough(args) -> list[str]:
         value = getattr(args, name)
         if value is not None:
             out += ["--" + name.replace("_", "-"), value]
+    for assignment in args.set or []:
+        out += ["--set", assignment]
     if args.lyapunov:
         out.append("--lyapunov")
     return out
+
+
+def summarise(binary: Path, cli_args: list[str], params: tuple | None, outputs: Outputs, out: Path,
+              summary: Path, plot: Path | None, timing: list[str]) -> str:
+    """Runs `gearpair bifurcation --from-csv` on the assembled CSVs (in their temporary files):
+    the CLI reads them back and writes the summary JSON and the figure into their temporary
+    files. Returns its standard output, the temporary names replaced by the targets'."""
+    import subprocess
+
+    names = {outputs.temp(p): str(p) for p in outputs.temps}
+    with tempfile.TemporaryDirectory(prefix="gearpair-sweep-") as tmp:
+        args = ["--from-csv", outputs.temp(out), "--summary", outputs.temp(summary), *cli_args, *timing]
+        if params is not None:
+            name, text, display = params
+            os.mkdir(os.path.join(tmp, "params"))
+            path = os.path.join(tmp, "params", name)  # the bytes the chunks got, under the same name
+            with open(path, "wb") as f:
+                f.write(text)
+            args += ["--params", path]
+            names[path] = display
+        args += ["--plot", outputs.temp(plot)] if plot is not None else ["--no-plot"]
+        # Its own session, as the chunks: a Ctrl-C is this process's to handle.
+        proc = subprocess.Popen([str(binary), "bifurcation", *args], stdin=subprocess.DEVNULL,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+        try:
+            stdout, stderr = proc.communicate()
+        except BaseException:
+            # The CLI's Ctrl-C deletes its temporary files and leaves at once, writing nothing.
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+            raise
+    stdout, stderr = stdout.decode("utf-8", "replace"), stderr.decode("utf-8", "replace")
+    for temp, target in names.items():
+        stdout, stderr = stdout.replace(temp, target), stderr.replace(temp, target)
+    if proc.returncode == EXIT_INTERRUPTED:
+        raise KeyboardInterrupt
+    if proc.returncode != 0:
+        code = EXIT_USAGE if proc.returncode == 2 else EXIT_FAILED
+        raise Failure(code, f"gearpair bifurcation --from-csv (the summary JSON and the figure, exit code "
+                            f"{proc.returncode}): {cli_message(stderr)}")
+    # Its first line says which files it read: the CSVs this tool just wrote.
+    lines = stdout.splitlines(keepends=True)
+    return "".join(lines[1:] if lines and lines[0].startswith("read ") else lines)
 
 
 class Progress:
@@ -369,6 +498,11 @@ def check_usage(args) -> tuple[int, Path, Path]:
                                   "run it with `gearpair bifurcation`; the Dask sweep splits independent speeds")
     if args.workers < 1:
         raise Failure(EXIT_USAGE, f"--workers = {args.workers}: at least one worker")
+    if Path(args.out).suffix.lower() not in ("", ".csv", ".txt", ".dat"):
+        raise Failure(EXIT_USAGE, f"--out {args.out}: the sweep samples are written as CSV (.csv, .txt, .dat or no "
+                                  "extension)")
+    if not args.no_plot and args.plot and Path(args.plot).suffix.lower() != ".png":
+        raise Failure(EXIT_USAGE, f"--plot {args.plot}: the plot is written as PNG, so the file name must end in .png")
     binary = Path(args.gearpair)
     if not (binary.is_file() and os.access(binary, os.X_OK)):
         raise Failure(EXIT_USAGE, f"the gearpair CLI {binary} does not exist or is not executable: build it with "
@@ -386,8 +520,13 @@ def run(args) -> int:
             raise Failure(EXIT_USAGE, f"cannot read the parameter file {params_path}: {e.strerror or e}") from None
     out = Path(args.out)
     summary = summary_path(out, args.summary)
+    plot = plot_path(out, args)
+    targets = [(out, "--out", "CSV"), (summary, "--summary", "summary"),
+               (json_path(summary), "the summary JSON (the --summary name with .json)", "summary JSON")]
+    if plot is not None:
+        targets.append((plot, "--plot", "figure"))
     # Before any work: the outputs can be created (their temporary files are).
-    outputs = Outputs([(out, "CSV"), (summary, "summary")])
+    outputs = Outputs(targets)
     cluster = client = None
     futures: list = []
     token = uuid.uuid4().hex
@@ -445,15 +584,21 @@ def run(args) -> int:
         t_done = time.perf_counter()
         chunks = [done[a] for a, _ in grid]
         long_text, summary_text = assemble(chunks)
-        outputs.commit({out: long_text, summary: summary_text})
+        outputs.write(out, long_text)
+        outputs.write(summary, summary_text)
+        # The run's timing for the JSON (see the module's docstring).
+        timing = ["--timing-wall", repr(t_done - t_submit), "--timing-threads", str(threads)]
+        cpu = [c["cpu_seconds"] for c in chunks]
+        if all(isinstance(c, (int, float)) for c in cpu):
+            timing += ["--timing-cpu", repr(float(sum(cpu)))]
+        report = summarise(binary, cli_args, params, outputs, out, summary, plot, timing)
+        outputs.commit()
         busy = sum(c["seconds"] for c in chunks)
         print(f"{speeds} speeds in {len(grid)} chunks of up to {size} on {workers} workers ({threads} threads) "
               f"in {t_done - t0:.1f} s (cluster {t_submit - t0:.1f} s, chunks {t_done - t_submit:.1f} s, "
               f"{busy:.1f} s of task time)")
         print(f"wrote {out}\nwrote {summary}")
-        failed = failed_speeds(summary_text)
-        if failed:
-            print(f"{failed} speed runs failed (see the `error` column)")
+        print(report, end="")
         return 0
     except KeyboardInterrupt:
         outputs.discard()
@@ -510,6 +655,8 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--stiffness", metavar="MODEL")
     g.add_argument("--torque", metavar="NM")
     g.add_argument("--params", metavar="FILE", help="parameter file (TOML or JSON), sent to the workers")
+    g.add_argument("--set", metavar="NAME=VALUE", action="append",
+                   help="sets a parameter after the file (repeatable), e.g. --set mesh_damping_ratio=0.1")
     g.add_argument("--variable", metavar="NAME")
     g.add_argument("--transient", metavar="PERIODS")
     g.add_argument("--record", metavar="PERIODS")
@@ -528,7 +675,12 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--gearpair", default=str(DEFAULT_GEARPAIR), metavar="PATH",
                    help="the gearpair binary sent to the workers (default $GEARPAIR_CLI or target/release/gearpair)")
     g.add_argument("--out", default="sweep.csv", help="the long CSV (default sweep.csv)")
-    g.add_argument("--summary", metavar="FILE", help="the summary CSV (default <out stem>_summary.csv)")
+    g.add_argument("--summary", metavar="FILE",
+                   help="the summary CSV (default <out stem>_summary.csv); the JSON goes beside it (.json)")
+    g.add_argument("--plot", metavar="FILE", help="the figure, PNG (default <out stem>.png)")
+    g.add_argument("--no-plot", action="store_true", help="no figure")
+    g.add_argument("--sampling", metavar="KIND", help="drawn in the figure: maxima (default) or poincare")
+    g.add_argument("--plot-size", metavar="WxH", help="of the figure in pixels (default 1800x1200)")
     g.add_argument("--quiet", action="store_true", help="no progress on stderr")
     return ap
 
