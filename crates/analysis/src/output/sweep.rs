@@ -674,7 +674,7 @@ fn read_samples<R: io::Read>(long: R, rows: &mut [SummaryRecord]) -> Result<(), 
 
 /// The results of a sweep from the files it wrote: the summary CSV ([`write_summary_csv`])
 /// and the long CSV ([`write_long_csv`]). Every number is read back bit for bit (the CSV
-/// number format round-trips), so [`summary_rows`], [`super::super::bifurcation::detect_jumps`]
+/// number format round-trips), so [`summary_rows`], [`crate::bifurcation::detect_jumps`]
 /// and a figure drawn from the results are those of the sweep that wrote the files.
 ///
 /// Checked: each file's header and fields; that the long CSV holds, row by row of the
@@ -749,7 +749,7 @@ fn settings_err(setting: &'static str, reason: String) -> ReadError {
 
 /// Checks that `results` read back from files ([`read_sweep_files`]) are those of a
 /// complete sweep with `cfg`: its models, directions and speeds in the order
-/// [`super::super::bifurcation::sweep`] returns them, and at each speed that ran, the
+/// [`crate::bifurcation::sweep`] returns them, and at each speed that ran, the
 /// recorded mesh periods, the samples per period of the maxima search, whether the
 /// Lyapunov exponent was computed, and the distinct points and period under
 /// `cfg.tolerance`. What the files do not record (the parameters, the variable, the
