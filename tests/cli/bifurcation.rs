@@ -3,8 +3,7 @@
 use std::path::Path;
 use std::process::Output;
 
-mod cli_common;
-use cli_common::{gearpair, stderr};
+use crate::cli_common::{gearpair, stderr};
 
 /// A short sweep across the 4000 rpm region, where the teeth separate.
 fn short_sweep(dir: &Path, name: &str, extra: &[&str]) -> Output {
@@ -387,7 +386,7 @@ fn outputs_naming_the_same_file_or_a_bad_plot_are_refused_before_the_sweep() {
         assert!(err.contains(needle), "{extra:?}: {err}");
         assert!(o.stdout.is_empty(), "{extra:?}: the sweep ran");
         assert!(
-            cli_common::files_starting_with(dir.path(), "").is_empty(),
+            crate::cli_common::files_starting_with(dir.path(), "").is_empty(),
             "{extra:?}: a file was created"
         );
     }
@@ -413,7 +412,7 @@ fn slow_sweep(out: &Path, extra: &[&str]) -> std::process::Child {
         out.to_str().unwrap(),
     ];
     args.extend_from_slice(extra);
-    cli_common::spawn_gearpair(&args)
+    crate::cli_common::spawn_gearpair(&args)
 }
 
 #[test]
@@ -426,12 +425,16 @@ fn a_second_ctrl_c_aborts_and_keeps_the_existing_files() {
     }
     let mut child = slow_sweep(&out, &[]);
     // The temporary files exist once the checks passed and the sweep starts.
-    assert!(cli_common::wait_for_file(&mut child, dir.path(), ".b.csv."));
-    let mut err = cli_common::StderrWatch::new(&mut child);
-    cli_common::signal(&child, "INT");
+    assert!(crate::cli_common::wait_for_file(
+        &mut child,
+        dir.path(),
+        ".b.csv."
+    ));
+    let mut err = crate::cli_common::StderrWatch::new(&mut child);
+    crate::cli_common::signal(&child, "INT");
     // The first Ctrl-C was handled (the running speed goes on); the second aborts.
     assert!(err.wait_for("interrupted"), "{}", err.seen);
-    cli_common::signal(&child, "INT");
+    crate::cli_common::signal(&child, "INT");
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(130), "{}", err.rest());
     for n in names {
@@ -439,7 +442,7 @@ fn a_second_ctrl_c_aborts_and_keeps_the_existing_files() {
         assert_eq!(text, format!("old {n}"), "{n} was changed");
     }
     assert_eq!(
-        cli_common::files_starting_with(dir.path(), ""),
+        crate::cli_common::files_starting_with(dir.path(), ""),
         {
             let mut v = names.map(String::from).to_vec();
             v.sort();
@@ -455,9 +458,13 @@ fn a_first_ctrl_c_writes_the_finished_speeds_completely() {
     let out = dir.path().join("b.csv");
     std::fs::write(&out, "old").unwrap();
     let mut child = slow_sweep(&out, &["--no-plot"]);
-    assert!(cli_common::wait_for_file(&mut child, dir.path(), ".b.csv."));
-    let mut err = cli_common::StderrWatch::new(&mut child);
-    cli_common::signal(&child, "INT");
+    assert!(crate::cli_common::wait_for_file(
+        &mut child,
+        dir.path(),
+        ".b.csv."
+    ));
+    let mut err = crate::cli_common::StderrWatch::new(&mut child);
+    crate::cli_common::signal(&child, "INT");
     let status = child.wait().unwrap();
     let err = err.rest().to_string();
     assert_eq!(status.code(), Some(1), "{err}");
@@ -474,7 +481,7 @@ fn a_first_ctrl_c_writes_the_finished_speeds_completely() {
     assert!(long.starts_with("backlash_model,direction,pinion_speed_rpm,sample,value\n"));
     assert!(long.lines().skip(1).all(|l| l.split(',').count() == 5));
     assert_eq!(
-        cli_common::files_starting_with(dir.path(), "."),
+        crate::cli_common::files_starting_with(dir.path(), "."),
         Vec::<String>::new()
     );
 }
@@ -639,7 +646,7 @@ fn from_csv_writes_the_summary_json_and_the_figure_of_the_direct_run() {
         steps as f64 / 20.0
     );
     assert_eq!(
-        cli_common::files_starting_with(dir.path(), "."),
+        crate::cli_common::files_starting_with(dir.path(), "."),
         Vec::<String>::new()
     );
 }
@@ -774,7 +781,7 @@ fn from_csv_refuses_bad_input_with_exit_2_naming_the_problem() {
         );
         assert_eq!(std::fs::read_to_string(path("a.png")).unwrap(), "old");
         assert_eq!(
-            cli_common::files_starting_with(dir.path(), "."),
+            crate::cli_common::files_starting_with(dir.path(), "."),
             Vec::<String>::new()
         );
     }

@@ -1,7 +1,6 @@
 //! `gearpair params` end to end: the built binary, its text and JSON output, its errors.
 
-mod cli_common;
-use cli_common::{gearpair, stderr, stdout};
+use crate::cli_common::{gearpair, stderr, stdout};
 
 fn json(args: &[&str]) -> serde_json::Value {
     let o = gearpair(args);

@@ -2,8 +2,7 @@
 
 use std::path::Path;
 
-mod cli_common;
-use cli_common::{gearpair, stderr};
+use crate::cli_common::{gearpair, stderr};
 
 struct Csv {
     header: Vec<String>,
@@ -254,7 +253,7 @@ fn bad_arguments_exit_2_with_a_message_naming_the_problem() {
 
 /// Files in `dir` other than those named: a temporary file left behind shows here.
 fn others(dir: &Path, known: &[&str]) -> Vec<String> {
-    cli_common::files_starting_with(dir, "")
+    crate::cli_common::files_starting_with(dir, "")
         .into_iter()
         .filter(|n| !known.contains(&n.as_str()))
         .collect()
@@ -378,13 +377,13 @@ fn ctrl_c_writes_the_rows_done_and_a_crash_keeps_the_old_file() {
     ];
     // A crash (SIGKILL: no handler runs) while the run writes: the old file is intact.
     std::fs::write(&csv, "old results\n").unwrap();
-    let mut child = cli_common::spawn_gearpair(&args);
-    assert!(cli_common::wait_for_file(
+    let mut child = crate::cli_common::spawn_gearpair(&args);
+    assert!(crate::cli_common::wait_for_file(
         &mut child,
         dir.path(),
         ".run.csv."
     ));
-    cli_common::signal(&child, "KILL");
+    crate::cli_common::signal(&child, "KILL");
     child.wait().unwrap();
     assert_eq!(std::fs::read_to_string(&csv).unwrap(), "old results\n");
     for leftover in others(dir.path(), &["run.csv"]) {
@@ -397,14 +396,14 @@ fn ctrl_c_writes_the_rows_done_and_a_crash_keeps_the_old_file() {
     }
 
     // Ctrl-C: the run stops after the current row and writes a complete, shorter file.
-    let mut child = cli_common::spawn_gearpair(&args);
-    assert!(cli_common::wait_for_file(
+    let mut child = crate::cli_common::spawn_gearpair(&args);
+    assert!(crate::cli_common::wait_for_file(
         &mut child,
         dir.path(),
         ".run.csv."
     ));
-    let mut err = cli_common::StderrWatch::new(&mut child);
-    cli_common::signal(&child, "INT");
+    let mut err = crate::cli_common::StderrWatch::new(&mut child);
+    crate::cli_common::signal(&child, "INT");
     assert!(err.wait_for("interrupted"), "{}", err.seen);
     let status = child.wait().unwrap();
     let err = err.rest().to_string();

@@ -1,0 +1,9 @@
+//! The `gearpair` binary end to end, in one test binary: `params`, `simulate` and
+//! `bifurcation` (their files, messages, exit codes and Ctrl-C).
+
+#[path = "../cli_common/mod.rs"]
+mod cli_common;
+
+mod bifurcation;
+mod params;
+mod simulate;
