@@ -10,47 +10,47 @@ use crate::params::{ParamError, Params};
 use std::f64::consts::PI;
 
 /// inv(x) = tan x − x (paper eq. 3).
-pub fn involute(x: f64) -> f64 {
+pub(crate) fn involute(x: f64) -> f64 {
     x.tan() - x
 }
 
 /// Derived geometry, all SI.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Geometry {
-    pub z_p: f64,
-    pub z_g: f64,
-    pub module: f64,
-    pub face_width: f64,
+    pub(crate) z_p: f64,
+    pub(crate) z_g: f64,
+    pub(crate) module: f64,
+    pub(crate) face_width: f64,
     /// Nominal pressure angle α0 (rad).
     pub alpha0: f64,
     /// Pitch radii r = m z / 2.
-    pub r_p: f64,
-    pub r_g: f64,
+    pub(crate) r_p: f64,
+    pub(crate) r_g: f64,
     /// Base radii r_b = r cos α0 (torque arms of the mesh force).
     pub r_bp: f64,
     pub r_bg: f64,
     /// Tip radii r_a = r + m.
-    pub r_ap: f64,
-    pub r_ag: f64,
+    pub(crate) r_ap: f64,
+    pub(crate) r_ag: f64,
     /// Root radii r_f = r − 1.25 m.
-    pub r_fp: f64,
-    pub r_fg: f64,
+    pub(crate) r_fp: f64,
+    pub(crate) r_fg: f64,
     /// Bore radii.
-    pub r_bore_p: f64,
-    pub r_bore_g: f64,
+    pub(crate) r_bore_p: f64,
+    pub(crate) r_bore_g: f64,
     /// Nominal centre distance a0 = r_p + r_g.
     pub a0: f64,
     /// Base pitch p_b = π m cos α0.
-    pub base_pitch: f64,
+    pub(crate) base_pitch: f64,
     /// Transverse contact ratio ε.
-    pub contact_ratio: f64,
+    pub(crate) contact_ratio: f64,
     /// Distance (m) along the line of action from the pinion's tangent point T1 to the start
     /// of active contact A (gear tip circle).
-    pub loa_start: f64,
+    pub(crate) loa_start: f64,
     /// Length of the path of contact A→E (m) = ε p_b.
-    pub loa_length: f64,
+    pub(crate) loa_length: f64,
     /// L0 = r_bp + r_bg = a0 cos α0, the backlash lever of paper eq. 2.
-    pub l0: f64,
+    pub(crate) l0: f64,
 }
 
 impl Geometry {
@@ -113,18 +113,13 @@ impl Geometry {
 
     /// Distance of the contact point from T1 along the line of action for a tooth pair that
     /// entered contact `phase_since_entry` base pitches ago (0 ≤ · ≤ ε).
-    pub fn contact_position(&self, phase_since_entry: f64) -> f64 {
+    pub(crate) fn contact_position(&self, phase_since_entry: f64) -> f64 {
         self.loa_start + phase_since_entry * self.base_pitch
-    }
-
-    /// Gear ratio z_g / z_p.
-    pub fn ratio(&self) -> f64 {
-        self.z_g / self.z_p
     }
 }
 
 /// Mass and polar inertia of a steel disc of face width `b` between `r_in` and `r_out`.
-pub fn disc(density: f64, b: f64, r_in: f64, r_out: f64) -> (f64, f64) {
+pub(crate) fn disc(density: f64, b: f64, r_in: f64, r_out: f64) -> (f64, f64) {
     let mass = density * b * PI * (r_out * r_out - r_in * r_in);
     let inertia = 0.5 * mass * (r_out * r_out + r_in * r_in);
     (mass, inertia)

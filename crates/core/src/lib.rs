@@ -18,9 +18,18 @@ pub mod solver;
 pub mod stiffness;
 pub mod units;
 
-pub use outputs::{OUTPUTS, Output};
+// What a user of the library imports: the simulator with its parameters, inputs, outputs and
+// errors, the parameter and output tables and the unit conversions. The modules stay public
+// for the rest (linearised modes, derived quantities, geometry, mesh stiffness, the model's
+// right-hand side).
+pub use outputs::{OUTPUTS, Output, output};
 pub use params::{
     BacklashModel, Design, InitialConditions, InitialState, OperatingPoint, PARAMETERS, ParamError,
-    Params, SolverSettings, StiffnessModel,
+    Parameter, Params, SolverSettings, StiffnessModel, Value, parameter,
 };
-pub use simulator::{Contact, InputError, Outputs, SimError, Simulator, StateError};
+pub use simulator::{
+    Contact, DEFAULT_MAX_STEPS_PER_CALL, InputError, Inputs, Outputs, SimError, Simulator,
+    StateError, StepsTaken,
+};
+pub use solver::{Counters, SolverOptions, SwitchEvent};
+pub use units::{Unit, rad_s_to_rpm, rpm_to_rad_s};

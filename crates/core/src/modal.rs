@@ -40,13 +40,6 @@ pub struct Linearisation {
     pub damping: DMatrix<f64>,
 }
 
-/// Mass and stiffness matrices (6×6) of the pair linearised about its static equilibrium
-/// (see [`linearise`]).
-pub fn mass_stiffness(model: &Model) -> (DMatrix<f64>, DMatrix<f64>) {
-    let lin = linearise(model);
-    (lin.mass, lin.stiffness)
-}
-
 /// Linearises the equations of motion of the selected backlash model about the static
 /// equilibrium of the pair loaded by the drive torque (`Model::equilibrium`), teeth in
 /// contact, at the mean mesh stiffness k̄ and without transmission error (the latter is an

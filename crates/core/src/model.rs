@@ -20,7 +20,7 @@ use std::f64::consts::PI;
 
 pub const N_STATE: usize = 14;
 /// Components under error control (the 12 mechanical states).
-pub const N_CONTROLLED: usize = 12;
+pub(crate) const N_CONTROLLED: usize = 12;
 pub type State = [f64; N_STATE];
 
 /// Which flank carries the load: the mode of the piecewise-smooth equations.
@@ -44,7 +44,7 @@ impl Contact {
         }
     }
 
-    pub fn from_code(code: i32) -> Option<Contact> {
+    pub(crate) fn from_code(code: i32) -> Option<Contact> {
         match code {
             1 => Some(Contact::Drive),
             0 => Some(Contact::Separated),
@@ -87,12 +87,12 @@ pub struct Segment {
 impl Segment {
     /// Mesh phase at time t, unwrapped (may exceed 1 only through rounding at the zone end).
     #[inline]
-    pub fn phase(&self, t: f64) -> f64 {
+    pub(crate) fn phase(&self, t: f64) -> f64 {
         self.phase0 + self.mesh_freq * (t - self.t0)
     }
 
     /// The time at which the current stiffness zone ends (∞ at standstill).
-    pub fn zone_end_time(&self) -> f64 {
+    pub(crate) fn zone_end_time(&self) -> f64 {
         if self.mesh_freq > 0.0 {
             self.t0 + (self.zone_end - self.phase0) / self.mesh_freq
         } else {
@@ -103,19 +103,19 @@ impl Segment {
 
 /// Kinematics of the mesh at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MeshKinematics {
-    pub delta: f64,
-    pub delta_rate: f64,
-    pub backlash: f64,
-    pub backlash_rate: f64,
+pub(crate) struct MeshKinematics {
+    pub(crate) delta: f64,
+    pub(crate) delta_rate: f64,
+    pub(crate) backlash: f64,
+    pub(crate) backlash_rate: f64,
     /// Operating pressure angle α(t).
-    pub alpha: f64,
+    pub(crate) alpha: f64,
     /// Operating centre distance a(t).
-    pub center_distance: f64,
-    pub stiffness: f64,
+    pub(crate) center_distance: f64,
+    pub(crate) stiffness: f64,
     /// Static transmission error e(t).
-    pub ste: f64,
-    pub phase: f64,
+    pub(crate) ste: f64,
+    pub(crate) phase: f64,
     // Pieces reused for the generalised forces.
     sin_psi: f64,
     cos_psi: f64,
@@ -128,7 +128,7 @@ pub struct MeshKinematics {
 /// Derived model constants: everything the right-hand side needs, computed once.
 #[derive(Debug, Clone)]
 pub struct Model {
-    pub params: Params,
+    pub(crate) params: Params,
     pub geom: Geometry,
     pub stiffness: MeshStiffness,
     pub mass_p: f64,
@@ -159,7 +159,7 @@ pub struct Model {
 impl MeshKinematics {
     /// Line-of-action angle ψ used in δ and in the force projection (the hot path keeps only
     /// its sine and cosine).
-    pub fn psi(&self) -> f64 {
+    pub(crate) fn psi(&self) -> f64 {
         if self.da_dx != 0.0 || self.da_dy != 0.0 {
             // Consistent variant: δ projects y with cos α0 and no x; report α0.
             self.cos_psi.acos()
@@ -245,7 +245,7 @@ impl Model {
     }
 
     /// Balanced load torque (N·m): T_p r_bg / r_bp.
-    pub fn balanced_load_torque(&self, drive_torque: f64) -> f64 {
+    pub(crate) fn balanced_load_torque(&self, drive_torque: f64) -> f64 {
         drive_torque * self.geom.r_bg / self.geom.r_bp
     }
 
@@ -259,13 +259,13 @@ impl Model {
 
     /// (sin, cos) of the static transmission error's angle 2π φ(t).
     #[inline(always)]
-    pub fn ste_sin_cos(&self, t: f64, seg: &Segment) -> (f64, f64) {
+    pub(crate) fn ste_sin_cos(&self, t: f64, seg: &Segment) -> (f64, f64) {
         (2.0 * PI * seg.phase(t)).sin_cos()
     }
 
     /// Mesh kinematics δ, δ̇, b_t, ḃ_t, ψ, α, a, k_m, e at time t and state y.
     #[inline(always)]
-    pub fn kinematics(&self, t: f64, y: &State, seg: &Segment) -> MeshKinematics {
+    pub(crate) fn kinematics(&self, t: f64, y: &State, seg: &Segment) -> MeshKinematics {
         self.kinematics_with_ste(t, y, seg, self.ste_sin_cos(t, seg))
     }
 
@@ -275,7 +275,7 @@ impl Model {
     // Always inlined: the right-hand side is latency-bound, and inlining into the stages
     // lets the compiler keep the state in registers (measured −9 % per simulated second).
     #[inline(always)]
-    pub fn kinematics_with_ste(
+    pub(crate) fn kinematics_with_ste(
         &self,
         t: f64,
         y: &State,
@@ -413,7 +413,7 @@ impl Model {
     /// Mesh force F_m = k f(δ, b) + c_m f₁(δ, b) in the given contact mode (paper eqs. 4–5),
     /// and the penetration rate f₁.
     #[inline]
-    pub fn mesh_force(&self, kin: &MeshKinematics, contact: Contact) -> (f64, f64) {
+    pub(crate) fn mesh_force(&self, kin: &MeshKinematics, contact: Contact) -> (f64, f64) {
         let sign = match contact {
             Contact::Drive => 1.0,
             Contact::Back => -1.0,
@@ -426,7 +426,7 @@ impl Model {
 
     /// Generalised mesh forces on (x_p, y_p, θ_p, x_g, y_g, θ_g) for mesh force `force`.
     #[inline]
-    pub fn generalized_forces(&self, kin: &MeshKinematics, force: f64) -> [f64; 6] {
+    pub(crate) fn generalized_forces(&self, kin: &MeshKinematics, force: f64) -> [f64; 6] {
         let g = &self.geom;
         let fs = force * kin.sin_psi;
         let fc = force * kin.cos_psi;
@@ -452,7 +452,7 @@ impl Model {
     /// The right-hand side and the mesh kinematics it was computed from (the integrator
     /// reuses the latter for the contact-switch test at the step end).
     #[inline(always)]
-    pub fn rhs_with_kinematics(
+    pub(crate) fn rhs_with_kinematics(
         &self,
         t: f64,
         y: &State,
@@ -464,7 +464,7 @@ impl Model {
 
     /// `rhs_with_kinematics` with the transmission error's (sin, cos) 2π φ(t) given.
     #[inline(always)]
-    pub fn rhs_with_ste(
+    pub(crate) fn rhs_with_ste(
         &self,
         t: f64,
         y: &State,
@@ -501,7 +501,7 @@ impl Model {
     /// mesh force balances the drive torque (F = T_p / r_bp), the bearings carry its
     /// components, the gear's vibratory rotation is zero by convention; the torsional
     /// velocities make δ̇ = 0 against the transmission error.
-    pub fn equilibrium(&self, seg: &Segment) -> State {
+    pub(crate) fn equilibrium(&self, seg: &Segment) -> State {
         let g = &self.geom;
         let force = seg.drive_torque / g.r_bp;
         let k_mean = self.stiffness.mean();
@@ -550,7 +550,7 @@ impl Model {
     }
 
     /// Kinetic energy of the vibratory motion (J).
-    pub fn kinetic_energy(&self, y: &State) -> f64 {
+    pub(crate) fn kinetic_energy(&self, y: &State) -> f64 {
         0.5 * (self.mass_p * (y[6] * y[6] + y[7] * y[7])
             + self.mass_g * (y[9] * y[9] + y[10] * y[10])
             + self.inertia_p * y[8] * y[8]
@@ -558,7 +558,7 @@ impl Model {
     }
 
     /// Elastic energy of bearings and mesh (J): ½ Σ k x² + ½ k_m f².
-    pub fn elastic_energy(&self, y: &State, kin: &MeshKinematics, contact: Contact) -> f64 {
+    pub(crate) fn elastic_energy(&self, y: &State, kin: &MeshKinematics, contact: Contact) -> f64 {
         let bearings = if self.params.design.bearings_locked {
             0.0
         } else {
@@ -578,7 +578,7 @@ impl Model {
     /// Event function whose sign change ends the contact mode `contact`, and the mode
     /// entered. In separation there are two: towards the drive and the back flank.
     #[inline]
-    pub fn switch_functions(kin: &MeshKinematics) -> (f64, f64) {
+    pub(crate) fn switch_functions(kin: &MeshKinematics) -> (f64, f64) {
         (kin.delta - kin.backlash, kin.delta + kin.backlash)
     }
 }

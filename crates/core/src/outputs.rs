@@ -1,4 +1,4 @@
-//! The one description of every output: the [`outputs!`] macro declares each field of
+//! The one description of every output: the `outputs!` macro declares each field of
 //! [`Outputs`] once — type, unit, display unit, description — and generates the struct, the
 //! [`OUTPUTS`] table and [`values`]. The CLI's CSV columns and plot labels, the sweeps'
 //! response variables, the FMU's output variables and the docs' tables all read the table.
@@ -52,7 +52,7 @@ impl Output {
 }
 
 /// Conversion of an output field to a number.
-pub trait OutputType {
+pub(crate) trait OutputType {
     const KIND: OutputKind;
     fn as_f64(&self) -> f64;
 }

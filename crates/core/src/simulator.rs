@@ -824,7 +824,7 @@ const STATE_VERSION: u32 = 1;
 /// hand-written FNV-1a is `fmi_layer::codec`'s, kept there because the layer depends on no
 /// crate; the core cannot use it (the layer is above the core: core ← FMU adapter →
 /// fmi-layer).
-pub fn fnv1a(bytes: &[u8]) -> u64 {
+pub(crate) fn fnv1a(bytes: &[u8]) -> u64 {
     use std::hash::Hasher;
     let mut h = fnv::FnvHasher::default();
     h.write(bytes);

@@ -76,7 +76,7 @@ fn dopri5_amplification(z: Complex<f64>) -> f64 {
 
 /// The distance r from the origin to the edge of Dormand–Prince 5(4)'s stability region
 /// along the ray z = r e^{iθ} (|R| ≤ 1 on all of [0, r]); θ in (π/2, π] for decaying modes.
-pub fn dopri5_stability_radius(theta: f64) -> f64 {
+pub(crate) fn dopri5_stability_radius(theta: f64) -> f64 {
     let ray = Complex::from_polar(1.0, theta);
     let unstable = |r: f64| dopri5_amplification(ray * r) > 1.0;
     // Scan for the first unstable point, then bisect. The scan step, 0.01 of the region's
@@ -163,24 +163,19 @@ pub struct Counters {
 
 /// The continuous extension of the last accepted step, valid on [t0, t_end].
 #[derive(Debug, Clone, PartialEq)]
-pub struct Dense {
-    pub t0: f64,
-    pub h: f64,
-    pub t_end: f64,
-    pub rc: [State; 5],
-    pub contact: Contact,
-    pub seg: Segment,
-    pub counters: Counters,
+pub(crate) struct Dense {
+    pub(crate) t0: f64,
+    pub(crate) h: f64,
+    pub(crate) t_end: f64,
+    pub(crate) rc: [State; 5],
+    pub(crate) contact: Contact,
+    pub(crate) seg: Segment,
+    pub(crate) counters: Counters,
 }
 
 impl Dense {
-    /// The state at the start of the step (exactly).
-    pub fn y0(&self) -> State {
-        self.rc[0]
-    }
-
     #[inline]
-    pub fn eval(&self, t: f64) -> State {
+    pub(crate) fn eval(&self, t: f64) -> State {
         let th = (t - self.t0) / self.h;
         let th1 = 1.0 - th;
         let mut y = [0.0; N_STATE];
@@ -201,27 +196,27 @@ pub struct SwitchEvent {
 }
 
 #[derive(Debug, Clone, PartialEq)]
-pub struct Integrator {
-    pub t: f64,
-    pub y: State,
+pub(crate) struct Integrator {
+    pub(crate) t: f64,
+    pub(crate) y: State,
     /// f(t, y) in the current mode and segment (first stage of the next step).
-    pub k1: State,
+    pub(crate) k1: State,
     /// Proposed next step.
-    pub h: f64,
+    pub(crate) h: f64,
     /// Previous error norm for the PI controller.
-    pub err_old: f64,
-    pub contact: Contact,
-    pub seg: Segment,
-    pub dense: Option<Dense>,
-    pub counters: Counters,
+    pub(crate) err_old: f64,
+    pub(crate) contact: Contact,
+    pub(crate) seg: Segment,
+    pub(crate) dense: Option<Dense>,
+    pub(crate) counters: Counters,
     /// The last located contact switch, if any.
-    pub last_switch: Option<SwitchEvent>,
+    pub(crate) last_switch: Option<SwitchEvent>,
     /// Every located switch, when recording is on (diagnostics; not part of the state).
-    pub switch_log: Option<Vec<SwitchEvent>>,
+    pub(crate) switch_log: Option<Vec<SwitchEvent>>,
     /// The switch values and the transmission error's angle at `t` when the last step
     /// ended there normally: a cache that saves one kinematics evaluation and one sin_cos
     /// per step (None after a restart or an event).
-    pub step_start: Option<StepStart>,
+    pub(crate) step_start: Option<StepStart>,
     /// The stage rotations of the last step size (a cache: a pure function of the step).
     ste_rotation: Option<SteRotation>,
 }
@@ -229,9 +224,9 @@ pub struct Integrator {
 /// What a step needs at its start besides the state: the switch values and (sin, cos) of
 /// the transmission error's angle 2π φ(t).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StepStart {
-    pub switch: SwitchValues,
-    pub ste: (f64, f64),
+pub(crate) struct StepStart {
+    pub(crate) switch: SwitchValues,
+    pub(crate) ste: (f64, f64),
 }
 
 impl StepStart {
@@ -280,13 +275,13 @@ impl SteRotation {
 /// The two switch functions g = (δ − b_t, δ + b_t) and their time derivatives at one
 /// instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SwitchValues {
-    pub g: (f64, f64),
-    pub rate: (f64, f64),
+pub(crate) struct SwitchValues {
+    pub(crate) g: (f64, f64),
+    pub(crate) rate: (f64, f64),
 }
 
 impl SwitchValues {
-    pub fn of(kin: &MeshKinematics) -> SwitchValues {
+    pub(crate) fn of(kin: &MeshKinematics) -> SwitchValues {
         SwitchValues {
             g: Model::switch_functions(kin),
             rate: (
@@ -311,7 +306,7 @@ impl SwitchValues {
 
 /// Why a step could not be taken.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum StepError {
+pub(crate) enum StepError {
     Underflow(f64),
     NonFinite(f64),
 }
@@ -366,7 +361,7 @@ fn interleaved_sum<const N: usize>(x: &[f64; N]) -> f64 {
 /// End of the stiffness zone that starts at (or contains) `phase` ∈ [0, 1): the next
 /// switch phase of the stiffness model, or 1 (the mesh-period boundary, used by every
 /// model so that the phase stays in [0, 1)).
-pub fn zone_end_after(model: &Model, phase: f64) -> f64 {
+pub(crate) fn zone_end_after(model: &Model, phase: f64) -> f64 {
     model
         .stiffness
         .switch_phases()
@@ -423,7 +418,14 @@ impl Integrator {
         }
     }
 
-    pub fn new(model: &Model, t: f64, y: State, contact: Contact, seg: Segment, h0: f64) -> Self {
+    pub(crate) fn new(
+        model: &Model,
+        t: f64,
+        y: State,
+        contact: Contact,
+        seg: Segment,
+        h0: f64,
+    ) -> Self {
         let k1 = model.rhs(t, &y, &seg, contact);
         Integrator {
             t,
@@ -444,7 +446,14 @@ impl Integrator {
 
     /// Restarts from (t, y) with a new segment (inputs changed): drops the dense output and
     /// the FSAL stage.
-    pub fn restart(&mut self, model: &Model, t: f64, y: State, contact: Contact, seg: Segment) {
+    pub(crate) fn restart(
+        &mut self,
+        model: &Model,
+        t: f64,
+        y: State,
+        contact: Contact,
+        seg: Segment,
+    ) {
         self.t = t;
         self.y = y;
         self.contact = contact;
@@ -486,7 +495,7 @@ impl Integrator {
 
     /// One accepted step (with as many rejected attempts as the error control needs),
     /// ending at the first contact switch or zone boundary it meets.
-    pub fn step(&mut self, model: &Model, opts: &SolverOptions) -> Result<(), StepError> {
+    pub(crate) fn step(&mut self, model: &Model, opts: &SolverOptions) -> Result<(), StepError> {
         let t_zone = self.seg.zone_end_time();
         let room = t_zone - self.t;
         // A zone end within rounding of the current time (a restart a hair before a

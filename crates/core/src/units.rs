@@ -33,7 +33,7 @@ pub struct DisplayUnit {
 
 impl Unit {
     /// The display unit called `name` (Modelica spelling or symbol).
-    pub fn display_unit(&self, name: &str) -> Option<&'static DisplayUnit> {
+    pub(crate) fn display_unit(&self, name: &str) -> Option<&'static DisplayUnit> {
         self.display
             .iter()
             .find(|d| d.name == name || d.symbol == name)
@@ -41,7 +41,7 @@ impl Unit {
 
     /// `value` written in `unit` (this unit or one of its display units, in either
     /// spelling) as an SI value, or `None` if `unit` is neither.
-    pub fn to_si(&self, value: f64, unit: &str) -> Option<f64> {
+    pub(crate) fn to_si(&self, value: f64, unit: &str) -> Option<f64> {
         if unit == self.name || unit == self.symbol {
             return Some(value);
         }
@@ -66,13 +66,13 @@ const fn display(
 /// 180/π: radians to degrees (the same constant as `f64::to_degrees`).
 const DEG_PER_RAD: f64 = 57.295_779_513_082_32;
 
-pub static SECOND: Unit = Unit {
+pub(crate) static SECOND: Unit = Unit {
     name: "s",
     symbol: "s",
     exponents: [0, 0, 1, 0],
     display: &[display("ms", "ms", 1e3, |x| x / 1e3)],
 };
-pub static METRE: Unit = Unit {
+pub(crate) static METRE: Unit = Unit {
     name: "m",
     symbol: "m",
     exponents: [0, 1, 0, 0],
@@ -81,13 +81,13 @@ pub static METRE: Unit = Unit {
         display("um", "µm", 1e6, |x| x / 1e6),
     ],
 };
-pub static METRE_PER_SECOND: Unit = Unit {
+pub(crate) static METRE_PER_SECOND: Unit = Unit {
     name: "m/s",
     symbol: "m/s",
     exponents: [0, 1, -1, 0],
     display: &[display("mm/s", "mm/s", 1e3, |x| x / 1e3)],
 };
-pub static RADIAN: Unit = Unit {
+pub(crate) static RADIAN: Unit = Unit {
     name: "rad",
     symbol: "rad",
     exponents: [0, 0, 0, 1],
@@ -96,7 +96,7 @@ pub static RADIAN: Unit = Unit {
         display("urad", "µrad", 1e6, |x| x / 1e6),
     ],
 };
-pub static RADIAN_PER_SECOND: Unit = Unit {
+pub(crate) static RADIAN_PER_SECOND: Unit = Unit {
     name: "rad/s",
     symbol: "rad/s",
     exponents: [0, 0, -1, 1],
@@ -107,49 +107,49 @@ pub static RADIAN_PER_SECOND: Unit = Unit {
         rpm_to_rad_s,
     )],
 };
-pub static NEWTON: Unit = Unit {
+pub(crate) static NEWTON: Unit = Unit {
     name: "N",
     symbol: "N",
     exponents: [1, 1, -2, 0],
     display: &[display("kN", "kN", 1e-3, |x| x * 1e3)],
 };
-pub static NEWTON_METRE: Unit = Unit {
+pub(crate) static NEWTON_METRE: Unit = Unit {
     name: "N.m",
     symbol: "N·m",
     exponents: [1, 2, -2, 0],
     display: &[],
 };
-pub static NEWTON_PER_METRE: Unit = Unit {
+pub(crate) static NEWTON_PER_METRE: Unit = Unit {
     name: "N/m",
     symbol: "N/m",
     exponents: [1, 0, -2, 0],
     display: &[display("N/um", "N/µm", 1e-6, |x| x * 1e6)],
 };
-pub static PASCAL: Unit = Unit {
+pub(crate) static PASCAL: Unit = Unit {
     name: "Pa",
     symbol: "Pa",
     exponents: [1, -1, -2, 0],
     display: &[display("GPa", "GPa", 1e-9, |x| x * 1e9)],
 };
-pub static KILOGRAM: Unit = Unit {
+pub(crate) static KILOGRAM: Unit = Unit {
     name: "kg",
     symbol: "kg",
     exponents: [1, 0, 0, 0],
     display: &[display("g", "g", 1e3, |x| x / 1e3)],
 };
-pub static KILOGRAM_METRE2: Unit = Unit {
+pub(crate) static KILOGRAM_METRE2: Unit = Unit {
     name: "kg.m2",
     symbol: "kg·m²",
     exponents: [1, 2, 0, 0],
     display: &[],
 };
-pub static KILOGRAM_PER_METRE3: Unit = Unit {
+pub(crate) static KILOGRAM_PER_METRE3: Unit = Unit {
     name: "kg/m3",
     symbol: "kg/m³",
     exponents: [1, -3, 0, 0],
     display: &[],
 };
-pub static JOULE: Unit = Unit {
+pub(crate) static JOULE: Unit = Unit {
     name: "J",
     symbol: "J",
     exponents: [1, 2, -2, 0],

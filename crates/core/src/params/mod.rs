@@ -32,12 +32,6 @@ choice! {
     }
 }
 
-impl BacklashModel {
-    pub fn is_time_varying(self) -> bool {
-        !matches!(self, BacklashModel::Fixed)
-    }
-}
-
 choice! {
     /// How the mesh stiffness k_m varies over one mesh period.
     pub enum StiffnessModel {
@@ -280,7 +274,9 @@ pub fn parameter(name: &str) -> Option<&'static Parameter> {
 }
 
 /// The parameter called `name` or formerly called `name` (then with that [`Alias`]).
-pub fn parameter_or_alias(name: &str) -> Option<(&'static Parameter, Option<&'static Alias>)> {
+pub(crate) fn parameter_or_alias(
+    name: &str,
+) -> Option<(&'static Parameter, Option<&'static Alias>)> {
     if let Some(p) = parameter(name) {
         return Some((p, None));
     }
@@ -379,7 +375,7 @@ fn edit_distance(a: &str, b: &str) -> usize {
 
 /// The parameter name closest to `name`, if it is close enough to be a typo.
 /// A former name that is close counts for its parameter's current name.
-pub fn suggest_field(name: &str) -> Option<&'static str> {
+pub(crate) fn suggest_field(name: &str) -> Option<&'static str> {
     let (best, distance) = PARAMETERS
         .iter()
         .flat_map(|p| {

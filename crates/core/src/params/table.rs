@@ -109,7 +109,7 @@ pub enum Limits {
 
 impl Limits {
     /// Whether `v` is allowed (NaN and infinities never are).
-    pub fn allows(self, v: Value) -> bool {
+    pub(crate) fn allows(self, v: Value) -> bool {
         match v {
             Value::Real(x) => {
                 x.is_finite()
@@ -136,7 +136,7 @@ impl Limits {
 
     /// The allowed values in words, bounds in `unit`'s display unit `display` when given
     /// (`"in (0, 45) deg"`, `"finite, |x| <= 1e6 rpm"`).
-    pub fn describe(self, unit: Option<&Unit>, display: Option<&str>) -> String {
+    pub(crate) fn describe(self, unit: Option<&Unit>, display: Option<&str>) -> String {
         let shown = unit.map(|u| match display.and_then(|d| u.display_unit(d)) {
             Some(d) => (d.factor, d.symbol),
             None => (1.0, u.symbol),
@@ -216,15 +216,6 @@ impl Parameter {
     /// The unit as people read it (`N·m`); empty for dimensionless values.
     pub fn unit_symbol(&self) -> &'static str {
         self.unit.map_or("", |u| u.symbol)
-    }
-
-    /// The display unit as people read it (`µm`), or the SI unit when there is none.
-    pub fn display_symbol(&self) -> &'static str {
-        match (self.unit, self.display_unit) {
-            (Some(u), Some(d)) => u.display_unit(d).map_or(u.symbol, |d| d.symbol),
-            (Some(u), None) => u.symbol,
-            _ => "",
-        }
     }
 
     /// The allowed values in words.

@@ -7,7 +7,7 @@ use crate::geometry::Geometry;
 use crate::params::{Compact, ParamError};
 
 /// Young's modulus of steel the ISO coefficients refer to (Pa).
-pub const ISO_STEEL_MODULUS: f64 = 206e9;
+pub(crate) const ISO_STEEL_MODULUS: f64 = 206e9;
 
 /// Result of ISO 6336-1 method B.
 #[derive(Debug, Clone, Copy, PartialEq)]

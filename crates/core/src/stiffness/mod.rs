@@ -7,19 +7,17 @@
 //! where k_pair(φ) is the stiffness of one pair that entered φ base pitches ago, in contact
 //! at `geom.contact_position(φ)` along the line of action.
 //!
-//! Models: the potential-energy curve ([`potential_energy`]), a rectangular wave, a harmonic
-//! and a constant stiffness. `docs/stiffness.md` gives every formula and the measured figures.
+//! Models: the potential-energy curve (`potential_energy.rs`, [`ToothPair`]), a rectangular
+//! wave, a harmonic and a constant stiffness. `docs/stiffness.md` gives every formula and the
+//! measured figures.
 
-pub mod iso6336;
-pub mod potential_energy;
+mod iso6336;
+mod potential_energy;
 mod quadrature;
 
 pub use iso6336::{Iso6336Stiffness, iso6336_mesh_stiffness};
-pub use potential_energy::{
-    FoundationCoefficients, Material, PairCompliance, ToothCompliance, ToothPair, ToothProfile,
-    pair_stiffness,
-};
-pub use quadrature::GaussLegendre;
+pub(crate) use potential_energy::Material;
+pub use potential_energy::ToothPair;
 
 use crate::geometry::Geometry;
 use crate::params::{Compact, ParamError, Params, StiffnessModel};
@@ -27,9 +25,9 @@ use std::f64::consts::PI;
 
 /// Intervals of the cubic Hermite table in each contact zone. With 64 the interpolant
 /// matches the direct potential-energy evaluation to ~1e-10 relative (see tests).
-pub const INTERVALS_PER_ZONE: usize = 64;
+pub(crate) const INTERVALS_PER_ZONE: usize = 64;
 /// The most stiffness zones a model has in one mesh period (double and single contact).
-pub const MAX_ZONES: usize = 2;
+pub(crate) const MAX_ZONES: usize = 2;
 
 /// Figures of the potential-energy curve of the pair (N/m).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -92,13 +90,17 @@ impl MeshStiffness {
     }
 
     /// The potential-energy curve, whatever `params.stiffness_model` says.
-    pub fn potential_energy_curve(params: &Params, geom: &Geometry) -> Result<Self, ParamError> {
+    #[cfg(test)]
+    pub(crate) fn potential_energy_curve(
+        params: &Params,
+        geom: &Geometry,
+    ) -> Result<Self, ParamError> {
         Self::with_model(params, geom, StiffnessModel::PotentialEnergy)
     }
 
     /// Builds `model` from `params`: the potential-energy curve is computed only when the
     /// model or a zero ("derive it") parameter needs it.
-    pub fn with_model(
+    pub(crate) fn with_model(
         params: &Params,
         geom: &Geometry,
         model: StiffnessModel,
@@ -338,11 +340,6 @@ impl MeshStiffness {
     }
     pub fn max(&self) -> f64 {
         self.max
-    }
-
-    /// ε − 1: the fraction of the period with two pairs in contact.
-    pub fn double_contact_fraction(&self) -> f64 {
-        self.boundary
     }
 
     pub fn model(&self) -> StiffnessModel {

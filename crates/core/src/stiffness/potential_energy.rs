@@ -23,15 +23,15 @@ use std::f64::consts::PI;
 
 /// Linear-elastic isotropic material of both gears.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Material {
+pub(crate) struct Material {
     /// Young's modulus E (Pa).
-    pub youngs_modulus: f64,
+    pub(crate) youngs_modulus: f64,
     /// Poisson ratio ν (dimensionless).
-    pub poisson_ratio: f64,
+    pub(crate) poisson_ratio: f64,
 }
 
 impl Material {
-    pub fn from_params(p: &Params) -> Material {
+    pub(crate) fn from_params(p: &Params) -> Material {
         Material {
             youngs_modulus: p.design.youngs_modulus,
             poisson_ratio: p.design.poisson_ratio,
@@ -39,7 +39,7 @@ impl Material {
     }
 
     /// Shear modulus G (Pa) = E / (2 (1 + ν)).
-    pub fn shear_modulus(&self) -> f64 {
+    pub(crate) fn shear_modulus(&self) -> f64 {
         self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
     }
 
@@ -71,35 +71,35 @@ pub(crate) fn positive(v: f64) -> bool {
 
 /// Compliances of one tooth for a unit normal force at the contact point (m/N).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ToothCompliance {
-    pub bending: f64,
-    pub shear: f64,
-    pub axial: f64,
+pub(crate) struct ToothCompliance {
+    pub(crate) bending: f64,
+    pub(crate) shear: f64,
+    pub(crate) axial: f64,
     /// Fillet-foundation (gear body) deflection, Sainsot et al. (2004).
-    pub foundation: f64,
+    pub(crate) foundation: f64,
 }
 
 impl ToothCompliance {
-    pub fn total(&self) -> f64 {
+    pub(crate) fn total(&self) -> f64 {
         self.bending + self.shear + self.axial + self.foundation
     }
 }
 
 /// Compliances of one tooth pair (m/N).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PairCompliance {
+pub(crate) struct PairCompliance {
     /// Hertzian contact 1/k_h = 4(1 − ν²)/(π E b) (Yang & Lin), independent of position.
-    pub hertz: f64,
-    pub pinion: ToothCompliance,
-    pub gear: ToothCompliance,
+    pub(crate) hertz: f64,
+    pub(crate) pinion: ToothCompliance,
+    pub(crate) gear: ToothCompliance,
 }
 
 impl PairCompliance {
-    pub fn total(&self) -> f64 {
+    pub(crate) fn total(&self) -> f64 {
         self.hertz + self.pinion.total() + self.gear.total()
     }
     /// Pair stiffness k_pair (N/m) = 1 / total compliance.
-    pub fn stiffness(&self) -> f64 {
+    pub(crate) fn stiffness(&self) -> f64 {
         1.0 / self.total()
     }
 }
@@ -118,15 +118,15 @@ const SAINSOT: [[f64; 6]; 4] = [
 
 /// Sainsot's fillet-foundation coefficients evaluated for one gear.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FoundationCoefficients {
+pub(crate) struct FoundationCoefficients {
     /// h_fi = r_f / r_int (root radius over bore radius).
-    pub h_fi: f64,
+    pub(crate) h_fi: f64,
     /// θ_f: half angle of the tooth thickness at the root circle (rad).
-    pub theta_f: f64,
-    pub l: f64,
-    pub m: f64,
-    pub p: f64,
-    pub q: f64,
+    pub(crate) theta_f: f64,
+    pub(crate) l: f64,
+    pub(crate) m: f64,
+    pub(crate) p: f64,
+    pub(crate) q: f64,
 }
 
 impl FoundationCoefficients {
@@ -160,25 +160,25 @@ struct BeamIntegrals {
 
 /// Geometry of one tooth as the potential-energy method sees it.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ToothProfile {
-    pub base_radius: f64,
-    pub root_radius: f64,
-    pub tip_radius: f64,
-    pub bore_radius: f64,
+pub(crate) struct ToothProfile {
+    pub(crate) base_radius: f64,
+    pub(crate) root_radius: f64,
+    pub(crate) tip_radius: f64,
+    pub(crate) bore_radius: f64,
     /// α₂ (rad) = π/(2z) + inv α₀.
-    pub half_base_angle: f64,
+    pub(crate) half_base_angle: f64,
     /// Lower limit of the involute integral in α: −α₂ when r_f < r_b (the involute starts at
     /// the base circle), otherwise the α where the involute meets the root circle.
-    pub involute_start: f64,
+    pub(crate) involute_start: f64,
     /// Half thickness of the root section (m), at the root circle.
-    pub root_half_thickness: f64,
+    pub(crate) root_half_thickness: f64,
     /// x of the root section (m), where the beam is clamped and the body term attaches.
-    pub root_section: f64,
+    pub(crate) root_section: f64,
     /// x of the base-circle end of the straight root segment (= root_section when r_f ≥ r_b).
-    pub base_section: f64,
+    pub(crate) base_section: f64,
     /// S_f: chordal tooth thickness at the root circle (m).
-    pub root_thickness: f64,
-    pub foundation: FoundationCoefficients,
+    pub(crate) root_thickness: f64,
+    pub(crate) foundation: FoundationCoefficients,
 }
 
 impl ToothProfile {
@@ -239,18 +239,19 @@ impl ToothProfile {
 
     /// The load angle α₁ for a contact point at distance `d` from this gear's tangent point
     /// on the line of action: tan α_c = d / r_b, α₁ = tan α_c − α₂.
-    pub fn load_angle(&self, d: f64) -> f64 {
+    pub(crate) fn load_angle(&self, d: f64) -> f64 {
         d / self.base_radius - self.half_base_angle
     }
 
     /// Half thickness h(α) of the involute section.
-    pub fn half_thickness(&self, alpha: f64) -> f64 {
+    pub(crate) fn half_thickness(&self, alpha: f64) -> f64 {
         let a2 = self.half_base_angle;
         self.base_radius * ((alpha + a2) * alpha.cos() - alpha.sin())
     }
 
     /// Distance x(α) of the involute section from the gear centre.
-    pub fn section(&self, alpha: f64) -> f64 {
+    #[cfg(test)]
+    pub(crate) fn section(&self, alpha: f64) -> f64 {
         let a2 = self.half_base_angle;
         self.base_radius * ((alpha + a2) * alpha.sin() + alpha.cos())
     }
@@ -297,7 +298,7 @@ impl ToothProfile {
     }
 
     /// Compliances of this tooth under a unit normal force with load angle α₁.
-    pub fn compliance(
+    pub(crate) fn compliance(
         &self,
         alpha1: f64,
         material: &Material,
@@ -337,27 +338,27 @@ impl ToothProfile {
 /// The stiffness of one tooth pair along the path of contact.
 #[derive(Debug, Clone)]
 pub struct ToothPair {
-    pub pinion: ToothProfile,
-    pub gear: ToothProfile,
-    pub material: Material,
-    pub face_width: f64,
+    pub(crate) pinion: ToothProfile,
+    pub(crate) gear: ToothProfile,
+    pub(crate) material: Material,
+    pub(crate) face_width: f64,
     /// Distance T1T2 between the tangent points of the line of action (m).
-    pub tangent_distance: f64,
+    pub(crate) tangent_distance: f64,
     /// Contact positions (from T1) of the start A and end E of the path of contact (m).
-    pub start: f64,
-    pub end: f64,
+    pub(crate) start: f64,
+    pub(crate) end: f64,
     quad: GaussLegendre,
 }
 
 impl ToothPair {
     /// Default Gauss–Legendre order: converged to < 1e-12 relative (see tests).
-    pub const DEFAULT_QUADRATURE_POINTS: usize = 24;
+    pub(crate) const DEFAULT_QUADRATURE_POINTS: usize = 24;
 
-    pub fn new(geom: &Geometry, material: Material) -> Result<ToothPair, ParamError> {
+    pub(crate) fn new(geom: &Geometry, material: Material) -> Result<ToothPair, ParamError> {
         Self::with_quadrature(geom, material, Self::DEFAULT_QUADRATURE_POINTS)
     }
 
-    pub fn with_quadrature(
+    pub(crate) fn with_quadrature(
         geom: &Geometry,
         material: Material,
         points: usize,
@@ -424,12 +425,13 @@ impl ToothPair {
     }
 
     /// Number of Gauss–Legendre points of the profile integrals.
-    pub fn quadrature_points(&self) -> usize {
+    #[cfg(test)]
+    pub(crate) fn quadrature_points(&self) -> usize {
         self.quad.len()
     }
 
     /// Load angles (α₁ pinion, α₁ gear) for a contact at distance `s` from T1.
-    pub fn load_angles(&self, s: f64) -> (f64, f64) {
+    pub(crate) fn load_angles(&self, s: f64) -> (f64, f64) {
         (
             self.pinion.load_angle(s),
             self.gear.load_angle(self.tangent_distance - s),
@@ -439,7 +441,7 @@ impl ToothPair {
     /// All compliance terms of the pair for a contact at distance `s` from T1 (m/N).
     /// `s` should lie in the path of contact [start, end]; slightly outside it the
     /// formulas continue analytically (used for derivatives at the zone ends).
-    pub fn compliance(&self, s: f64) -> PairCompliance {
+    pub(crate) fn compliance(&self, s: f64) -> PairCompliance {
         let e = self.material.youngs_modulus;
         let nu = self.material.poisson_ratio;
         let b = self.face_width;
@@ -459,7 +461,12 @@ impl ToothPair {
 
 /// Stiffness (N/m) of ONE tooth pair in contact at distance `s` (m) from T1 along the line of
 /// action. `s` must lie on the path of contact [A, E] = `geom.contact_position(0..=ε)`.
-pub fn pair_stiffness(geom: &Geometry, material: Material, s: f64) -> Result<f64, ParamError> {
+#[cfg(test)]
+pub(crate) fn pair_stiffness(
+    geom: &Geometry,
+    material: Material,
+    s: f64,
+) -> Result<f64, ParamError> {
     let pair = ToothPair::new(geom, material)?;
     let tol = 1e-9 * geom.base_pitch;
     if !(s >= pair.start - tol && s <= pair.end + tol) {

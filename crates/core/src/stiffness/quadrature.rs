@@ -8,14 +8,14 @@ use std::f64::consts::PI;
 
 /// An n-point Gauss–Legendre rule on [−1, 1].
 #[derive(Debug, Clone, PartialEq)]
-pub struct GaussLegendre {
+pub(crate) struct GaussLegendre {
     nodes: Vec<f64>,
     weights: Vec<f64>,
 }
 
 impl GaussLegendre {
     /// The n-point rule (n ≥ 1). Exact for polynomials of degree ≤ 2n − 1.
-    pub fn new(n: usize) -> Self {
+    pub(crate) fn new(n: usize) -> Self {
         let n = n.max(1);
         let mut nodes = vec![0.0; n];
         let mut weights = vec![0.0; n];
@@ -52,21 +52,19 @@ impl GaussLegendre {
         GaussLegendre { nodes, weights }
     }
 
-    pub fn len(&self) -> usize {
+    #[cfg(test)]
+    pub(crate) fn len(&self) -> usize {
         self.nodes.len()
     }
 
-    pub fn is_empty(&self) -> bool {
-        self.nodes.is_empty()
-    }
-
     /// (node, weight) pairs on [−1, 1].
-    pub fn pairs(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+    pub(crate) fn pairs(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
         self.nodes.iter().copied().zip(self.weights.iter().copied())
     }
 
     /// ∫ₐᵇ f(x) dx.
-    pub fn integrate(&self, a: f64, b: f64, mut f: impl FnMut(f64) -> f64) -> f64 {
+    #[cfg(test)]
+    pub(crate) fn integrate(&self, a: f64, b: f64, mut f: impl FnMut(f64) -> f64) -> f64 {
         let half = 0.5 * (b - a);
         let mid = 0.5 * (a + b);
         let mut sum = 0.0;
