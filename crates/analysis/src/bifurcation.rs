@@ -216,7 +216,12 @@ impl SweepConfig {
     /// local maximum needs a lower sample on each side, so there are at most half as many
     /// as samples; the samples per period depend on the speed, so their mean is taken
     /// over (up to 4096 of) the speeds.
-    pub fn stored_values_bound(&self, n_speeds: usize, rpm_min: f64, rpm_max: f64) -> (f64, f64) {
+    pub(crate) fn stored_values_bound(
+        &self,
+        n_speeds: usize,
+        rpm_min: f64,
+        rpm_max: f64,
+    ) -> (f64, f64) {
         let runs = n_speeds as f64
             * self.models.len() as f64
             * if self.mode == SweepMode::Continuation {

@@ -14,6 +14,7 @@ pub mod steady;
 pub mod variables;
 
 pub use cluster::{Cluster, clusters, distinct_points, sequence_period};
+pub use contact::SpeedError;
 pub use lyapunov::{Lyapunov, LyapunovConfig, TangentMetric};
 pub use maxima::{Extremum, StreamingMaxima, local_maxima, maxima_per_cycle};
 pub use poincare::{Advance, mesh_period, sample_at, stroboscopic, stroboscopic_from_samples};

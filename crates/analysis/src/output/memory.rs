@@ -65,7 +65,7 @@ impl MemoryEstimate {
 }
 
 /// `1.5 GB`, `12 MB`, `980 B` (decimal units, 3 significant digits).
-pub fn bytes_text(b: f64) -> String {
+pub(crate) fn bytes_text(b: f64) -> String {
     const UNITS: [&str; 7] = ["B", "kB", "MB", "GB", "TB", "PB", "EB"];
     if !b.is_finite() {
         return "an unbounded amount".into();
@@ -98,7 +98,7 @@ pub struct MemoryLimit {
 
 /// Used when the physical memory cannot be read (not Linux): a size every machine that
 /// runs these sweeps has.
-pub const FALLBACK_LIMIT: f64 = 4e9;
+pub(crate) const FALLBACK_LIMIT: f64 = 4e9;
 
 impl MemoryLimit {
     /// Half of the physical memory (`MemTotal` of /proc/meminfo), else 4 GB. Half, not
@@ -124,7 +124,7 @@ impl MemoryLimit {
 }
 
 /// `MemTotal` from /proc/meminfo (bytes).
-pub fn physical_memory() -> Option<f64> {
+pub(crate) fn physical_memory() -> Option<f64> {
     let text = std::fs::read_to_string("/proc/meminfo").ok()?;
     parse_mem_total(&text)
 }

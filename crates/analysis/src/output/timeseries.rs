@@ -43,7 +43,7 @@ impl TimeSeriesFormat {
 
 /// How a column is stored.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ColumnKind {
+pub(crate) enum ColumnKind {
     Float,
     /// A counter (`contact_losses`, `back_flank_impacts`).
     Count,
@@ -53,9 +53,9 @@ pub enum ColumnKind {
 
 /// One column: an `Outputs` field.
 #[derive(Debug, Clone, Copy)]
-pub struct Column {
-    pub name: &'static str,
-    pub kind: ColumnKind,
+pub(crate) struct Column {
+    pub(crate) name: &'static str,
+    pub(crate) kind: ColumnKind,
     /// Position of the variable in [`values`].
     index: usize,
 }
@@ -69,12 +69,13 @@ fn index_of(name: &str) -> usize {
 
 impl Column {
     /// The column's value in `o` (SI; the contact state as its code).
-    pub fn get(&self, o: &Outputs) -> f64 {
+    #[cfg(test)]
+    pub(crate) fn get(&self, o: &Outputs) -> f64 {
         values(o)[self.index]
     }
 
     /// The NumPy type string of the column.
-    pub fn npy_type(&self) -> &'static str {
+    pub(crate) fn npy_type(&self) -> &'static str {
         match self.kind {
             ColumnKind::Float => "<f8",
             ColumnKind::Count => "<u8",
@@ -86,7 +87,7 @@ impl Column {
 /// The columns of a time series: the core's outputs in table order, each with the accessor
 /// of the response variable of the same name. `template` is any record (unused; kept so
 /// that callers need not change).
-pub fn columns(_template: &Outputs) -> Vec<Column> {
+pub(crate) fn columns(_template: &Outputs) -> Vec<Column> {
     OUTPUTS
         .iter()
         .enumerate()
@@ -170,10 +171,10 @@ impl<W: Write> CsvTimeSeries<W> {
 
 /// A row for npyz: the wrapper keeps the `npyz::Serialize` impl local to this crate (an
 /// impl on `Outputs` itself would break when the analysis moves to its own crate).
-pub struct OutputsRow(pub Outputs);
+pub(crate) struct OutputsRow(pub Outputs);
 
 /// Writes one record in the field order of the dtype it was made for.
-pub struct OutputsRowWriter {
+pub(crate) struct OutputsRowWriter {
     columns: Vec<Column>,
 }
 
@@ -245,7 +246,7 @@ impl npyz::Serialize for OutputsRow {
 }
 
 /// The structured dtype of a time-series record.
-pub fn npy_dtype(columns: &[Column]) -> npyz::DType {
+pub(crate) fn npy_dtype(columns: &[Column]) -> npyz::DType {
     npyz::DType::Record(
         columns
             .iter()
