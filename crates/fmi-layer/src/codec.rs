@@ -93,7 +93,7 @@ pub fn fnv1a_64(bytes: &[u8]) -> u64 {
 }
 
 /// FNV-1a 128: the hash behind the GUID (`xml`).
-pub fn fnv1a_128(bytes: &[u8]) -> u128 {
+pub(crate) fn fnv1a_128(bytes: &[u8]) -> u128 {
     fnv1a(
         bytes,
         0x6c62_272e_07bb_0142_62b8_2175_6295_c58d,

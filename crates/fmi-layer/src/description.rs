@@ -232,16 +232,12 @@ impl ModelInfo {
         }
     }
 
-    pub fn by_vr(&self, vr: u32) -> Option<&VarInfo> {
+    pub(crate) fn by_vr(&self, vr: u32) -> Option<&VarInfo> {
         self.variables.get(vr.checked_sub(self.first_vr)? as usize)
     }
 
-    pub fn by_name(&self, name: &str) -> Option<&VarInfo> {
-        self.variables.iter().find(|v| v.name == name)
-    }
-
     /// The units used by at least one variable, in [`ModelInfo::units`] order.
-    pub fn used_units(&self) -> Vec<&'static UnitDef> {
+    pub(crate) fn used_units(&self) -> Vec<&'static UnitDef> {
         self.units
             .iter()
             .filter(|u| self.variables.iter().any(|v| v.unit == Some(u.name)))

@@ -36,7 +36,7 @@ use std::sync::{Mutex, TryLockError};
 /// A live instance as the registry holds it: the instance behind its mutex, and a copy of
 /// what is needed to report a call that cannot get the mutex (a concurrent or re-entrant
 /// call, which FMI 2.0 does not allow).
-pub struct Entry<M> {
+pub(crate) struct Entry<M> {
     name: CString,
     logger: Option<(LoggerFn, fmi2ComponentEnvironment)>,
     inst: Mutex<Instance<M>>,

@@ -17,10 +17,10 @@ use std::path::PathBuf;
 #[derive(Clone)]
 pub struct Core<M> {
     pub phase: Phase,
-    pub start_time: f64,
-    pub stop_time: Option<f64>,
+    pub(crate) start_time: f64,
+    pub(crate) stop_time: Option<f64>,
     /// The master's time: the last communication point reached.
-    pub time: f64,
+    pub(crate) time: f64,
     pub model: M,
 }
 
@@ -35,7 +35,7 @@ impl<M: Model> Core<M> {
         }
     }
 
-    pub fn context(&self) -> Context {
+    pub(crate) fn context(&self) -> Context {
         Context {
             phase: self.phase,
             time: self.time,
@@ -54,7 +54,7 @@ pub struct Snapshot<M> {
 
 impl<M: Model> Snapshot<M> {
     /// The serialised bytes (computed once and kept).
-    pub fn serialized(&mut self) -> &[u8] {
+    pub(crate) fn serialized(&mut self) -> &[u8] {
         let core = &self.core;
         self.serialized
             .get_or_insert_with(|| state::serialize(core))
@@ -62,10 +62,10 @@ impl<M: Model> Snapshot<M> {
 }
 
 pub struct Instance<M> {
-    pub name: CString,
+    pub(crate) name: CString,
     sink: Sink,
     pub log: LogFlags,
-    pub resource_dir: Option<PathBuf>,
+    pub(crate) resource_dir: Option<PathBuf>,
     core: Core<M>,
     /// The FMU states this instance handed out, by handle (see `registry`). They are
     /// freed with the instance: fmi2FreeInstance frees everything the instance allocated.
@@ -80,7 +80,7 @@ unsafe impl Send for Sink {}
 
 /// FNV-1a 64 of the model's GUID (which is derived from the whole interface: variables,
 /// start values, units).
-pub fn interface_fingerprint<M: Model>() -> u64 {
+pub(crate) fn interface_fingerprint<M: Model>() -> u64 {
     fnv1a_64(M::info().guid().as_bytes())
 }
 
@@ -115,7 +115,7 @@ impl<M: Model> Instance<M> {
         self.core.phase
     }
 
-    pub fn set_phase(&mut self, phase: Phase) {
+    pub(crate) fn set_phase(&mut self, phase: Phase) {
         self.core.phase = phase;
     }
 
@@ -124,7 +124,7 @@ impl<M: Model> Instance<M> {
         &self.core.model
     }
 
-    pub fn log(&mut self, status: fmi2Status, category: &str, msg: &str) {
+    pub(crate) fn log(&mut self, status: fmi2Status, category: &str, msg: &str) {
         if !self.log.enabled(category) {
             return;
         }
@@ -141,7 +141,7 @@ impl<M: Model> Instance<M> {
         self.log(fmi2Status::Error, "logStatusError", msg);
     }
 
-    pub fn log_event(&mut self, msg: &str) {
+    pub(crate) fn log_event(&mut self, msg: &str) {
         if self.log.events {
             self.log(fmi2Status::Ok, "logEvents", msg);
         }
@@ -238,7 +238,7 @@ impl<M: Model> Instance<M> {
         Ok(fmi2Status::Ok)
     }
 
-    pub fn terminate(&mut self) -> Res {
+    pub(crate) fn terminate(&mut self) -> Res {
         self.core.phase = Phase::Terminated;
         self.log_event("terminated");
         Ok(fmi2Status::Ok)
@@ -259,7 +259,7 @@ impl<M: Model> Instance<M> {
         Ok(fmi2Status::Ok)
     }
 
-    pub fn get_integer(&mut self, vrs: &[u32], out: &mut [i32]) -> Res {
+    pub(crate) fn get_integer(&mut self, vrs: &[u32], out: &mut [i32]) -> Res {
         let cx = self.core.context();
         for (vr, slot) in vrs.iter().zip(out.iter_mut()) {
             lookup::<M>(*vr, VarType::Integer, "fmi2GetInteger")?;
@@ -268,7 +268,7 @@ impl<M: Model> Instance<M> {
         Ok(fmi2Status::Ok)
     }
 
-    pub fn get_boolean(&mut self, vrs: &[u32], out: &mut [i32]) -> Res {
+    pub(crate) fn get_boolean(&mut self, vrs: &[u32], out: &mut [i32]) -> Res {
         let cx = self.core.context();
         for (vr, slot) in vrs.iter().zip(out.iter_mut()) {
             lookup::<M>(*vr, VarType::Boolean, "fmi2GetBoolean")?;
@@ -358,7 +358,7 @@ impl<M: Model> Instance<M> {
         Ok(fmi2Status::Ok)
     }
 
-    pub fn do_step(&mut self, t: f64, h: f64) -> Res {
+    pub(crate) fn do_step(&mut self, t: f64, h: f64) -> Res {
         const F: &str = "fmi2DoStep";
         if !(h.is_finite() && h > 0.0) {
             return Err(Failure::rejected(format!(
@@ -446,7 +446,7 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    pub fn set_fmu_state(&mut self, handle: usize, func: &str) -> Res {
+    pub(crate) fn set_fmu_state(&mut self, handle: usize, func: &str) -> Res {
         let s = self.states.get(&handle).ok_or_else(|| {
             Failure::rejected(format!(
                 "{func}: {handle:#x} is not an FMU state of this instance (never made by it, already freed, or from another instance)"
@@ -460,7 +460,7 @@ impl<M: Model> Instance<M> {
         Ok(fmi2Status::Ok)
     }
 
-    pub fn free_fmu_state(&mut self, handle: usize, func: &str) -> Res {
+    pub(crate) fn free_fmu_state(&mut self, handle: usize, func: &str) -> Res {
         self.states.remove(&handle).ok_or_else(|| {
             Failure::rejected(format!(
                 "{func}: {handle:#x} is not an FMU state of this instance (freed twice, or from another instance)"
@@ -475,7 +475,7 @@ impl<M: Model> Instance<M> {
     }
 
     /// fmi2DeSerializeFMUstate: a new state, or `previous` overwritten.
-    pub fn deserialize_fmu_state(
+    pub(crate) fn deserialize_fmu_state(
         &mut self,
         bytes: &[u8],
         previous: Option<usize>,

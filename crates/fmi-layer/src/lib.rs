@@ -23,10 +23,10 @@ pub mod instance;
 pub mod logging;
 pub mod machine;
 mod macros;
-pub mod registry;
+mod registry;
 mod state;
 pub mod types;
-pub mod uri;
+mod uri;
 pub mod xml;
 
 pub use description::{

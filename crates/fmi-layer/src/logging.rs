@@ -4,7 +4,7 @@ use crate::types::{fmi2ComponentEnvironment, fmi2Status};
 use std::ffi::CString;
 
 /// The FMI logger and the callbacks structure (see [`crate::types`]).
-pub use crate::types::{fmi2CallbackFunctions as Callbacks, fmi2CallbackLogger as LoggerFn};
+pub(crate) use crate::types::{fmi2CallbackFunctions as Callbacks, fmi2CallbackLogger as LoggerFn};
 
 /// Log categories: name and description. `fmi2SetDebugLogging` accepts exactly these.
 pub const LOG_CATEGORIES: [(&str, &str); 4] = [
@@ -29,7 +29,7 @@ pub const LOG_CATEGORIES: [(&str, &str); 4] = [
 /// that read back to the value. (The layer depends on no model crate; the gear pair's core
 /// formats its own messages the same way, `gearpair_core::params::Compact`.)
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Compact(pub f64);
+pub(crate) struct Compact(pub f64);
 
 impl std::fmt::Display for Compact {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -69,7 +69,7 @@ thread_local! {
 }
 
 /// The number of logger calls running on this thread (see `LOGGER_DEPTH`).
-pub fn logger_depth() -> u32 {
+pub(crate) fn logger_depth() -> u32 {
     LOGGER_DEPTH.with(|d| d.get())
 }
 
@@ -77,7 +77,7 @@ pub fn logger_depth() -> u32 {
 ///
 /// # Safety
 /// `logger` must be a valid FMI logger for `env`.
-pub unsafe fn log_to_c(
+pub(crate) unsafe fn log_to_c(
     logger: LoggerFn,
     env: fmi2ComponentEnvironment,
     instance_name: &CString,
@@ -116,7 +116,7 @@ impl LogFlags {
     /// `logCalls` stays off until asked for by name (or by nCategories = 0): libcosim
     /// instantiates with loggingOn = true and reads every variable every step, which would
     /// otherwise log several lines per step.
-    pub fn new(logging_on: bool) -> LogFlags {
+    pub(crate) fn new(logging_on: bool) -> LogFlags {
         LogFlags {
             events: logging_on,
             warning: true,
@@ -124,7 +124,7 @@ impl LogFlags {
             calls: false,
         }
     }
-    pub fn get_mut(&mut self, category: &str) -> Option<&mut bool> {
+    pub(crate) fn get_mut(&mut self, category: &str) -> Option<&mut bool> {
         match category {
             "logEvents" => Some(&mut self.events),
             "logStatusWarning" => Some(&mut self.warning),
@@ -133,7 +133,7 @@ impl LogFlags {
             _ => None,
         }
     }
-    pub fn enabled(&self, category: &str) -> bool {
+    pub(crate) fn enabled(&self, category: &str) -> bool {
         match category {
             "logEvents" => self.events,
             "logStatusWarning" => self.warning,

@@ -18,10 +18,10 @@ pub enum Phase {
 }
 
 impl Phase {
-    pub fn code(self) -> u16 {
+    pub(crate) fn code(self) -> u16 {
         self as u16
     }
-    pub fn from_code(c: u16) -> Option<Phase> {
+    pub(crate) fn from_code(c: u16) -> Option<Phase> {
         use Phase::*;
         [
             Instantiated,
@@ -110,4 +110,4 @@ impl Failure {
     }
 }
 
-pub type Res = Result<fmi2Status, Failure>;
+pub(crate) type Res = Result<fmi2Status, Failure>;

@@ -67,7 +67,7 @@ fn load_key() -> u64 {
 /// load's key (a bijection on 40-bit numbers), so consecutive handles are far apart: a
 /// master's off-by-one or stale-plus-offset pointer does not land on a neighbouring live
 /// instance.
-pub fn new_handle() -> usize {
+pub(crate) fn new_handle() -> usize {
     let mask = (1u64 << COUNTER_BITS) - 1;
     // 2^40 handles before the counter would wrap: unreachable in practice; saturate
     // rather than wrap so that a value is never handed out twice.
@@ -80,23 +80,23 @@ pub fn new_handle() -> usize {
 }
 
 /// The write lock of a static [`Table`], as [`Table::lock_for_fork`] returns it.
-pub type ForkGuard<T> = RwLockWriteGuard<'static, HashMap<usize, Arc<T>>>;
+pub(crate) type ForkGuard<T> = RwLockWriteGuard<'static, HashMap<usize, Arc<T>>>;
 
 /// A table of live objects of type `T` by handle (`T` brings its own interior
 /// mutability, e.g. a `Mutex`).
-pub struct Table<T> {
+pub(crate) struct Table<T> {
     map: LazyLock<RwLock<HashMap<usize, Arc<T>>>>,
 }
 
 impl<T> Table<T> {
-    pub const fn new() -> Self {
+    pub(crate) const fn new() -> Self {
         Table {
             map: LazyLock::new(|| RwLock::new(HashMap::new())),
         }
     }
 
     /// Registers `value` under a new handle.
-    pub fn insert(&self, value: T) -> usize {
+    pub(crate) fn insert(&self, value: T) -> usize {
         let h = new_handle();
         let mut m = self.map.write().unwrap_or_else(|e| e.into_inner());
         m.insert(h, Arc::new(value));
@@ -104,13 +104,13 @@ impl<T> Table<T> {
     }
 
     /// The object behind `handle`, if it is live.
-    pub fn get(&self, handle: usize) -> Option<Arc<T>> {
+    pub(crate) fn get(&self, handle: usize) -> Option<Arc<T>> {
         let m = self.map.read().unwrap_or_else(|e| e.into_inner());
         m.get(&handle).cloned()
     }
 
     /// Unregisters `handle`; the object is dropped when the last call using it returns.
-    pub fn remove(&self, handle: usize) -> Option<Arc<T>> {
+    pub(crate) fn remove(&self, handle: usize) -> Option<Arc<T>> {
         let mut m = self.map.write().unwrap_or_else(|e| e.into_inner());
         let v = m.remove(&handle);
         if m.is_empty() {
@@ -125,17 +125,13 @@ impl<T> Table<T> {
     /// holds it, no other thread is inside the table when the process is copied; the
     /// parent and child handlers release it by dropping the guard (in the child the
     /// forking thread, the holder, is the only thread).
-    pub fn lock_for_fork(&'static self) -> ForkGuard<T> {
+    pub(crate) fn lock_for_fork(&'static self) -> ForkGuard<T> {
         self.map.write().unwrap_or_else(|e| e.into_inner())
     }
 
     /// Number of live objects (tests: no instance is left behind).
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.map.read().unwrap_or_else(|e| e.into_inner()).len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
     }
 }
 

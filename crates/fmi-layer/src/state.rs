@@ -22,7 +22,7 @@ use crate::{Context, Model};
 
 const HEADER_LEN: usize = 48;
 
-pub fn serialize<M: Model>(core: &Core<M>) -> Vec<u8> {
+pub(crate) fn serialize<M: Model>(core: &Core<M>) -> Vec<u8> {
     let format = M::info().state_format;
     let mut body = Writer::default();
     body.u32(core.phase.code() as u32);
@@ -83,7 +83,7 @@ fn check_times(
 }
 
 /// Parses a serialised state; `current` is the instance's model (see [`Model::decode`]).
-pub fn deserialize<M: Model>(bytes: &[u8], current: &M) -> Result<Core<M>, String> {
+pub(crate) fn deserialize<M: Model>(bytes: &[u8], current: &M) -> Result<Core<M>, String> {
     let format = M::info().state_format;
     if bytes.len() < HEADER_LEN {
         return Err(format!(

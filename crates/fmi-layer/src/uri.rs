@@ -31,7 +31,7 @@ fn percent_decode(s: &str) -> Result<Vec<u8>, String> {
 /// string). A URI is ASCII; a bare path might not be, but one that is not UTF-8 cannot be
 /// read unambiguously (the master's encoding is unknown), and replacing its bytes would
 /// name another directory: it is refused, naming the first bad byte.
-pub fn resource_path_bytes(location: &[u8]) -> Result<PathBuf, String> {
+pub(crate) fn resource_path_bytes(location: &[u8]) -> Result<PathBuf, String> {
     let text = std::str::from_utf8(location).map_err(|e| {
         let at = e.valid_up_to();
         format!(
@@ -45,7 +45,7 @@ pub fn resource_path_bytes(location: &[u8]) -> Result<PathBuf, String> {
 }
 
 /// The directory named by a resource location.
-pub fn resource_path(location: &str) -> Result<PathBuf, String> {
+pub(crate) fn resource_path(location: &str) -> Result<PathBuf, String> {
     let lower = location.to_ascii_lowercase();
     let rest = if lower.starts_with("file:") {
         &location[5..]
