@@ -25,7 +25,7 @@ pub const MODEL_IDENTIFIER: &str = "TorsionalShaft";
 /// Value references, in table order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u32)]
-pub enum Vr {
+pub(crate) enum Vr {
     Stiffness = 0,
     Damping = 1,
     AngleA = 2,
@@ -40,10 +40,10 @@ pub enum Vr {
 
 /// Default torsional stiffness (N·m/rad): a steel shaft of 20 mm diameter and 0.2 m length,
 /// k = G π d⁴ / (32 L) with G = 80 GPa.
-pub const DEFAULT_STIFFNESS: f64 =
+pub(crate) const DEFAULT_STIFFNESS: f64 =
     80e9 * std::f64::consts::PI * 0.02 * 0.02 * 0.02 * 0.02 / (32.0 * 0.2);
 /// Default torsional damping (N·m·s/rad).
-pub const DEFAULT_DAMPING: f64 = 1.0;
+pub(crate) const DEFAULT_DAMPING: f64 = 1.0;
 
 static UNITS: &[UnitDef] = &[
     UnitDef {
@@ -159,19 +159,19 @@ fn info() -> &'static ModelInfo {
 /// The shaft: two parameters and four inputs; every output follows from them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TorsionalShaft {
-    pub stiffness: f64,
-    pub damping: f64,
+    pub(crate) stiffness: f64,
+    pub(crate) damping: f64,
     /// angle_a, speed_a, angle_b, speed_b.
-    pub ends: [f64; 4],
+    pub(crate) ends: [f64; 4],
 }
 
 impl TorsionalShaft {
-    pub fn twist(&self) -> f64 {
+    pub(crate) fn twist(&self) -> f64 {
         self.ends[0] - self.ends[2]
     }
 
     /// Torque of the shaft on end a (N·m).
-    pub fn torque_a(&self) -> f64 {
+    pub(crate) fn torque_a(&self) -> f64 {
         -(self.stiffness * self.twist() + self.damping * (self.ends[1] - self.ends[3]))
     }
 

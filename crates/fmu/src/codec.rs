@@ -37,13 +37,13 @@ fn decode_value(row: &Parameter, r: &mut Reader) -> Result<Value, CodecError> {
     })
 }
 
-pub fn encode_params(p: &Params, w: &mut Writer) {
+pub(crate) fn encode_params(p: &Params, w: &mut Writer) {
     for row in PARAMETERS {
         encode_value(row, (row.get)(p), w);
     }
 }
 
-pub fn decode_params(r: &mut Reader) -> Result<Params, CodecError> {
+pub(crate) fn decode_params(r: &mut Reader) -> Result<Params, CodecError> {
     let mut p = Params::default();
     for row in PARAMETERS {
         let v = decode_value(row, r)?;
@@ -62,7 +62,7 @@ fn same(a: Value, b: Value) -> bool {
 
 /// The names of the parameters in which `a` and `b` differ (bitwise), in table order, for
 /// error messages.
-pub fn differences(a: &Params, b: &Params) -> Vec<&'static str> {
+pub(crate) fn differences(a: &Params, b: &Params) -> Vec<&'static str> {
     PARAMETERS
         .iter()
         .filter(|row| !same((row.get)(a), (row.get)(b)))
@@ -71,7 +71,7 @@ pub fn differences(a: &Params, b: &Params) -> Vec<&'static str> {
 }
 
 /// The first parameter in which `a` and `b` differ.
-pub fn first_difference(a: &Params, b: &Params) -> Option<&'static str> {
+pub(crate) fn first_difference(a: &Params, b: &Params) -> Option<&'static str> {
     differences(a, b).first().copied()
 }
 

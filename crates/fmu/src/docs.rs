@@ -4,7 +4,7 @@
 use fmi_layer::docs as layer;
 
 /// The model's paragraphs on the documentation page.
-pub const SUMMARY: &[&str] = &[
+pub(crate) const SUMMARY: &[&str] = &[
     "SpurGearPair simulates a spur gear pair (pinion and gear) with six degrees of freedom: \
      the bending displacements x, y of both bodies on their bearings and their rotations. \
      The teeth mesh through a time-varying mesh stiffness k_m(t) (potential-energy curve by \
@@ -35,11 +35,6 @@ pub use fmi_layer::docs::{TABLE_BEGIN, TABLE_END};
 /// The FMU's `documentation/index.html`.
 pub fn index_html() -> String {
     layer::index_html(crate::variables::info())
-}
-
-/// The Markdown interface table of `docs/fmu.md`.
-pub fn markdown_table() -> String {
-    layer::markdown_table(crate::variables::info())
 }
 
 /// `text` with the generated table replaced by the current one; `None` without markers.

@@ -35,7 +35,7 @@ const _: fn() = || {
 };
 
 /// Message for an input the core rejects (the core names the inputs as the FMU does).
-pub fn describe_input_error(e: &InputError) -> String {
+pub(crate) fn describe_input_error(e: &InputError) -> String {
     e.to_string()
 }
 
@@ -206,12 +206,14 @@ impl GearPair {
     }
 
     /// The parameters (tests).
-    pub fn params(&self) -> &Params {
+    #[cfg(test)]
+    pub(crate) fn params(&self) -> &Params {
         &self.params
     }
 
     /// The inputs: pinion_speed, drive_torque, load_torque (tests).
-    pub fn inputs(&self) -> [f64; 3] {
+    #[cfg(test)]
+    pub(crate) fn inputs(&self) -> [f64; 3] {
         self.inputs
     }
 }

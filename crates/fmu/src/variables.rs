@@ -19,11 +19,10 @@ use std::sync::LazyLock;
 
 pub use fmi_layer::{Causality, Initial, Start, UnitDef, VarType, Variability};
 use fmi_layer::{ModelInfo, StateFormat, VarInfo};
-pub use gearpair_core::units::{rad_s_to_rpm, rpm_to_rad_s};
 
 /// The three inputs, in the order of `Simulator::set_inputs` and of the operating point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Input {
+pub(crate) enum Input {
     /// Pinion speed Ω_p (rad/s).
     Speed = 0,
     /// Drive torque on the pinion T_p (N·m).
@@ -44,7 +43,7 @@ pub fn default_inputs() -> [f64; 3] {
 
 /// How a variable is read and written.
 #[derive(Debug, Clone, Copy)]
-pub enum Binding {
+pub(crate) enum Binding {
     /// A field of the operating point, set as an input.
     Input(Input),
     Param(&'static Parameter),
@@ -56,7 +55,7 @@ pub enum Binding {
 pub struct Variable {
     pub name: &'static str,
     pub vr: u32,
-    pub binding: Binding,
+    pub(crate) binding: Binding,
 }
 
 impl Variable {
@@ -83,17 +82,12 @@ impl Variable {
         }
     }
 
-    pub fn variability(&self) -> Variability {
+    pub(crate) fn variability(&self) -> Variability {
         match self.binding {
             Binding::Param(_) => Variability::Fixed,
             Binding::Output(o) if o.kind != OutputKind::Real => Variability::Discrete,
             Binding::Input(_) | Binding::Output(_) => Variability::Continuous,
         }
-    }
-
-    /// The `initial` attribute; `None` where the standard forbids it (inputs).
-    pub fn initial(&self) -> Option<Initial> {
-        self.info().initial()
     }
 
     /// The start value (parameters: the core's defaults; inputs: [`default_inputs`]).
@@ -111,7 +105,7 @@ impl Variable {
     }
 
     /// The parameter a parameter or input row stands for.
-    pub fn parameter(&self) -> Option<&'static Parameter> {
+    pub(crate) fn parameter(&self) -> Option<&'static Parameter> {
         match self.binding {
             Binding::Param(p) => Some(p),
             Binding::Input(_) => parameter(self.name),
@@ -321,12 +315,12 @@ pub static VARIABLES: LazyLock<Vec<Variable>> = LazyLock::new(|| {
 });
 
 /// The value of a Real output (counts and the contact state are Integers).
-pub fn real_output(o: &'static Output, outputs: &Outputs) -> f64 {
+pub(crate) fn real_output(o: &'static Output, outputs: &Outputs) -> f64 {
     (o.get)(outputs)
 }
 
 /// The value of an Integer output: the contact code, or a count saturated at `i32::MAX`.
-pub fn integer_output(o: &'static Output, outputs: &Outputs) -> i32 {
+pub(crate) fn integer_output(o: &'static Output, outputs: &Outputs) -> i32 {
     let x = (o.get)(outputs);
     if x >= i32::MAX as f64 {
         i32::MAX
@@ -336,7 +330,7 @@ pub fn integer_output(o: &'static Output, outputs: &Outputs) -> i32 {
 }
 
 /// Looks a variable up by value reference.
-pub fn by_vr(vr: u32) -> Option<&'static Variable> {
+pub(crate) fn by_vr(vr: u32) -> Option<&'static Variable> {
     VARIABLES.get(vr.checked_sub(FIRST_VR)? as usize)
 }
 
@@ -367,7 +361,7 @@ fn units() -> &'static [UnitDef] {
 }
 
 /// What the model tells the FMI layer: identity, variables, units, documentation text.
-pub fn info() -> &'static ModelInfo {
+pub(crate) fn info() -> &'static ModelInfo {
     // Built on first use and kept for the life of the process (a few kilobytes; the start
     // values come from the core's defaults, which are not const).
     static INFO: std::sync::OnceLock<ModelInfo> = std::sync::OnceLock::new();
@@ -392,7 +386,7 @@ pub fn info() -> &'static ModelInfo {
 }
 
 /// `modelIdentifier`: the binary is `binaries/linux64/SpurGearPair.so`.
-pub const MODEL_IDENTIFIER: &str = "SpurGearPair";
+pub(crate) const MODEL_IDENTIFIER: &str = "SpurGearPair";
 
 /// Magic number and layout version of this model's serialised FMU states (the envelope is
 /// the layer's, see `fmi_layer`'s state module). Version 1 had no interface fingerprint;
@@ -405,6 +399,7 @@ pub const STATE_LAYOUT_VERSION: u32 = 3;
 mod tests {
     use super::*;
     use gearpair_core::outputs::OUTPUTS;
+    use gearpair_core::units::rad_s_to_rpm;
     use std::collections::BTreeSet;
 
     /// Every parameter and every output but `time` is a variable, once; nothing else is.

@@ -1,8 +1,6 @@
 //! `modelDescription.xml` and the GUID of this model, rendered by the FMI layer from the
 //! variable table.
 
-pub use crate::variables::MODEL_IDENTIFIER;
-pub use fmi_layer::logging::LOG_CATEGORIES;
 pub use fmi_layer::xml::{escape, real_text};
 
 /// The complete `modelDescription.xml` text.
