@@ -47,7 +47,7 @@ enum Command {
 
 /// A failure of a command, with the exit code it maps to.
 #[derive(Debug)]
-pub enum CliError {
+pub(crate) enum CliError {
     /// Bad arguments or parameters: exit code 2.
     Usage(String),
     /// The run itself failed: exit code 1.
@@ -75,7 +75,7 @@ impl From<gearpair_core::ParamError> for CliError {
 }
 
 /// Writes to stdout; a closed pipe (`gearpair params | head`) is not an error.
-pub fn print_stdout(text: &str) -> Result<(), CliError> {
+pub(crate) fn print_stdout(text: &str) -> Result<(), CliError> {
     let mut out = std::io::stdout().lock();
     match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
         Ok(()) => Ok(()),
@@ -86,13 +86,13 @@ pub fn print_stdout(text: &str) -> Result<(), CliError> {
 
 /// Set by the first Ctrl-C: the command stops starting new work, finishes what runs and
 /// writes what is done.
-pub static CANCEL: AtomicBool = AtomicBool::new(false);
+pub(crate) static CANCEL: AtomicBool = AtomicBool::new(false);
 
 /// First Ctrl-C: `message` on stderr and [`CANCEL`] set. Second: the temporary output
 /// files are deleted and the process exits at once with 130, leaving every existing
 /// output file as it was. Installed before any output file is created, so that no
 /// Ctrl-C can come between creating a temporary file and being able to delete it.
-pub fn install_ctrlc(message: &'static str) {
+pub(crate) fn install_ctrlc(message: &'static str) {
     let _ = ctrlc::set_handler(move || {
         if CANCEL.swap(true, Ordering::SeqCst) {
             gearpair_analysis::output::remove_pending_files();
@@ -104,18 +104,18 @@ pub fn install_ctrlc(message: &'static str) {
 
 /// Checks the output paths of a command (option name, path) before anything is opened:
 /// each directory exists, no path is a directory, no two name the same file.
-pub fn check_outputs(outputs: &[(&str, &Path)]) -> Result<Vec<PathBuf>, CliError> {
+pub(crate) fn check_outputs(outputs: &[(&str, &Path)]) -> Result<Vec<PathBuf>, CliError> {
     resolve_distinct(outputs).map_err(CliError::Usage)
 }
 
 /// The temporary file that becomes `path` on success (exit code 2 when it cannot be
 /// created, as for an unwritable output before).
-pub fn create_output(option: &str, path: &Path) -> Result<AtomicFile, CliError> {
+pub(crate) fn create_output(option: &str, path: &Path) -> Result<AtomicFile, CliError> {
     AtomicFile::create(path).map_err(|e| CliError::Usage(format!("{option}: {e}")))
 }
 
 /// The plots are PNG: any other extension is refused before the run, not after it.
-pub fn check_png(option: &str, path: &Path) -> Result<(), CliError> {
+pub(crate) fn check_png(option: &str, path: &Path) -> Result<(), CliError> {
     let ext = path
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase());
@@ -131,14 +131,14 @@ pub fn check_png(option: &str, path: &Path) -> Result<(), CliError> {
 
 /// Refuses a run whose estimated memory exceeds half of the physical memory (see
 /// `MemoryLimit::half_of_physical`).
-pub fn check_memory(what: &str, estimate: &MemoryEstimate) -> Result<(), CliError> {
+pub(crate) fn check_memory(what: &str, estimate: &MemoryEstimate) -> Result<(), CliError> {
     estimate
         .check(what, &MemoryLimit::half_of_physical())
         .map_err(CliError::Usage)
 }
 
 /// Six significant digits, exponent notation outside [1e-3, 1e6), trailing zeros trimmed.
-pub fn format_number(v: f64) -> String {
+pub(crate) fn format_number(v: f64) -> String {
     if v == 0.0 {
         return "0".into();
     }

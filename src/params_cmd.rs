@@ -11,35 +11,35 @@ use serde::Serialize;
 use std::path::PathBuf;
 
 #[derive(Debug, Args)]
-pub struct ParamsArgs {
+pub(crate) struct ParamsArgs {
     /// Parameter file (TOML, or JSON by the .json extension); missing fields take defaults.
     #[arg(long, value_name = "FILE")]
-    pub params: Option<PathBuf>,
+    pub(crate) params: Option<PathBuf>,
     /// Sets a parameter, after the file (repeatable), as `simulate --set` does.
     #[arg(long = "set", value_name = "NAME=VALUE")]
-    pub set: Vec<String>,
+    pub(crate) set: Vec<String>,
     /// Print JSON: {"parameters": [...], "derived": [...]}; each parameter with name, role,
     /// value (SI), unit, display value and unit, allowed values and description.
     #[arg(long, conflicts_with = "markdown")]
-    pub json: bool,
+    pub(crate) json: bool,
     /// Print the reference tables of every parameter and output in Markdown (the text of
     /// `docs/parameters.md`).
     #[arg(long)]
-    pub markdown: bool,
+    pub(crate) markdown: bool,
 }
 
 /// One parameter as listed.
 #[derive(Debug, Serialize)]
-pub struct Listed {
-    pub name: &'static str,
-    pub role: &'static str,
+pub(crate) struct Listed {
+    pub(crate) name: &'static str,
+    pub(crate) role: &'static str,
     /// SI value; a switch by name, an absent load torque as `null`.
-    pub value: serde_json::Value,
-    pub unit: &'static str,
+    pub(crate) value: serde_json::Value,
+    pub(crate) unit: &'static str,
     /// The value in the display unit, as text with its unit (`"2.5 mm"`).
-    pub display: String,
-    pub allowed: String,
-    pub description: &'static str,
+    pub(crate) display: String,
+    pub(crate) allowed: String,
+    pub(crate) description: &'static str,
 }
 
 #[derive(Debug, Serialize)]
@@ -50,7 +50,10 @@ struct Listing {
 
 /// Loads the parameter file (or the defaults) and applies the `--set NAME=VALUE`
 /// assignments in order; notes on former names go to standard error.
-pub fn load_params(path: Option<&std::path::Path>, sets: &[String]) -> Result<Params, CliError> {
+pub(crate) fn load_params(
+    path: Option<&std::path::Path>,
+    sets: &[String],
+) -> Result<Params, CliError> {
     let mut p = match path {
         Some(path) => {
             let (p, notes) = Params::from_file_with_notes(path)?;
@@ -102,7 +105,7 @@ fn listed(params: &Params) -> Vec<Listed> {
         .collect()
 }
 
-pub fn run(args: &ParamsArgs) -> Result<(), CliError> {
+pub(crate) fn run(args: &ParamsArgs) -> Result<(), CliError> {
     if args.markdown {
         return print_stdout(&gearpair_core::reference::markdown());
     }

@@ -22,7 +22,7 @@ use std::path::Path;
 use std::sync::Once;
 
 /// Distinct colours for series (Tableau 10, which stays readable when printed grey).
-pub const PALETTE: [RGBColor; 8] = [
+pub(crate) const PALETTE: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -37,7 +37,7 @@ const FONT: &str = "sans-serif";
 
 /// A plot that could not be drawn or written.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum PlotError {
+pub(crate) enum PlotError {
     #[error("cannot draw the plot: {0}")]
     Draw(String),
     #[error("cannot write {path}: {message}")]
@@ -53,7 +53,7 @@ fn draw_err<E: std::fmt::Display>(e: E) -> PlotError {
 }
 
 /// Registers DejaVu Sans as plotters' "sans-serif" family (once per process).
-pub fn register_fonts() {
+pub(crate) fn register_fonts() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The bytes are a valid TrueType font compiled into the binary; failure here would be
@@ -91,7 +91,10 @@ fn write_png(path: &Path, buf: &[u8], (w, h): (u32, u32)) -> Result<(), PlotErro
 
 /// Range of the finite values with a relative margin; a degenerate range is widened so
 /// that the axis still has a scale.
-pub fn padded_range(values: impl IntoIterator<Item = f64>, margin: f64) -> Option<(f64, f64)> {
+pub(crate) fn padded_range(
+    values: impl IntoIterator<Item = f64>,
+    margin: f64,
+) -> Option<(f64, f64)> {
     let (lo, hi) = values
         .into_iter()
         .filter(|v| v.is_finite())
@@ -112,7 +115,12 @@ pub fn padded_range(values: impl IntoIterator<Item = f64>, margin: f64) -> Optio
 /// Reduces (x, y) to at most two points per bucket of `buckets` equal x-intervals over
 /// [x0, x1]: the minimum and the maximum, in x order. Points outside are dropped. A line
 /// through the result draws the same envelope as a line through all points at that width.
-pub fn envelope(xs: &[f64], ys: &[f64], (x0, x1): (f64, f64), buckets: usize) -> Vec<(f64, f64)> {
+pub(crate) fn envelope(
+    xs: &[f64],
+    ys: &[f64],
+    (x0, x1): (f64, f64),
+    buckets: usize,
+) -> Vec<(f64, f64)> {
     let n = xs.len().min(ys.len());
     if n <= 2 * buckets || buckets == 0 || x1 <= x0 {
         return xs
@@ -238,47 +246,47 @@ fn blit_points(
 
 /// One set of points in one colour.
 #[derive(Debug, Clone)]
-pub struct Series {
-    pub label: String,
-    pub color: RGBColor,
-    pub points: Vec<(f64, f64)>,
+pub(crate) struct Series {
+    pub(crate) label: String,
+    pub(crate) color: RGBColor,
+    pub(crate) points: Vec<(f64, f64)>,
 }
 
 /// One diagram of a [`ScatterFigure`].
 #[derive(Debug, Clone, Default)]
-pub struct ScatterPanel {
-    pub title: String,
-    pub series: Vec<Series>,
+pub(crate) struct ScatterPanel {
+    pub(crate) title: String,
+    pub(crate) series: Vec<Series>,
 }
 
 /// A panel drawn under the diagrams, over the full width and on the same x axis (e.g. the
 /// contact losses or the largest Lyapunov exponent per speed). Its series are drawn as
 /// lines with markers.
 #[derive(Debug, Clone, Default)]
-pub struct ExtraPanel {
-    pub title: String,
-    pub y_label: String,
-    pub series: Vec<Series>,
+pub(crate) struct ExtraPanel {
+    pub(crate) title: String,
+    pub(crate) y_label: String,
+    pub(crate) series: Vec<Series>,
     /// Draw a horizontal line at y = 0 (the sign of a Lyapunov exponent matters).
-    pub zero_line: bool,
+    pub(crate) zero_line: bool,
 }
 
 /// Bifurcation-style scatter diagrams side by side with identical axes.
 #[derive(Debug, Clone, Default)]
-pub struct ScatterFigure {
-    pub title: String,
-    pub x_label: String,
-    pub y_label: String,
-    pub panels: Vec<ScatterPanel>,
+pub(crate) struct ScatterFigure {
+    pub(crate) title: String,
+    pub(crate) x_label: String,
+    pub(crate) y_label: String,
+    pub(crate) panels: Vec<ScatterPanel>,
     /// Panels under the diagrams, top to bottom.
-    pub extras: Vec<ExtraPanel>,
+    pub(crate) extras: Vec<ExtraPanel>,
     /// Axis ranges; `None` = the data range of all panels with a 3 % margin.
-    pub x_range: Option<(f64, f64)>,
-    pub y_range: Option<(f64, f64)>,
+    pub(crate) x_range: Option<(f64, f64)>,
+    pub(crate) y_range: Option<(f64, f64)>,
     /// Marker side in pixels; `None` = by density (3 px for small sets, 1 px for millions).
     /// In a panel with several series, series i of n is drawn n − 1 − i pixels larger,
     /// first to last, so coinciding series stay distinguishable.
-    pub marker_size: Option<u32>,
+    pub(crate) marker_size: Option<u32>,
 }
 
 fn auto_marker(total: usize) -> u32 {
@@ -345,13 +353,20 @@ fn draw_legend<DB: DrawingBackend>(
 }
 
 /// Renders a [`ScatterFigure`] to a PNG of `size` pixels.
-pub fn scatter_figure(path: &Path, fig: &ScatterFigure, size: (u32, u32)) -> Result<(), PlotError> {
+pub(crate) fn scatter_figure(
+    path: &Path,
+    fig: &ScatterFigure,
+    size: (u32, u32),
+) -> Result<(), PlotError> {
     let buf = scatter_figure_rgb(fig, size)?;
     write_png(path, &buf, size)
 }
 
 /// Renders a [`ScatterFigure`] into an RGB buffer (width × height × 3 bytes).
-pub fn scatter_figure_rgb(fig: &ScatterFigure, size: (u32, u32)) -> Result<Vec<u8>, PlotError> {
+pub(crate) fn scatter_figure_rgb(
+    fig: &ScatterFigure,
+    size: (u32, u32),
+) -> Result<Vec<u8>, PlotError> {
     check_size(size)?;
     register_fonts();
     if fig.panels.is_empty() {
@@ -598,24 +613,24 @@ where
 /// Data for the `simulate` sheet. Lengths of the time-series slices must agree.
 /// Units: time s, DTE and backlash µm, DTE rate mm/s, force N, frequency Hz.
 #[derive(Debug, Clone, Default)]
-pub struct SimulationSheet<'a> {
-    pub title: String,
-    pub time: &'a [f64],
-    pub dte: &'a [f64],
+pub(crate) struct SimulationSheet<'a> {
+    pub(crate) title: String,
+    pub(crate) time: &'a [f64],
+    pub(crate) dte: &'a [f64],
     /// Half backlash b_t, drawn as ±b_t around the DTE (contact is lost inside).
-    pub backlash: &'a [f64],
-    pub dte_rate: &'a [f64],
-    pub mesh_force: &'a [f64],
+    pub(crate) backlash: &'a [f64],
+    pub(crate) dte_rate: &'a [f64],
+    pub(crate) mesh_force: &'a [f64],
     /// The phase portrait and the spectrum use t ≥ `steady_from` (after the transient).
-    pub steady_from: f64,
+    pub(crate) steady_from: f64,
     /// Poincaré points (DTE, DTE rate), sampled once per mesh period.
-    pub poincare: &'a [(f64, f64)],
+    pub(crate) poincare: &'a [(f64, f64)],
     /// Amplitude spectrum of the DTE: (frequency, amplitude).
-    pub spectrum: &'a [(f64, f64)],
+    pub(crate) spectrum: &'a [(f64, f64)],
     /// Mesh frequency (Hz; harmonics are marked on the spectrum).
-    pub mesh_frequency: Option<f64>,
+    pub(crate) mesh_frequency: Option<f64>,
     /// Free text for the last panel (run settings and summary figures).
-    pub info: Vec<String>,
+    pub(crate) info: Vec<String>,
 }
 
 type Linear2d =
@@ -653,7 +668,7 @@ where
 }
 
 /// Renders the `simulate` sheet (3 × 2 panels) to a PNG of `size` pixels.
-pub fn simulation_sheet(
+pub(crate) fn simulation_sheet(
     path: &Path,
     s: &SimulationSheet,
     size: (u32, u32),
@@ -663,7 +678,10 @@ pub fn simulation_sheet(
 }
 
 /// Renders the `simulate` sheet into an RGB buffer.
-pub fn simulation_sheet_rgb(s: &SimulationSheet, size: (u32, u32)) -> Result<Vec<u8>, PlotError> {
+pub(crate) fn simulation_sheet_rgb(
+    s: &SimulationSheet,
+    size: (u32, u32),
+) -> Result<Vec<u8>, PlotError> {
     check_size(size)?;
     register_fonts();
     let n = s.time.len();

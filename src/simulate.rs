@@ -18,10 +18,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 #[derive(Debug, Args)]
 // Numbers may be negative (`--dt -1e-5`), so that the error is ours and names the
 // argument, rather than clap mistaking `-1e-5` for a flag.
-pub struct SimulateArgs {
+pub(crate) struct SimulateArgs {
     /// Pinion speed (rpm; default: `pinion_speed` of the parameters, 1500 rpm).
     #[arg(long, value_name = "RPM", allow_hyphen_values = true)]
-    pub speed: Option<f64>,
+    pub(crate) speed: Option<f64>,
     /// Simulated time (s).
     #[arg(
         long,
@@ -29,46 +29,46 @@ pub struct SimulateArgs {
         default_value_t = 0.2,
         allow_hyphen_values = true
     )]
-    pub duration: f64,
+    pub(crate) duration: f64,
     /// Backlash model: fixed, time-varying or consistent (default: the parameters').
     #[arg(long, value_name = "MODEL", value_parser = parse_backlash)]
-    pub backlash: Option<BacklashModel>,
+    pub(crate) backlash: Option<BacklashModel>,
     /// Mesh stiffness model: potential-energy, rectangular, harmonic or constant.
     #[arg(long, value_name = "MODEL", value_parser = parse_stiffness)]
-    pub stiffness: Option<StiffnessModel>,
+    pub(crate) stiffness: Option<StiffnessModel>,
     /// Drive torque on the pinion (N·m); the load torque stays balanced unless the
     /// parameter file sets `load_torque`.
     #[arg(long, value_name = "NM", allow_hyphen_values = true)]
-    pub torque: Option<f64>,
+    pub(crate) torque: Option<f64>,
     /// Parameter file (TOML, or JSON by the .json extension).
     #[arg(long, value_name = "FILE")]
-    pub params: Option<PathBuf>,
+    pub(crate) params: Option<PathBuf>,
     /// Sets a parameter, after the file (repeatable): `--set module="3 mm"`,
     /// `--set backlash_model=time_varying`, `--set pinion_speed="4200 rpm"`; the names
     /// and units `gearpair params` lists.
     #[arg(long = "set", value_name = "NAME=VALUE")]
-    pub set: Vec<String>,
+    pub(crate) set: Vec<String>,
     /// Output step (s; default: min(1e-5 s, 1/(40 f_mesh))).
     #[arg(long, value_name = "S", allow_hyphen_values = true)]
-    pub dt: Option<f64>,
+    pub(crate) dt: Option<f64>,
     /// Start of the steady state (s) for the phase portrait, the Poincaré points, the
     /// spectrum and the printed summary (default: half the duration).
     #[arg(long, value_name = "S", allow_hyphen_values = true)]
-    pub transient: Option<f64>,
+    pub(crate) transient: Option<f64>,
     /// Time series: a `time` column and every field of the simulator outputs; CSV, or a
     /// NumPy structured array when the name ends in .npy.
     #[arg(long, value_name = "FILE")]
-    pub out: PathBuf,
+    pub(crate) out: PathBuf,
     /// PNG sheet: DTE and mesh force vs time, phase portrait, Poincaré points, spectrum.
     #[arg(long, value_name = "FILE")]
-    pub plot: Option<PathBuf>,
+    pub(crate) plot: Option<PathBuf>,
     /// Size of the PNG sheet in pixels.
     #[arg(long, value_name = "WxH", default_value = "1600x1200", value_parser = parse_size)]
-    pub plot_size: (u32, u32),
+    pub(crate) plot_size: (u32, u32),
     /// The stroboscopic samples (once per mesh period after the transient), same columns
     /// as --out; CSV or .npy by the extension.
     #[arg(long, value_name = "FILE")]
-    pub poincare: Option<PathBuf>,
+    pub(crate) poincare: Option<PathBuf>,
 }
 
 fn parse_backlash(s: &str) -> Result<BacklashModel, String> {
@@ -85,7 +85,7 @@ fn parse_stiffness(s: &str) -> Result<StiffnessModel, String> {
     })
 }
 
-pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let bad = || format!("`{s}` is not a size WxH in pixels, e.g. 1600x1200 (200..=20000 each)");
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
     let w: u32 = w.trim().parse().map_err(|_| bad())?;
@@ -102,22 +102,22 @@ const MAX_ROWS: f64 = 5e7;
 
 /// What to run, resolved from the arguments and the parameters.
 #[derive(Debug, Clone)]
-pub struct Run {
-    pub params: Params,
+pub(crate) struct Run {
+    pub(crate) params: Params,
     /// Pinion speed (rad/s).
-    pub omega: f64,
-    pub drive_torque: f64,
-    pub load_torque: f64,
-    pub duration: f64,
-    pub dt: f64,
-    pub transient: f64,
+    pub(crate) omega: f64,
+    pub(crate) drive_torque: f64,
+    pub(crate) load_torque: f64,
+    pub(crate) duration: f64,
+    pub(crate) dt: f64,
+    pub(crate) transient: f64,
     /// Mesh period (s; None at zero speed).
-    pub mesh_period: Option<f64>,
-    pub geometry: Geometry,
+    pub(crate) mesh_period: Option<f64>,
+    pub(crate) geometry: Geometry,
     /// Rows of the time series.
-    pub rows: u64,
-    pub out_format: TimeSeriesFormat,
-    pub poincare_format: TimeSeriesFormat,
+    pub(crate) rows: u64,
+    pub(crate) out_format: TimeSeriesFormat,
+    pub(crate) poincare_format: TimeSeriesFormat,
 }
 
 fn usage(msg: impl Into<String>) -> CliError {
@@ -136,7 +136,7 @@ fn check_arg(name: &str, v: f64, ok: bool, allowed: &str) -> Result<(), CliError
 }
 
 /// Validates the arguments and applies them to the parameters.
-pub fn resolve(args: &SimulateArgs) -> Result<Run, CliError> {
+pub(crate) fn resolve(args: &SimulateArgs) -> Result<Run, CliError> {
     let mut p = load_params(args.params.as_deref(), &args.set)?;
     if let Some(speed) = args.speed {
         check_arg("speed", speed, speed >= 0.0, "finite and >= 0 rpm")?;
@@ -277,7 +277,7 @@ fn memory_estimate(run: &Run, args: &SimulateArgs) -> MemoryEstimate {
 }
 
 /// Output times: t_start + i dt while ≤ duration, and the end time itself.
-pub fn output_times(t_start: f64, duration: f64, dt: f64) -> impl Iterator<Item = f64> {
+pub(crate) fn output_times(t_start: f64, duration: f64, dt: f64) -> impl Iterator<Item = f64> {
     let n = (duration / dt * (1.0 + 1e-12)).floor() as u64;
     let last_on_grid = n as f64 * dt;
     let extra = duration - last_on_grid > 1e-9 * dt;
@@ -287,14 +287,14 @@ pub fn output_times(t_start: f64, duration: f64, dt: f64) -> impl Iterator<Item 
 }
 
 /// Number of times `output_times` gives (without iterating them).
-pub fn output_count(duration: f64, dt: f64) -> u64 {
+pub(crate) fn output_count(duration: f64, dt: f64) -> u64 {
     let n = (duration / dt * (1.0 + 1e-12)).floor() as u64;
     let extra = duration - n as f64 * dt > 1e-9 * dt;
     n + 1 + u64::from(extra)
 }
 
 /// Stroboscopic times t_start + k T in [t_start + from, t_start + duration].
-pub fn strobe_times(
+pub(crate) fn strobe_times(
     t_start: f64,
     from: f64,
     duration: f64,
@@ -311,7 +311,7 @@ pub fn strobe_times(
 /// hands each sample to its sink. A time in both lists is visited once. When `cancel`
 /// becomes true it stops after the current output row and returns `Ok(false)`; `Ok(true)`
 /// when every time was visited.
-pub fn drive<S>(
+pub(crate) fn drive<S>(
     sys: &mut S,
     t_now: f64,
     outputs: impl Iterator<Item = f64>,
@@ -427,7 +427,7 @@ fn write_error(path: &Path, e: std::io::Error) -> CliError {
     CliError::Runtime(format!("cannot write {}: {e}", path.display()))
 }
 
-pub fn run(args: &SimulateArgs) -> Result<(), CliError> {
+pub(crate) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let run = resolve(args)?;
     let mut sim = Simulator::new(run.params.clone())?;
     // No work limit: `drive` advances from one output or stroboscopic time to the next, and
