@@ -52,7 +52,7 @@ impl Output {
 }
 
 /// Conversion of an output field to a number.
-pub trait OutputType {
+pub(crate) trait OutputType {
     const KIND: OutputKind;
     fn as_f64(&self) -> f64;
 }
