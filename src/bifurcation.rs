@@ -7,13 +7,13 @@ use crate::{CANCEL, CliError, format_number, print_stdout};
 use clap::Args;
 use gearpair_analysis::LyapunovConfig;
 use gearpair_analysis::bifurcation::{
-    Direction, SpeedResult, SweepConfig, SweepMode, detect_jumps, linspace, sweep,
+    Direction, Jump, SpeedResult, SweepConfig, SweepMode, detect_jumps, linspace, sweep,
 };
 use gearpair_analysis::output::sweep::{
     ReadError, SummaryJson, SweepFile, SweepTiming, check_sweep_files, read_sweep_files,
     summary_rows, write_long_csv, write_summary_csv, write_summary_json,
 };
-use gearpair_analysis::output::{MemoryEstimate, TimeSeriesFormat, commit_all};
+use gearpair_analysis::output::{AtomicFile, MemoryEstimate, TimeSeriesFormat, commit_all};
 use gearpair_analysis::{variable, variable_names};
 use gearpair_core::{BacklashModel, StiffnessModel};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -596,25 +596,8 @@ pub fn run(args: &BifurcationArgs) -> Result<(), CliError> {
         plan.summary_csv.display(),
         plan.summary_json.display()
     );
-    let mut files = vec![out_file, summary_file, json_file];
-    if let (Some(path), Some(file)) = (&plan.plot, plot_file) {
-        let t = Instant::now();
-        draw(file.temp_path(), args.plot_size, &plan, &results)?;
-        text.push_str(&format!(
-            "wrote {} in {:.2} s\n",
-            path.display(),
-            t.elapsed().as_secs_f64()
-        ));
-        files.push(file);
-    }
-    commit_all(files).map_err(|(path, e)| err(&path)(e))?;
-    let failed = results.iter().filter(|r| r.error.is_some()).count();
-    if failed > 0 {
-        text.push_str(&format!(
-            "{failed} speed runs failed (see the `error` column)\n"
-        ));
-    }
-    text.push_str(&jump_report(&jumps, &cfg.variable));
+    let files = vec![out_file, summary_file, json_file];
+    finish_outputs(files, plot_file, args, &plan, &results, &jumps, &mut text)?;
     print_stdout(&text)?;
     if interrupted {
         return Err(CliError::Runtime(format!(
@@ -672,10 +655,33 @@ fn rebuild(args: &BifurcationArgs, plan: &Plan) -> Result<(), CliError> {
         plan.summary_csv.display(),
         plan.summary_json.display()
     );
-    let mut files = vec![json_file];
+    finish_outputs(
+        vec![json_file],
+        plot_file,
+        args,
+        plan,
+        &results,
+        &jumps,
+        &mut text,
+    )?;
+    print_stdout(&text)
+}
+
+/// What a sweep and --from-csv end with alike: the figure drawn into its temporary file
+/// (when asked), every output renamed over its target, and the report of failed speeds
+/// and jumps appended to `text`.
+fn finish_outputs(
+    mut files: Vec<AtomicFile>,
+    plot_file: Option<AtomicFile>,
+    args: &BifurcationArgs,
+    plan: &Plan,
+    results: &[SpeedResult],
+    jumps: &[Jump],
+    text: &mut String,
+) -> Result<(), CliError> {
     if let (Some(path), Some(file)) = (&plan.plot, plot_file) {
         let t = Instant::now();
-        draw(file.temp_path(), args.plot_size, plan, &results)?;
+        draw(file.temp_path(), args.plot_size, plan, results)?;
         text.push_str(&format!(
             "wrote {} in {:.2} s\n",
             path.display(),
@@ -683,15 +689,16 @@ fn rebuild(args: &BifurcationArgs, plan: &Plan) -> Result<(), CliError> {
         ));
         files.push(file);
     }
-    commit_all(files).map_err(|(path, e)| err(&path)(e))?;
+    commit_all(files)
+        .map_err(|(path, e)| CliError::Runtime(format!("cannot write {}: {e}", path.display())))?;
     let failed = results.iter().filter(|r| r.error.is_some()).count();
     if failed > 0 {
         text.push_str(&format!(
             "{failed} speed runs failed (see the `error` column)\n"
         ));
     }
-    text.push_str(&jump_report(&jumps, &cfg.variable));
-    print_stdout(&text)
+    text.push_str(&jump_report(jumps, &plan.cfg.variable));
+    Ok(())
 }
 
 /// A file or settings error of --from-csv, naming the file (and line) or the options.
