@@ -27,6 +27,8 @@ fn bench_core(c: &mut Criterion) {
             t0: 0.0,
             phase0: 0.0,
             zone_end: 0.5,
+            zone_start: 0.0,
+            angle0: 0.0,
             mesh_freq: 675.0,
             speed: inputs.speed,
             drive_torque: inputs.drive_torque,

@@ -4,7 +4,7 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="SpurGearPair"
-  guid="{5aa2db09-1a60-8333-88ec-9634054794d1}"
+  guid="{08bc7888-cdaf-861d-9b5e-8e2b532766a2}"
   description="6-DOF bending-torsional spur gear pair with fixed or time-varying backlash, time-varying mesh stiffness and mesh damping"
   version="0.1.0"
   license="MIT OR Apache-2.0"
@@ -42,6 +42,9 @@
     <Unit name="rad/s">
       <BaseUnit s="-1" rad="1"/>
       <DisplayUnit name="rpm" factor="9.549296585513721"/>
+    </Unit>
+    <Unit name="rad/s2">
+      <BaseUnit s="-2" rad="1"/>
     </Unit>
     <Unit name="N">
       <BaseUnit kg="1" m="1" s="-2"/>
@@ -114,7 +117,7 @@
       <Real unit="m" displayUnit="um"/>
     </ScalarVariable>
     <!-- index 9 -->
-    <ScalarVariable name="theta_p" valueReference="9" causality="output" variability="continuous" initial="calculated" description="Pinion vibratory rotation θ_p about the nominal rotation">
+    <ScalarVariable name="theta_p" valueReference="9" causality="output" variability="continuous" initial="calculated" description="Pinion rotation θ_p: vibratory, about the nominal rotation (speed-driven); total (torque-driven)">
       <Real unit="rad" displayUnit="urad"/>
     </ScalarVariable>
     <!-- index 10 -->
@@ -126,7 +129,7 @@
       <Real unit="m" displayUnit="um"/>
     </ScalarVariable>
     <!-- index 12 -->
-    <ScalarVariable name="theta_g" valueReference="12" causality="output" variability="continuous" initial="calculated" description="Gear vibratory rotation θ_g about the nominal rotation">
+    <ScalarVariable name="theta_g" valueReference="12" causality="output" variability="continuous" initial="calculated" description="Gear rotation θ_g: vibratory, about the nominal rotation (speed-driven); total (torque-driven)">
       <Real unit="rad" displayUnit="urad"/>
     </ScalarVariable>
     <!-- index 13 -->
@@ -138,7 +141,7 @@
       <Real unit="m/s" displayUnit="mm/s"/>
     </ScalarVariable>
     <!-- index 15 -->
-    <ScalarVariable name="omega_p" valueReference="15" causality="output" variability="continuous" initial="calculated" description="Pinion vibratory angular velocity dθ_p/dt">
+    <ScalarVariable name="omega_p" valueReference="15" causality="output" variability="continuous" initial="calculated" description="Pinion angular velocity dθ_p/dt: vibratory (speed-driven); total (torque-driven)">
       <Real unit="rad/s"/>
     </ScalarVariable>
     <!-- index 16 -->
@@ -150,7 +153,7 @@
       <Real unit="m/s" displayUnit="mm/s"/>
     </ScalarVariable>
     <!-- index 18 -->
-    <ScalarVariable name="omega_g" valueReference="18" causality="output" variability="continuous" initial="calculated" description="Gear vibratory angular velocity dθ_g/dt">
+    <ScalarVariable name="omega_g" valueReference="18" causality="output" variability="continuous" initial="calculated" description="Gear angular velocity dθ_g/dt: vibratory (speed-driven); total (torque-driven)">
       <Real unit="rad/s"/>
     </ScalarVariable>
     <!-- index 19 -->
@@ -370,7 +373,7 @@
       <Real unit="N"/>
     </ScalarVariable>
     <!-- index 73 -->
-    <ScalarVariable name="energy_kinetic" valueReference="73" causality="output" variability="continuous" initial="calculated" description="Kinetic energy of the vibratory motion">
+    <ScalarVariable name="energy_kinetic" valueReference="73" causality="output" variability="continuous" initial="calculated" description="Kinetic energy: of the vibratory motion (speed-driven); of the whole motion (torque-driven)">
       <Real unit="J" displayUnit="mJ"/>
     </ScalarVariable>
     <!-- index 74 -->
@@ -378,12 +381,40 @@
       <Real unit="J" displayUnit="mJ"/>
     </ScalarVariable>
     <!-- index 75 -->
-    <ScalarVariable name="work_torques" valueReference="75" causality="output" variability="continuous" initial="calculated" description="Work of the external torques on the vibratory motion since the start">
+    <ScalarVariable name="work_torques" valueReference="75" causality="output" variability="continuous" initial="calculated" description="Work of the external torques since the start: on the vibratory motion (speed-driven); on the whole motion (torque-driven)">
       <Real unit="J" displayUnit="mJ"/>
     </ScalarVariable>
     <!-- index 76 -->
     <ScalarVariable name="energy_dissipated" valueReference="76" causality="output" variability="continuous" initial="calculated" description="Energy dissipated by bearing and mesh damping since the start">
       <Real unit="J" displayUnit="mJ"/>
+    </ScalarVariable>
+    <!-- index 77 -->
+    <ScalarVariable name="drive_mode" valueReference="77" causality="parameter" variability="fixed" initial="exact" description="What drives the rotation: the pinion speed (paper) or the shaft torques: 0 speed, 1 torque">
+      <Integer min="0" max="1" start="0"/>
+    </ScalarVariable>
+    <!-- index 78 -->
+    <ScalarVariable name="pinion_shaft_angle" valueReference="78" causality="output" variability="continuous" initial="calculated" description="Pinion shaft angle since the start (the nominal or reference rotation plus θ_p)">
+      <Real unit="rad"/>
+    </ScalarVariable>
+    <!-- index 79 -->
+    <ScalarVariable name="gear_shaft_angle" valueReference="79" causality="output" variability="continuous" initial="calculated" description="Gear shaft angle since the start, positive in the gear&apos;s sense of rotation">
+      <Real unit="rad"/>
+    </ScalarVariable>
+    <!-- index 80 -->
+    <ScalarVariable name="pinion_shaft_acceleration" valueReference="80" causality="output" variability="continuous" initial="calculated" description="Pinion angular acceleration d²θ_p/dt²">
+      <Real unit="rad/s2"/>
+    </ScalarVariable>
+    <!-- index 81 -->
+    <ScalarVariable name="gear_shaft_acceleration" valueReference="81" causality="output" variability="continuous" initial="calculated" description="Gear angular acceleration d²θ_g/dt²">
+      <Real unit="rad/s2"/>
+    </ScalarVariable>
+    <!-- index 82 -->
+    <ScalarVariable name="pinion_mesh_torque" valueReference="82" causality="output" variability="continuous" initial="calculated" description="Torque of the mesh on the pinion, positive in its sense of rotation: −F_m ∂δ/∂θ_p (≈ −F_m r_bp)">
+      <Real unit="N.m"/>
+    </ScalarVariable>
+    <!-- index 83 -->
+    <ScalarVariable name="gear_mesh_torque" valueReference="83" causality="output" variability="continuous" initial="calculated" description="Torque of the mesh on the gear, positive in its sense of rotation: F_m r_bg">
+      <Real unit="N.m"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
@@ -426,6 +457,12 @@
       <Unknown index="74"/>
       <Unknown index="75"/>
       <Unknown index="76"/>
+      <Unknown index="78"/>
+      <Unknown index="79"/>
+      <Unknown index="80"/>
+      <Unknown index="81"/>
+      <Unknown index="82"/>
+      <Unknown index="83"/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="4"/>
@@ -466,6 +503,12 @@
       <Unknown index="74"/>
       <Unknown index="75"/>
       <Unknown index="76"/>
+      <Unknown index="78"/>
+      <Unknown index="79"/>
+      <Unknown index="80"/>
+      <Unknown index="81"/>
+      <Unknown index="82"/>
+      <Unknown index="83"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

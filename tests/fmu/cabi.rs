@@ -874,3 +874,54 @@ fn a_start_time_other_than_zero_shifts_the_clock_only() {
     let (a, b) = (from_zero.get_real("dte"), late.get_real("dte"));
     assert!((a - b).abs() <= 1e-6 * a.abs(), "dte {a} vs {b}");
 }
+
+#[test]
+fn torque_driven_the_shafts_follow_the_torques_and_the_native_library() {
+    // drive_mode = torque, from rest, no load: the FMU gives the native simulator's bits,
+    // whatever the communication step, and the pinion runs up.
+    let mut p = Params::default();
+    p.design.drive_mode = gearpair_core::DriveMode::Torque;
+    p.operating_point.pinion_speed = 0.0;
+    p.operating_point.load_torque = Some(0.0);
+    let run = |h: f64, n: usize| {
+        let fmu = api().instantiate("torque");
+        assert_eq!(fmu.set_integer(&["drive_mode"], &[1]), fmi2Status::Ok);
+        assert_eq!(
+            fmu.set_real(&["pinion_speed", "load_torque"], &[0.0, 0.0]),
+            fmi2Status::Ok
+        );
+        fmu.initialize();
+        fmu.run(0.0, h, n);
+        (
+            fmu.get_real("pinion_shaft_angle"),
+            fmu.get_real("pinion_shaft_speed"),
+            fmu.get_real("gear_shaft_speed"),
+            fmu.get_real("dte"),
+        )
+    };
+    let coarse = run(1e-3, 50);
+    let fine = run(1e-4, 500);
+    let mut sim = gearpair_core::Simulator::new(p).unwrap();
+    sim.advance_to(0.05).unwrap();
+    let o = sim.outputs();
+    let native = (
+        o.pinion_shaft_angle,
+        o.pinion_shaft_speed,
+        o.gear_shaft_speed,
+        o.dte,
+    );
+    // Communication points inside a step are read off the dense output: equal to 1e-9
+    // relative, as speed-driven (`communication_step_does_not_change_the_results`).
+    let close = |a: (f64, f64, f64, f64), b: (f64, f64, f64, f64)| {
+        [(a.0, b.0), (a.1, b.1), (a.2, b.2), (a.3, b.3)]
+            .iter()
+            .all(|(x, y)| (x - y).abs() <= 1e-9 * x.abs())
+    };
+    assert!(close(coarse, fine), "{coarse:?} vs {fine:?}");
+    assert!(close(native, fine), "{native:?} vs {fine:?}");
+    assert!(
+        o.pinion_shaft_speed > 10.0,
+        "runs up: {}",
+        o.pinion_shaft_speed
+    );
+}

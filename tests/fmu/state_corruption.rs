@@ -231,9 +231,14 @@ fn semantic_changes_are_refused_with_a_reason() {
             "layout version 2",
         ),
         (
-            "version 4",
-            patch(OFF_VERSION, &4u32.to_le_bytes()),
-            "layout version 4",
+            "version 3",
+            patch(OFF_VERSION, &3u32.to_le_bytes()),
+            "layout version 3",
+        ),
+        (
+            "version 5",
+            patch(OFF_VERSION, &5u32.to_le_bytes()),
+            "layout version 5",
         ),
         (
             "version max",

@@ -55,6 +55,8 @@ pub fn linearise(model: &Model) -> Linearisation {
         t0: 0.0,
         phase0: 0.0,
         zone_end: 1.0,
+        zone_start: 0.0,
+        angle0: 0.0,
         mesh_freq: 0.0,
         speed: 0.0,
         drive_torque: model.params.operating_point.drive_torque,

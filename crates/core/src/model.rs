@@ -13,7 +13,7 @@
 //! excluded from error control.
 
 use crate::geometry::{Geometry, disc};
-use crate::params::{BacklashModel, ParamError, Params};
+use crate::params::{BacklashModel, DriveMode, ParamError, Params};
 use crate::stiffness::MeshStiffness;
 use serde::Serialize;
 use std::f64::consts::PI;
@@ -65,21 +65,36 @@ impl Contact {
     }
 }
 
-/// What is held constant between two restarts of the integrator: the inputs and the
-/// stiffness zone. The mesh phase is φ(t) = phase0 + mesh_freq (t − t0), and the stiffness is
-/// evaluated as the smooth continuation of the zone [phase0, zone_end] (so that rounding at
-/// a switch time can never pick the neighbouring zone's value).
+/// What is held constant between two restarts of the integrator: the inputs, the stiffness
+/// zone and the reference rotation. The pinion turns by angle0 + speed (t − t0) + θ_p and the
+/// gear by (angle0 + speed (t − t0)) r_bp / r_bg + θ_g, where θ_p, θ_g are the state's
+/// rotations about this reference.
+///
+/// Speed-driven (the paper's model): the reference is the nominal rotation at the pinion
+/// speed input, and the mesh phase is φ(t) = phase0 + mesh_freq (t − t0). Torque-driven: the
+/// reference is moved onto the pinion's actual angle and speed at every restart (θ_p = θ̇_p = 0
+/// at t0, see `Model::rebase`), and the phase follows the pinion's actual angle,
+/// φ = phase0 + mesh_freq (t − t0) + z_p θ_p / 2π.
+///
+/// The stiffness is evaluated as the smooth continuation of the current zone (so that
+/// rounding at a switch can never pick the neighbouring zone's value).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Segment {
     pub t0: f64,
     /// Mesh phase at t0, in [0, 1).
     pub phase0: f64,
+    /// Start of the current stiffness zone (phase, ≤ phase0).
+    pub zone_start: f64,
     /// End of the current stiffness zone (phase, ≤ 1).
     pub zone_end: f64,
-    /// Mesh frequency (Hz): z_p Ω_p / 2π.
+    /// Mesh frequency (Hz) of the reference rotation: z_p Ω_p / 2π.
     pub mesh_freq: f64,
-    /// Pinion speed Ω_p (rad/s).
+    /// Speed of the reference rotation Ω_p (rad/s): the pinion speed input when
+    /// speed-driven, the pinion's speed at t0 when torque-driven.
     pub speed: f64,
+    /// Angle of the reference rotation at t0 (rad): the pinion's total rotation since the
+    /// start, less θ_p.
+    pub angle0: f64,
     pub drive_torque: f64,
     pub load_torque: f64,
 }
@@ -123,6 +138,8 @@ pub(crate) struct MeshKinematics {
     da_dx: f64,
     da_dy: f64,
     sin_alpha: f64,
+    /// ∂δ/∂θ_p: r_bp, less de/dθ_p when torque-driven (the phase follows θ_p).
+    lever_p: f64,
 }
 
 /// Derived model constants: everything the right-hand side needs, computed once.
@@ -154,6 +171,12 @@ pub struct Model {
     /// 1 / mass or inertia of (x_p, y_p, θ_p, x_g, y_g, θ_g): the right-hand side
     /// multiplies (divisions sit on its critical path).
     inv_mass: [f64; 6],
+    /// Torque-driven (`DriveMode::Torque`): the mesh phase follows the pinion angle.
+    pub(crate) torque_driven: bool,
+    /// z_p / 2π: mesh periods per radian of pinion rotation.
+    pub(crate) phase_per_angle: f64,
+    /// r_bp / r_bg: gear rotation per pinion rotation of the reference.
+    pub(crate) reference_ratio: f64,
 }
 
 impl MeshKinematics {
@@ -234,6 +257,9 @@ impl Model {
                 1.0 / mass_g,
                 1.0 / inertia_g,
             ],
+            torque_driven: params.design.drive_mode == DriveMode::Torque,
+            phase_per_angle: geom.z_p / (2.0 * PI),
+            reference_ratio: geom.r_bp / geom.r_bg,
             geom,
         };
         if !(model.mesh_damping.is_finite() && model.mass_equivalent > 0.0) {
@@ -283,16 +309,36 @@ impl Model {
         (s2, c2): (f64, f64),
     ) -> MeshKinematics {
         let g = &self.geom;
-        let phase = seg.phase(t);
         // Stiffness: smooth continuation of the current zone (see `Segment`).
         const INSIDE: f64 = 1e-12;
-        // max/min, not clamp: a segment may start within INSIDE of its zone end (inputs
-        // changed at a phase a rounding error below a switch), where clamp would panic.
-        let k_phase = phase.max(seg.phase0 + INSIDE).min(seg.zone_end - INSIDE);
+        let (phase, k_phase, (s2, c2), phase_rate, lever_p) = if self.torque_driven {
+            // The phase follows the pinion, which may also turn backwards within the zone.
+            let phase = self.mesh_phase(t, y, seg);
+            let k_phase = phase
+                .max(seg.zone_start + INSIDE)
+                .min(seg.zone_end - INSIDE);
+            let (s2, c2) = (2.0 * PI * phase).sin_cos();
+            // ∂δ/∂θ_p = r_bp − de/dθ_p: the transmission error moves with the pinion.
+            let e_a = self.params.design.transmission_error_amplitude;
+            let lever_p = g.r_bp - e_a * g.z_p * c2;
+            (
+                phase,
+                k_phase,
+                (s2, c2),
+                self.mesh_phase_rate(y, seg),
+                lever_p,
+            )
+        } else {
+            let phase = seg.phase(t);
+            // max/min, not clamp: a segment may start within INSIDE of its zone end (inputs
+            // changed at a phase a rounding error below a switch), where clamp would panic.
+            let k_phase = phase.max(seg.phase0 + INSIDE).min(seg.zone_end - INSIDE);
+            (phase, k_phase, (s2, c2), seg.mesh_freq, g.r_bp)
+        };
         let stiffness = self.stiffness.at(k_phase);
         let e_a = self.params.design.transmission_error_amplitude;
         let ste = e_a * s2;
-        let ste_rate = e_a * 2.0 * PI * seg.mesh_freq * c2;
+        let ste_rate = e_a * 2.0 * PI * phase_rate * c2;
 
         let (dx, dy) = (y[0] - y[3], y[1] - y[4]); // pinion minus gear
         let (dvx, dvy) = (y[6] - y[9], y[7] - y[10]);
@@ -317,6 +363,7 @@ impl Model {
                     da_dx: 0.0,
                     da_dy: 0.0,
                     sin_alpha: sp,
+                    lever_p,
                 }
             }
             BacklashModel::TimeVarying | BacklashModel::TimeVaryingConsistent => {
@@ -384,6 +431,7 @@ impl Model {
                         da_dx: 0.0,
                         da_dy: 0.0,
                         sin_alpha,
+                        lever_p,
                     }
                 } else {
                     // Consistent variant: δ projects only y and θ (ψ = α0); the radial
@@ -404,6 +452,7 @@ impl Model {
                         da_dx: big_x / a,
                         da_dy: big_y / a,
                         sin_alpha,
+                        lever_p,
                     }
                 }
             }
@@ -430,7 +479,7 @@ impl Model {
         let g = &self.geom;
         let fs = force * kin.sin_psi;
         let fc = force * kin.cos_psi;
-        let mut q = [-fs, -fc, -force * g.r_bp, fs, fc, force * g.r_bg];
+        let mut q = [-fs, -fc, -force * kin.lever_p, fs, fc, force * g.r_bg];
         if self.params.design.backlash_model == BacklashModel::TimeVaryingConsistent {
             // −∂E/∂q of E = ½ k (|δ| − b(a))²: |F| ∂b/∂q with ∂b/∂a = sin α always pushes
             // the centres apart, on either flank.
@@ -492,7 +541,13 @@ impl Model {
         }
         d[8] = (q[2] + seg.drive_torque) * self.inv_mass[2];
         d[11] = (q[5] - seg.load_torque) * self.inv_mass[5];
-        d[12] = seg.drive_torque * y[8] - seg.load_torque * y[11];
+        d[12] = if self.torque_driven {
+            // The torques act on the whole rotation, reference included.
+            seg.drive_torque * (seg.speed + y[8])
+                - seg.load_torque * (seg.speed * self.reference_ratio + y[11])
+        } else {
+            seg.drive_torque * y[8] - seg.load_torque * y[11]
+        };
         d[13] = bearing_power + self.mesh_damping * f1 * f1;
         (d, kin)
     }
@@ -549,12 +604,89 @@ impl Model {
         y
     }
 
-    /// Kinetic energy of the vibratory motion (J).
-    pub(crate) fn kinetic_energy(&self, y: &State) -> f64 {
+    /// Kinetic energy (J): of the vibratory motion when speed-driven, of the whole motion
+    /// (the reference rotation included) when torque-driven.
+    pub(crate) fn kinetic_energy(&self, y: &State, seg: &Segment) -> f64 {
+        let (wp, wg) = if self.torque_driven {
+            (seg.speed + y[8], seg.speed * self.reference_ratio + y[11])
+        } else {
+            (y[8], y[11])
+        };
         0.5 * (self.mass_p * (y[6] * y[6] + y[7] * y[7])
             + self.mass_g * (y[9] * y[9] + y[10] * y[10])
-            + self.inertia_p * y[8] * y[8]
-            + self.inertia_g * y[11] * y[11])
+            + self.inertia_p * wp * wp
+            + self.inertia_g * wg * wg)
+    }
+
+    /// Mesh phase at (t, y), unwrapped relative to the segment (see `Segment`).
+    #[inline(always)]
+    pub(crate) fn mesh_phase(&self, t: f64, y: &State, seg: &Segment) -> f64 {
+        if self.torque_driven {
+            seg.phase(t) + self.phase_per_angle * y[2]
+        } else {
+            seg.phase(t)
+        }
+    }
+
+    /// dφ/dt at y (mesh periods per second).
+    #[inline(always)]
+    pub(crate) fn mesh_phase_rate(&self, y: &State, seg: &Segment) -> f64 {
+        if self.torque_driven {
+            seg.mesh_freq + self.phase_per_angle * y[8]
+        } else {
+            seg.mesh_freq
+        }
+    }
+
+    /// Total rotation angles and speeds (θ_p, θ_g, ω_p, ω_g) of pinion and gear at (t, y).
+    pub(crate) fn shaft_motion(&self, t: f64, y: &State, seg: &Segment) -> [f64; 4] {
+        let reference = seg.angle0 + seg.speed * (t - seg.t0);
+        [
+            reference + y[2],
+            reference * self.reference_ratio + y[5],
+            seg.speed + y[8],
+            seg.speed * self.reference_ratio + y[11],
+        ]
+    }
+
+    /// Torque-driven: the segment that starts at (t, y) with the reference rotation moved
+    /// onto the pinion's present angle and speed, and `y` rewritten about it (θ_p = θ̇_p = 0;
+    /// θ_g, θ̇_g keep r_bp θ_p − r_bg θ_g and its rate, so δ and δ̇ are unchanged up to
+    /// rounding). The phase and the stiffness zone follow from the pinion angle. Keeping the
+    /// states small this way keeps the error control about the vibration (as when
+    /// speed-driven) instead of about a growing total angle.
+    /// `phase`, when given, replaces the state's phase (a zone crossing that rounding left
+    /// a hair ahead, see `Integrator::enter_zone`).
+    pub(crate) fn rebase(
+        &self,
+        t: f64,
+        y: &mut State,
+        seg: &Segment,
+        phase: Option<f64>,
+    ) -> Segment {
+        let mut phase = phase.unwrap_or_else(|| self.mesh_phase(t, y, seg));
+        let [angle, _, speed, _] = self.shaft_motion(t, y, seg);
+        y[5] -= y[2] * self.reference_ratio;
+        y[11] -= y[8] * self.reference_ratio;
+        y[2] = 0.0;
+        y[8] = 0.0;
+        phase -= phase.floor();
+        if phase >= 1.0 {
+            // −tiny + 1 rounds to 1.
+            phase = 0.0;
+        }
+        let (zone_start, zone_end) = crate::solver::zone_bounds(self, phase);
+        Segment {
+            t0: t,
+            phase0: phase,
+            zone_start,
+            zone_end,
+            mesh_freq: speed * self.phase_per_angle,
+            speed,
+            angle0: angle,
+            drive_torque: seg.drive_torque,
+            load_torque: seg.load_torque,
+        }
     }
 
     /// Elastic energy of bearings and mesh (J): ½ Σ k x² + ½ k_m f².
@@ -670,6 +802,8 @@ mod tests {
             t0: 0.0,
             phase0: 0.0,
             zone_end: 0.5,
+            zone_start: 0.0,
+            angle0: 0.0,
             mesh_freq: 0.0,
             speed: 0.0,
             drive_torque: 0.0,

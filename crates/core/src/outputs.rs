@@ -125,6 +125,7 @@ const M: Option<&Unit> = Some(&units::METRE);
 const M_S: Option<&Unit> = Some(&units::METRE_PER_SECOND);
 const RAD: Option<&Unit> = Some(&units::RADIAN);
 const RAD_S: Option<&Unit> = Some(&units::RADIAN_PER_SECOND);
+const RAD_S2: Option<&Unit> = Some(&units::RADIAN_PER_SECOND2);
 const N: Option<&Unit> = Some(&units::NEWTON);
 const N_M: Option<&Unit> = Some(&units::NEWTON_METRE);
 const N_PER_M: Option<&Unit> = Some(&units::NEWTON_PER_METRE);
@@ -147,7 +148,7 @@ outputs! {
         unit: M, display: Some("um"),
     },
     theta_p: f64 => {
-        "Pinion vibratory rotation θ_p about the nominal rotation",
+        "Pinion rotation θ_p: vibratory, about the nominal rotation (speed-driven); total (torque-driven)",
         unit: RAD, display: Some("urad"),
     },
     x_g: f64 => { "Gear displacement along the line of centres", unit: M, display: Some("um") },
@@ -156,19 +157,19 @@ outputs! {
         unit: M, display: Some("um"),
     },
     theta_g: f64 => {
-        "Gear vibratory rotation θ_g about the nominal rotation",
+        "Gear rotation θ_g: vibratory, about the nominal rotation (speed-driven); total (torque-driven)",
         unit: RAD, display: Some("urad"),
     },
     vx_p: f64 => { "Pinion velocity in x", unit: M_S, display: Some("mm/s") },
     vy_p: f64 => { "Pinion velocity in y", unit: M_S, display: Some("mm/s") },
     omega_p: f64 => {
-        "Pinion vibratory angular velocity dθ_p/dt",
+        "Pinion angular velocity dθ_p/dt: vibratory (speed-driven); total (torque-driven)",
         unit: RAD_S, display: None,
     },
     vx_g: f64 => { "Gear velocity in x", unit: M_S, display: Some("mm/s") },
     vy_g: f64 => { "Gear velocity in y", unit: M_S, display: Some("mm/s") },
     omega_g: f64 => {
-        "Gear vibratory angular velocity dθ_g/dt",
+        "Gear angular velocity dθ_g/dt: vibratory (speed-driven); total (torque-driven)",
         unit: RAD_S, display: None,
     },
     backlash: f64 => {
@@ -213,6 +214,30 @@ outputs! {
         "Gear shaft speed Ω_p z_p / z_g + dθ_g/dt",
         unit: RAD_S, display: Some("rpm"),
     },
+    pinion_shaft_angle: f64 => {
+        "Pinion shaft angle since the start (the nominal or reference rotation plus θ_p)",
+        unit: RAD, display: None,
+    },
+    gear_shaft_angle: f64 => {
+        "Gear shaft angle since the start, positive in the gear's sense of rotation",
+        unit: RAD, display: None,
+    },
+    pinion_shaft_acceleration: f64 => {
+        "Pinion angular acceleration d²θ_p/dt²",
+        unit: RAD_S2, display: None,
+    },
+    gear_shaft_acceleration: f64 => {
+        "Gear angular acceleration d²θ_g/dt²",
+        unit: RAD_S2, display: None,
+    },
+    pinion_mesh_torque: f64 => {
+        "Torque of the mesh on the pinion, positive in its sense of rotation: −F_m ∂δ/∂θ_p (≈ −F_m r_bp)",
+        unit: N_M, display: None,
+    },
+    gear_mesh_torque: f64 => {
+        "Torque of the mesh on the gear, positive in its sense of rotation: F_m r_bg",
+        unit: N_M, display: None,
+    },
     torque_reaction: f64 => {
         "Torque of the mesh on the pinion shaft F_m r_bp (resists the drive torque)",
         unit: N_M, display: None,
@@ -242,7 +267,7 @@ outputs! {
         unit: N, display: None,
     },
     energy_kinetic: f64 => {
-        "Kinetic energy of the vibratory motion",
+        "Kinetic energy: of the vibratory motion (speed-driven); of the whole motion (torque-driven)",
         unit: J, display: Some("mJ"),
     },
     energy_elastic: f64 => {
@@ -250,7 +275,7 @@ outputs! {
         unit: J, display: Some("mJ"),
     },
     work_torques: f64 => {
-        "Work of the external torques on the vibratory motion since the start",
+        "Work of the external torques since the start: on the vibratory motion (speed-driven); on the whole motion (torque-driven)",
         unit: J, display: Some("mJ"),
     },
     energy_dissipated: f64 => {

@@ -5,7 +5,7 @@ pub use crate::model::Contact;
 use crate::model::{Model, N_CONTROLLED, N_STATE, Segment, State};
 pub use crate::outputs::Outputs;
 use crate::params::{Compact, InitialState, ParamError, Params};
-use crate::solver::{Counters, Integrator, SolverOptions, StepError, zone_end_after};
+use crate::solver::{Counters, Integrator, SolverOptions, StepError, zone_bounds};
 use serde::Serialize;
 use std::f64::consts::PI;
 
@@ -257,11 +257,16 @@ impl Simulator {
         };
         let fingerprint = fingerprint(&params);
         let model = std::sync::Arc::new(model);
-        let seg = segment(&model, 0.0, 0.0, &inputs);
-        let y0 = match params.initial.initial_state {
+        let mut seg = segment(&model, 0.0, 0.0, 0.0, &inputs);
+        let mut y0 = match params.initial.initial_state {
             InitialState::Equilibrium => model.equilibrium(&seg),
             InitialState::Rest => [0.0; N_STATE],
         };
+        if model.torque_driven {
+            // The pinion starts at angle θ_p(0) (the static twist when in equilibrium) with
+            // the mesh phase at 0, as speed-driven: φ = z_p (θ_p − θ_p(0)) / 2π.
+            seg = model.rebase(0.0, &mut y0, &seg, Some(0.0));
+        }
         let kin = model.kinematics(0.0, &y0, &seg);
         let contact = Contact::classify(kin.delta, kin.backlash);
         let integ = Integrator::new(&model, 0.0, y0, contact, seg, 0.1 * max_step);
@@ -363,9 +368,9 @@ impl Simulator {
             .unwrap_or_default()
     }
 
-    /// Replaces the mechanical state (displacements and velocities, layout as in `model`)
-    /// at the current time; the contact state follows from δ and b_t. The energy
-    /// bookkeeping restarts at zero.
+    /// Replaces the mechanical state (displacements and velocities, layout as in `model`,
+    /// the rotations as [`Simulator::state`] gives them) at the current time; the contact
+    /// state follows from δ and b_t. The energy bookkeeping restarts at zero.
     pub fn set_state(&mut self, q: &[f64; 12]) -> Result<(), InputError> {
         if let Some(&bad) = q.iter().find(|v| !v.is_finite()) {
             return Err(InputError {
@@ -376,24 +381,43 @@ impl Simulator {
         }
         let mut y = [0.0; N_STATE];
         y[..12].copy_from_slice(q);
-        let seg = self.at_out.seg;
+        let mut seg = self.at_out.seg;
+        if self.model.torque_driven {
+            // Total rotations → rotations about the segment's reference, then a new
+            // reference at them (the phase moves with the pinion angle).
+            let [angle_p, angle_g, speed_p, speed_g] =
+                self.model.shaft_motion(self.t_out, &[0.0; N_STATE], &seg);
+            y[2] -= angle_p;
+            y[5] -= angle_g;
+            y[8] -= speed_p;
+            y[11] -= speed_g;
+            seg = self.model.rebase(self.t_out, &mut y, &seg, None);
+        }
         let kin = self.model.kinematics(self.t_out, &y, &seg);
         let contact = Contact::classify(kin.delta, kin.backlash);
         self.integ.restart(&self.model, self.t_out, y, contact, seg);
         self.at_out.y = y;
         self.at_out.contact = contact;
+        self.at_out.seg = seg;
         Ok(())
     }
 
-    /// Mesh period at the current speed (s; ∞ at standstill).
+    /// Mesh period at the current speed (s; ∞ at standstill): the pinion speed input when
+    /// speed-driven, the pinion's present speed when torque-driven.
     pub fn mesh_period(&self) -> f64 {
-        1.0 / (self.model.geom.z_p * self.inputs.speed / (2.0 * PI))
+        let speed = if self.model.torque_driven {
+            self.outputs().pinion_shaft_speed
+        } else {
+            self.inputs.speed
+        };
+        1.0 / (self.model.geom.z_p * speed / (2.0 * PI))
     }
 
     /// Sets pinion speed Ω_p (rad/s), drive torque on the pinion T_p (N·m) and load torque on
     /// the gear T_g (N·m), in force from the current time. Unchanged values cost nothing;
     /// changed values restart the integrator at the current time (the mesh phase stays
-    /// continuous). Invalid values are rejected and change nothing.
+    /// continuous). Invalid values are rejected and change nothing. Torque-driven, the speed
+    /// is only the initial one (a parameter): a new value is checked, kept and not used.
     pub fn set_inputs(
         &mut self,
         speed: f64,
@@ -434,16 +458,29 @@ impl Simulator {
             drive_torque,
             load_torque,
         };
-        if new == self.inputs {
+        let torques_changed = (new.drive_torque, new.load_torque)
+            != (self.inputs.drive_torque, self.inputs.load_torque);
+        if new == self.inputs || (self.model.torque_driven && !torques_changed) {
+            self.inputs = new;
             return Ok(());
         }
         self.inputs = new;
         let snap = &self.at_out;
-        let mut phase = snap.seg.phase(self.t_out);
-        phase -= phase.floor();
-        let seg = segment(&self.model, self.t_out, phase, &new);
+        let mut y = snap.y;
+        let seg = if self.model.torque_driven {
+            let mut with_torques = snap.seg;
+            with_torques.drive_torque = new.drive_torque;
+            with_torques.load_torque = new.load_torque;
+            self.model.rebase(self.t_out, &mut y, &with_torques, None)
+        } else {
+            let mut phase = snap.seg.phase(self.t_out);
+            phase -= phase.floor();
+            let angle0 = snap.seg.angle0 + snap.seg.speed * (self.t_out - snap.seg.t0);
+            segment(&self.model, self.t_out, phase, angle0, &new)
+        };
         let counters = snap.counters;
-        let (y, contact) = (snap.y, snap.contact);
+        let contact = snap.contact;
+        self.at_out.y = y;
         self.integ.restart(&self.model, self.t_out, y, contact, seg);
         self.integ.counters.contact_losses = counters.contact_losses;
         self.integ.counters.back_flank_impacts = counters.back_flank_impacts;
@@ -595,9 +632,20 @@ impl Simulator {
         Ok(())
     }
 
-    /// The full state vector at the output time (see `model` for the layout).
+    /// The full state vector at the output time (see `model` for the layout). The
+    /// rotations θ_p, θ_g and their rates are vibratory (about the nominal rotation) when
+    /// speed-driven and total when torque-driven, as in the outputs.
     pub fn state(&self) -> State {
-        self.at_out.y
+        let mut y = self.at_out.y;
+        if self.model.torque_driven {
+            let [angle_p, angle_g, speed_p, speed_g] =
+                self.model.shaft_motion(self.t_out, &y, &self.at_out.seg);
+            y[2] = angle_p;
+            y[5] = angle_g;
+            y[8] = speed_p;
+            y[11] = speed_g;
+        }
+        y
     }
 
     /// Everything the model reports at the output time.
@@ -618,6 +666,16 @@ impl Simulator {
         };
         let (fpx, fpy, fgx, fgy) = (bearing(0, 0), bearing(1, 1), bearing(2, 3), bearing(3, 4));
         let ratio = m.geom.z_p / m.geom.z_g;
+        let [angle_p, angle_g, total_p, total_g] = m.shaft_motion(t, y, &s.seg);
+        let mesh_torques = m.generalized_forces(&kin, mesh_force);
+        let rates = m.rhs(t, y, &s.seg, s.contact);
+        // Rotations as `state` gives them: vibratory when speed-driven, total when
+        // torque-driven.
+        let (theta_p, theta_g, omega_p, omega_g) = if m.torque_driven {
+            (angle_p, angle_g, total_p, total_g)
+        } else {
+            (y[2], y[5], y[8], y[11])
+        };
         Outputs {
             time: t,
             mesh_force,
@@ -625,16 +683,16 @@ impl Simulator {
             dte_rate: kin.delta_rate,
             x_p: y[0],
             y_p: y[1],
-            theta_p: y[2],
+            theta_p,
             x_g: y[3],
             y_g: y[4],
-            theta_g: y[5],
+            theta_g,
             vx_p: y[6],
             vy_p: y[7],
-            omega_p: y[8],
+            omega_p,
             vx_g: y[9],
             vy_g: y[10],
-            omega_g: y[11],
+            omega_g,
             backlash: kin.backlash,
             backlash_rate: kin.backlash_rate,
             pressure_angle: kin.alpha,
@@ -645,8 +703,22 @@ impl Simulator {
             contact: s.contact,
             contact_losses: s.counters.contact_losses,
             back_flank_impacts: s.counters.back_flank_impacts,
-            pinion_shaft_speed: self.inputs.speed + y[8],
-            gear_shaft_speed: self.inputs.speed * ratio + y[11],
+            pinion_shaft_speed: if m.torque_driven {
+                total_p
+            } else {
+                self.inputs.speed + y[8]
+            },
+            gear_shaft_speed: if m.torque_driven {
+                total_g
+            } else {
+                self.inputs.speed * ratio + y[11]
+            },
+            pinion_shaft_angle: angle_p,
+            gear_shaft_angle: angle_g,
+            pinion_shaft_acceleration: rates[8],
+            gear_shaft_acceleration: rates[11],
+            pinion_mesh_torque: mesh_torques[2],
+            gear_mesh_torque: mesh_torques[5],
             torque_reaction: mesh_force * m.geom.r_bp,
             bearing_force_px: fpx,
             bearing_force_py: fpy,
@@ -654,7 +726,7 @@ impl Simulator {
             bearing_force_gy: fgy,
             bearing_force_p: fpx.hypot(fpy),
             bearing_force_g: fgx.hypot(fgy),
-            energy_kinetic: m.kinetic_energy(y),
+            energy_kinetic: m.kinetic_energy(y, &s.seg),
             energy_elastic: m.elastic_energy(y, &kin, s.contact),
             work_torques: y[12],
             energy_dissipated: y[13],
@@ -797,11 +869,16 @@ impl Simulator {
     }
 }
 
-fn segment(model: &Model, t0: f64, phase0: f64, inputs: &Inputs) -> Segment {
+/// The speed-driven segment from t0 at mesh phase phase0 with the given inputs, continuing
+/// the reference angle `angle0`.
+fn segment(model: &Model, t0: f64, phase0: f64, angle0: f64, inputs: &Inputs) -> Segment {
+    let (zone_start, zone_end) = zone_bounds(model, phase0);
     Segment {
         t0,
         phase0,
-        zone_end: zone_end_after(model, phase0),
+        zone_start,
+        zone_end,
+        angle0,
         mesh_freq: model.geom.z_p * inputs.speed / (2.0 * PI),
         speed: inputs.speed,
         drive_torque: inputs.drive_torque,
@@ -810,7 +887,7 @@ fn segment(model: &Model, t0: f64, phase0: f64, inputs: &Inputs) -> Segment {
 }
 
 const STATE_MAGIC: u32 = u32::from_le_bytes(*b"SGPs");
-const STATE_VERSION: u32 = 1;
+const STATE_VERSION: u32 = 2;
 
 /// FNV-1a 64: the checksum of a serialised state and the parameter fingerprint in it (not
 /// cryptographic: it guards against truncation and corruption, not against forgery).
@@ -902,9 +979,11 @@ impl Words for Reader<'_> {
 fn visit_segment(w: &mut impl Words, s: &mut Segment) {
     w.real(&mut s.t0);
     w.real(&mut s.phase0);
+    w.real(&mut s.zone_start);
     w.real(&mut s.zone_end);
     w.real(&mut s.mesh_freq);
     w.real(&mut s.speed);
+    w.real(&mut s.angle0);
     w.real(&mut s.drive_torque);
     w.real(&mut s.load_torque);
 }

@@ -129,6 +129,10 @@ pub fn stable_step(eigenvalues: &[Complex<f64>]) -> f64 {
 /// would act for less than 1e-12 of the current time).
 const ZONE_SLIVER: f64 = 1e-12;
 
+/// Torque-driven: steps are aimed this factor past the predicted zone crossing (see
+/// `Integrator::step`).
+const ZONE_AIM: f64 = 1.02;
+
 /// Tolerances and step limits, resolved from the parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolverOptions {
@@ -371,6 +375,18 @@ pub(crate) fn zone_end_after(model: &Model, phase: f64) -> f64 {
         .unwrap_or(1.0)
 }
 
+/// The stiffness zone [start, end) that contains `phase` ∈ [0, 1).
+pub(crate) fn zone_bounds(model: &Model, phase: f64) -> (f64, f64) {
+    let start = model
+        .stiffness
+        .switch_phases()
+        .iter()
+        .copied()
+        .rfind(|&s| s <= phase)
+        .unwrap_or(0.0);
+    (start, zone_end_after(model, phase))
+}
+
 /// The index of the stiffness zone a segment is in (`MeshStiffness::zones`): the zone that
 /// ends at its `zone_end`.
 fn zone_index(model: &Model, seg: &Segment) -> usize {
@@ -477,15 +493,29 @@ impl Integrator {
         interleaved_sum(&squares) * (1.0 / N_CONTROLLED as f64)
     }
 
-    /// Moves to the next stiffness zone (called when t has reached the zone end).
+    /// Moves to the next stiffness zone (called when t has reached the zone end; when
+    /// torque-driven, when the phase has left the zone, in either direction).
     fn next_zone(&mut self, model: &Model) {
-        let mut phase0 = self.seg.zone_end;
-        if phase0 >= 1.0 {
-            phase0 = 0.0;
+        self.enter_zone(model, None);
+    }
+
+    /// `next_zone`; when torque-driven, with the phase taken as `phase` instead of the one
+    /// of the state (a crossing that rounding left a hair ahead).
+    fn enter_zone(&mut self, model: &Model, phase: Option<f64>) {
+        if model.torque_driven {
+            self.seg = model.rebase(self.t, &mut self.y, &self.seg, phase);
+        } else {
+            let mut phase0 = self.seg.zone_end;
+            if phase0 >= 1.0 {
+                phase0 = 0.0;
+            }
+            // The reference angle only keeps count here (the phase law is in time).
+            self.seg.angle0 += self.seg.speed * (self.t - self.seg.t0);
+            self.seg.t0 = self.t;
+            self.seg.phase0 = phase0;
+            self.seg.zone_start = phase0;
+            self.seg.zone_end = zone_end_after(model, phase0);
         }
-        self.seg.t0 = self.t;
-        self.seg.phase0 = phase0;
-        self.seg.zone_end = zone_end_after(model, phase0);
         // The phase law changed: recompute rather than reuse (keeps every run bit-identical
         // to one restored from a serialised state, which has no cache).
         self.step_start = None;
@@ -496,16 +526,46 @@ impl Integrator {
     /// One accepted step (with as many rejected attempts as the error control needs),
     /// ending at the first contact switch or zone boundary it meets.
     pub(crate) fn step(&mut self, model: &Model, opts: &SolverOptions) -> Result<(), StepError> {
-        let t_zone = self.seg.zone_end_time();
-        let room = t_zone - self.t;
-        // A zone end within rounding of the current time (a restart a hair before a
-        // boundary): switch zones without a step. The threshold sits well above the
-        // step-underflow limit below, so such slivers can never end in an underflow.
-        if room <= ZONE_SLIVER * self.t.abs().max(1e-3) {
-            self.t = self.t.max(t_zone);
-            self.next_zone(model);
-            return Ok(());
-        }
+        let torque = model.torque_driven;
+        let (t_zone, room) = if torque {
+            // The zone ends are events of the pinion angle: the step is aimed a little past
+            // the predicted crossing, which `locate_zone_crossing` then finds on the dense
+            // output (aiming exactly would leave slivers half of the time).
+            let phase = model.mesh_phase(self.t, &self.y, &self.seg);
+            if phase >= self.seg.zone_end || phase < self.seg.zone_start {
+                self.next_zone(model);
+                return Ok(());
+            }
+            let rate = model.mesh_phase_rate(&self.y, &self.seg);
+            let (room, towards) = if rate > 0.0 {
+                ((self.seg.zone_end - phase) / rate, self.seg.zone_end)
+            } else if rate < 0.0 {
+                // Just below the zone start: the previous zone.
+                let below = self.seg.zone_start - ZONE_SLIVER;
+                ((self.seg.zone_start - phase) / rate, below)
+            } else {
+                (f64::INFINITY, phase)
+            };
+            // A crossing within rounding of the current time: change zones without a step,
+            // as below.
+            if room <= ZONE_SLIVER * self.t.abs().max(1e-3) {
+                self.enter_zone(model, Some(towards));
+                return Ok(());
+            }
+            (f64::INFINITY, ZONE_AIM * room)
+        } else {
+            let t_zone = self.seg.zone_end_time();
+            let room = t_zone - self.t;
+            // A zone end within rounding of the current time (a restart a hair before a
+            // boundary): switch zones without a step. The threshold sits well above the
+            // step-underflow limit below, so such slivers can never end in an underflow.
+            if room <= ZONE_SLIVER * self.t.abs().max(1e-3) {
+                self.t = self.t.max(t_zone);
+                self.next_zone(model);
+                return Ok(());
+            }
+            (t_zone, room)
+        };
         // The switch functions at the step start; if the state already lies outside the
         // current mode (a switch that rounding put exactly on the boundary, or one the
         // sampling missed), switch now, without a step.
@@ -538,9 +598,11 @@ impl Integrator {
                 .min(self.jump_ramp_limit(model, opts))
         };
         loop {
-            let hits_zone_end = h >= room;
+            let hits_zone_end = !torque && h >= room;
             if hits_zone_end {
                 h = room;
+            } else if torque {
+                h = h.min(room);
             }
             if h <= 1e-14 * self.t.abs().max(1e-3) {
                 return Err(StepError::Underflow(self.t));
@@ -633,7 +695,21 @@ impl Integrator {
                 counters: self.counters,
             };
             self.counters.steps += 1;
-            match self.locate_switch(model, opts, &dense, t1, start.switch, &kin_end) {
+            let switch = self.locate_switch(model, opts, &dense, t1, start.switch, &kin_end);
+            if torque
+                && let Some(t_cross) = locate_zone_crossing(model, opts, &dense, &y1, t1)
+                && switch.is_none_or(|(t_switch, _)| t_cross < t_switch)
+            {
+                let mut dense = dense;
+                dense.t_end = t_cross;
+                self.y = dense.eval(t_cross);
+                self.dense = Some(dense);
+                self.t = t_cross;
+                self.step_start = None;
+                self.next_zone(model);
+                return Ok(());
+            }
+            match switch {
                 Some((t_switch, new_contact)) => {
                     let y_switch = dense.eval(t_switch);
                     let mut dense = dense;
@@ -751,6 +827,43 @@ impl Integrator {
         }
         best.map(|(tb, which)| (tb, target(which)))
     }
+}
+
+/// Torque-driven: the first time in (t0, t1] of the step at which the mesh phase leaves the
+/// current stiffness zone (forwards past its end or backwards past its start), refined to
+/// `event_tol` on the dense output (the right end of the final bracket: the phase is then
+/// already in the next zone). The phase is monotone over a step unless the pinion reverses
+/// within it, so the end values decide.
+fn locate_zone_crossing(
+    model: &Model,
+    opts: &SolverOptions,
+    dense: &Dense,
+    y1: &State,
+    t1: f64,
+) -> Option<f64> {
+    let seg = &dense.seg;
+    let y0 = &dense.rc[0];
+    let phase = |t: f64, y: &State| model.mesh_phase(t, y, seg);
+    let (p0, p1) = (phase(dense.t0, y0), phase(t1, y1));
+    // g > 0 inside the zone.
+    let ends = [
+        (seg.zone_end - p0, seg.zone_end - p1, true),
+        (p0 - seg.zone_start, p1 - seg.zone_start, false),
+    ];
+    ends.into_iter()
+        .filter(|&(ga, gb, _)| ga > 0.0 && gb <= 0.0)
+        .map(|(ga, gb, forward)| {
+            let g = |t: f64| {
+                let p = phase(t, &dense.eval(t));
+                if forward {
+                    seg.zone_end - p
+                } else {
+                    p - seg.zone_start
+                }
+            };
+            refine(g, dense.t0, ga, t1, gb, opts.event_tol)
+        })
+        .min_by(f64::total_cmp)
 }
 
 /// The position θ ∈ (0, 1) of an interior minimum of the cubic Hermite interpolant with

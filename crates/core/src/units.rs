@@ -107,6 +107,12 @@ pub(crate) static RADIAN_PER_SECOND: Unit = Unit {
         rpm_to_rad_s,
     )],
 };
+pub(crate) static RADIAN_PER_SECOND2: Unit = Unit {
+    name: "rad/s2",
+    symbol: "rad/s²",
+    exponents: [0, 0, -2, 1],
+    display: &[],
+};
 pub(crate) static NEWTON: Unit = Unit {
     name: "N",
     symbol: "N",
@@ -163,6 +169,7 @@ pub static ALL: &[&Unit] = &[
     &METRE_PER_SECOND,
     &RADIAN,
     &RADIAN_PER_SECOND,
+    &RADIAN_PER_SECOND2,
     &NEWTON,
     &NEWTON_METRE,
     &NEWTON_PER_METRE,

@@ -274,6 +274,14 @@ const ORDER: &[&str] = &[
     "energy_elastic",
     "work_torques",
     "energy_dissipated",
+    // the torque-driven mode
+    "drive_mode",
+    "pinion_shaft_angle",
+    "gear_shaft_angle",
+    "pinion_shaft_acceleration",
+    "gear_shaft_acceleration",
+    "pinion_mesh_torque",
+    "gear_mesh_torque",
 ];
 
 fn binding(name: &str) -> Binding {
@@ -387,9 +395,10 @@ pub(crate) const MODEL_IDENTIFIER: &str = "SpurGearPair";
 /// Magic number and layout version of this model's serialised FMU states (the envelope is
 /// the layer's, see `fmi_layer`'s state module). Version 1 had no interface fingerprint;
 /// version 3 encodes the parameters in the order of the core's table (by role), the pinion
-/// speed in rad/s.
+/// speed in rad/s; version 4 adds `drive_mode` and the core's segment carries the reference
+/// angle and the zone start (core state version 2).
 pub const STATE_FILE_MAGIC: &[u8; 8] = b"SGPFMU2S";
-pub const STATE_LAYOUT_VERSION: u32 = 3;
+pub const STATE_LAYOUT_VERSION: u32 = 4;
 
 #[cfg(test)]
 mod tests {

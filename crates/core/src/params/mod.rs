@@ -47,6 +47,17 @@ choice! {
 }
 
 choice! {
+    /// What drives the rotation of the pair.
+    pub enum DriveMode {
+        #[default]
+        Speed = 0, "speed",
+            "speed-driven (paper): the pinion speed sets a nominal rotation and the mesh phase; the torques act on the vibratory rotations about it";
+        Torque = 1, "torque",
+            "torque-driven: pinion and gear rotate freely under the drive and load torques, the mesh phase follows the pinion angle, the pinion speed is only the initial speed";
+    }
+}
+
+choice! {
     /// Where a simulation starts.
     pub enum InitialState {
         #[default]
@@ -194,6 +205,10 @@ parameters! {
         transmission_error_amplitude: f64 = 10e-6 => {
             "Amplitude e_a of the static transmission error e(t) = e_a sin 2πφ (|e_a| at most one module)",
             unit: M, display: Some("um"), limits: Limits::Finite, aliases: [],
+        },
+        drive_mode: DriveMode = DriveMode::Speed => {
+            "What drives the rotation: the pinion speed (paper) or the shaft torques",
+            unit: NONE, display: None, limits: Limits::Any, aliases: [],
         },
     }
 

@@ -204,6 +204,8 @@ fn the_linearisation_is_the_jacobian_of_the_equations_of_motion() {
             t0: 0.0,
             phase0: 0.0,
             zone_end: 1.0,
+            zone_start: 0.0,
+            angle0: 0.0,
             mesh_freq: 0.0,
             speed: 0.0,
             drive_torque: p.operating_point.drive_torque,
@@ -875,3 +877,5 @@ fn the_automatic_step_cap_follows_the_damping_of_the_stiffest_mode() {
     let opts = given.solver_options();
     assert_eq!((opts.max_step, opts.zone_max_step), (3e-5, [3e-5; 2]));
 }
+
+mod torque_driven;
