@@ -2,7 +2,8 @@
 //!
 //! - `gearpair params`: the inputs and every derived quantity, with units (text or JSON);
 //! - `gearpair simulate`: a time series as CSV, optionally the PNG sheet;
-//! - `gearpair bifurcation`: speed sweeps, fixed vs time-varying backlash (paper Fig. 3).
+//! - `gearpair bifurcation`: speed sweeps, fixed vs time-varying backlash (paper Fig. 3);
+//! - `gearpair runup`: a motor run-up through resonance and back on the torque-driven model.
 //!
 //! Exit codes: 0 success, 1 the run failed (integration or I/O error while writing),
 //! 2 bad arguments or parameters (the message names the argument or parameter field).
@@ -11,6 +12,8 @@
 mod bifurcation;
 mod params_cmd;
 mod plot;
+mod plot_campbell;
+mod runup;
 mod simulate;
 
 use clap::{Parser, Subcommand};
@@ -43,6 +46,9 @@ enum Command {
     /// Sweep the pinion speed: bifurcation diagrams (CSV, summary, PNG) for fixed and
     /// time-varying backlash side by side (the paper's Fig. 3).
     Bifurcation(bifurcation::BifurcationArgs),
+    /// Run a motor up through the mesh resonance and back down on the torque-driven model:
+    /// samples (CSV), DTE and mesh force against the speed, Campbell diagrams (PNG).
+    Runup(runup::RunUpArgs),
 }
 
 /// A failure of a command, with the exit code it maps to.
@@ -173,6 +179,7 @@ fn main() -> ExitCode {
         Command::Params(args) => params_cmd::run(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::Bifurcation(args) => bifurcation::run(&args),
+        Command::Runup(args) => runup::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -33,7 +33,7 @@ pub(crate) const PALETTE: [RGBColor; 8] = [
     RGBColor(23, 190, 207),
 ];
 
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 
 /// A plot that could not be drawn or written.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -48,7 +48,7 @@ pub(crate) enum PlotError {
     Data(String),
 }
 
-fn draw_err<E: std::fmt::Display>(e: E) -> PlotError {
+pub(crate) fn draw_err<E: std::fmt::Display>(e: E) -> PlotError {
     PlotError::Draw(e.to_string())
 }
 
@@ -63,7 +63,7 @@ pub(crate) fn register_fonts() {
     });
 }
 
-fn check_size((w, h): (u32, u32)) -> Result<(), PlotError> {
+pub(crate) fn check_size((w, h): (u32, u32)) -> Result<(), PlotError> {
     if w < 200 || h < 150 || w > 20_000 || h > 20_000 {
         Err(PlotError::Size(w, h))
     } else {
@@ -72,7 +72,7 @@ fn check_size((w, h): (u32, u32)) -> Result<(), PlotError> {
 }
 
 /// Writes an RGB buffer as a PNG through plotters' bitmap encoder.
-fn write_png(path: &Path, buf: &[u8], (w, h): (u32, u32)) -> Result<(), PlotError> {
+pub(crate) fn write_png(path: &Path, buf: &[u8], (w, h): (u32, u32)) -> Result<(), PlotError> {
     let write_err = |e: &dyn std::fmt::Display| PlotError::Write {
         path: path.display().to_string(),
         message: e.to_string(),

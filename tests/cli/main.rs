@@ -6,4 +6,5 @@ mod cli_common;
 
 mod bifurcation;
 mod params;
+mod runup;
 mod simulate;

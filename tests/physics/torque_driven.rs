@@ -213,3 +213,62 @@ fn from_rest_the_pair_accelerates_as_a_rigid_body_and_the_phase_follows_the_pini
         o.pinion_shaft_angle * (p.design.teeth_pinion as f64) / (2.0 * std::f64::consts::PI) > 20.0
     );
 }
+
+#[test]
+fn a_slow_run_up_jumps_where_the_continuation_sweep_does_and_shows_the_hysteresis() {
+    // Lighter mesh damping (ξ_m = 0.1) than the default, where the jump into contact loss
+    // has a hysteresis: the quasi-static continuation sweep (speed-driven, each speed from
+    // the previous one's state) loses contact from a speed on the way up and keeps losing
+    // it below that speed on the way down; the run-up must see the same.
+    use gearpair_analysis::bifurcation::{SweepConfig, SweepMode, linspace, sweep};
+    use gearpair_analysis::{RunUpPlan, run_up, variable};
+    let mut p = Params::default();
+    p.design.mesh_damping_ratio = 0.1;
+    let mut cfg = SweepConfig::new(p.clone(), *variable("dte").unwrap());
+    cfg.models = vec![BacklashModel::Fixed];
+    cfg.speeds_rpm = linspace(3500.0, 4300.0, 81); // 10 rpm apart
+    cfg.mode = SweepMode::Continuation;
+    cfg.transient_periods = 150;
+    cfg.record_periods = 50;
+    let results = sweep(&cfg, &|| {}, &std::sync::atomic::AtomicBool::new(false)).unwrap();
+    let onset = |up: bool| {
+        let mut losing: Vec<f64> = results
+            .iter()
+            .filter(|r| {
+                (r.direction == gearpair_analysis::bifurcation::Direction::Up) == up
+                    && r.contact_losses_per_period > 0.5
+            })
+            .map(|r| r.pinion_speed_rpm)
+            .collect();
+        losing.sort_by(f64::total_cmp);
+        losing[0]
+    };
+    let (sweep_up, sweep_down) = (onset(true), onset(false));
+    assert!(
+        sweep_down < sweep_up - 20.0,
+        "the sweep should show a hysteresis: up {sweep_up}, down {sweep_down} rpm"
+    );
+    let plan = RunUpPlan {
+        speed_low: rpm(3500.0),
+        speed_high: rpm(4300.0),
+        ramp_time: 1.5,
+        dwell: 0.0,
+        dt: 5e-5,
+        droop: None,
+    };
+    let run = run_up(&p, &plan, |_| {}).unwrap();
+    let up = gearpair_core::rad_s_to_rpm(run.first_loss_speed(1, 200, 5).expect("loses contact"));
+    let down = gearpair_core::rad_s_to_rpm(run.last_loss_speed(-1).expect("loses contact"));
+    assert!(
+        (up - sweep_up).abs() < 0.05 * sweep_up,
+        "run-up onset {up} rpm vs the sweep's {sweep_up} rpm"
+    );
+    assert!(
+        down < up - 20.0,
+        "the run-down should keep the contact loss below the run-up's onset: {down} vs {up} rpm"
+    );
+    assert!(
+        (down - sweep_down).abs() < 0.05 * sweep_down,
+        "run-down end {down} rpm vs the sweep's {sweep_down} rpm"
+    );
+}

@@ -9,6 +9,7 @@ pub mod lyapunov;
 pub mod maxima;
 pub mod output;
 pub mod poincare;
+pub mod runup;
 pub mod spectrum;
 pub mod steady;
 pub mod variables;
@@ -18,6 +19,7 @@ pub use contact::SpeedError;
 pub use lyapunov::{Lyapunov, LyapunovConfig, TangentMetric};
 pub use maxima::{Extremum, StreamingMaxima, local_maxima, maxima_per_cycle};
 pub use poincare::{Advance, mesh_period, sample_at, stroboscopic, stroboscopic_from_samples};
+pub use runup::{Campbell, CampbellColumn, RunUp, RunUpError, RunUpPlan, RunUpSample, run_up};
 pub use spectrum::{Peak, Spectrum, amplitude_spectrum};
 pub use variables::{VARIABLES, Variable, variable, variable_names};
 
