@@ -1,0 +1,269 @@
+//! The Motor's variables: one row per variable (name, value reference, causality, start,
+//! unit, description), from which the layer writes `modelDescription.xml`, the FMU's
+//! documentation page and the table of `docs/fmu-motor.md`.
+
+use crate::dynamics::{Law, Params};
+use fmi_layer::{
+    Causality, ModelInfo, Start, StateFormat, UnitDef, VarInfo, VarType, Variability, exps,
+};
+
+pub const MODEL_IDENTIFIER: &str = "Motor";
+
+/// Value references, in table order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub(crate) enum Vr {
+    TorqueLaw = 0,
+    Inertia = 1,
+    InitialAngle = 2,
+    InitialSpeed = 3,
+    InitialCurrent = 4,
+    DroopGain = 5,
+    TorqueLimit = 6,
+    Resistance = 7,
+    Inductance = 8,
+    TorqueConstant = 9,
+    BackEmfConstant = 10,
+    SpeedSetpoint = 11,
+    Voltage = 12,
+    ShaftTorque = 13,
+    Angle = 14,
+    Speed = 15,
+    Acceleration = 16,
+    MotorTorque = 17,
+    Power = 18,
+    Current = 19,
+}
+
+impl Vr {
+    pub(crate) const ALL: [Vr; 20] = [
+        Vr::TorqueLaw,
+        Vr::Inertia,
+        Vr::InitialAngle,
+        Vr::InitialSpeed,
+        Vr::InitialCurrent,
+        Vr::DroopGain,
+        Vr::TorqueLimit,
+        Vr::Resistance,
+        Vr::Inductance,
+        Vr::TorqueConstant,
+        Vr::BackEmfConstant,
+        Vr::SpeedSetpoint,
+        Vr::Voltage,
+        Vr::ShaftTorque,
+        Vr::Angle,
+        Vr::Speed,
+        Vr::Acceleration,
+        Vr::MotorTorque,
+        Vr::Power,
+        Vr::Current,
+    ];
+
+    pub(crate) fn from_u32(vr: u32) -> Option<Vr> {
+        Vr::ALL.get(vr as usize).copied()
+    }
+}
+
+/// Base-unit exponents with the ampere (the layer's `exps` covers kg, m, s and rad).
+const fn with_ampere(kg: i32, m: i32, s: i32, a: i32, rad: i32) -> [(&'static str, i32); 8] {
+    let mut e = exps(kg, m, s, rad);
+    e[3].1 = a;
+    e
+}
+
+const RPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI;
+
+static UNITS: &[UnitDef] = &[
+    UnitDef {
+        name: "rad",
+        exponents: exps(0, 0, 0, 1),
+        factor: 1.0,
+        display: &[("deg", 180.0 / std::f64::consts::PI)],
+    },
+    UnitDef {
+        name: "rad/s",
+        exponents: exps(0, 0, -1, 1),
+        factor: 1.0,
+        display: &[("rpm", RPM_PER_RAD_S)],
+    },
+    UnitDef {
+        name: "rad/s2",
+        exponents: exps(0, 0, -2, 1),
+        factor: 1.0,
+        display: &[],
+    },
+    UnitDef {
+        name: "kg.m2",
+        exponents: exps(1, 2, 0, 0),
+        factor: 1.0,
+        display: &[],
+    },
+    UnitDef {
+        name: "N.m",
+        exponents: exps(1, 2, -2, 0),
+        factor: 1.0,
+        display: &[],
+    },
+    UnitDef {
+        name: "N.m.s/rad",
+        exponents: exps(1, 2, -1, -1),
+        factor: 1.0,
+        display: &[],
+    },
+    UnitDef {
+        name: "W",
+        exponents: exps(1, 2, -3, 0),
+        factor: 1.0,
+        display: &[],
+    },
+    UnitDef {
+        name: "V",
+        exponents: with_ampere(1, 2, -3, -1, 0),
+        factor: 1.0,
+        display: &[],
+    },
+    UnitDef {
+        name: "A",
+        exponents: with_ampere(0, 0, 0, 1, 0),
+        factor: 1.0,
+        display: &[],
+    },
+    UnitDef {
+        name: "Ohm",
+        exponents: with_ampere(1, 2, -3, -2, 0),
+        factor: 1.0,
+        display: &[],
+    },
+    UnitDef {
+        name: "H",
+        exponents: with_ampere(1, 2, -2, -2, 0),
+        factor: 1.0,
+        display: &[],
+    },
+    UnitDef {
+        name: "N.m/A",
+        exponents: with_ampere(1, 2, -2, -1, 0),
+        factor: 1.0,
+        display: &[],
+    },
+    UnitDef {
+        name: "V.s/rad",
+        exponents: with_ampere(1, 2, -2, -1, -1),
+        factor: 1.0,
+        display: &[],
+    },
+];
+
+const SUMMARY: &[&str] = &[
+    "Motor is a rotor of inertia J driven by an electromagnetic torque T_m and by the torque \
+     shaft_torque that a connected shaft applies to it: J d(speed)/dt = T_m + shaft_torque, \
+     d(angle)/dt = speed. torque_law selects T_m: 0 droop, T_m = k_d (speed_setpoint - speed) \
+     limited to +-torque_limit (a speed-governed drive or an induction motor near its \
+     synchronous speed); 1 dc_motor, a separately excited or permanent-magnet DC motor with \
+     T_m = k_t i and L di/dt = voltage - R i - k_e speed (with L = 0 the current is \
+     (voltage - k_e speed) / R).",
+    "Connect angle and speed to a TorsionalShaft's angle_a and speed_a and its torque_a to \
+     shaft_torque. Inputs are held over each communication step and the equations, linear \
+     between torque-limit switches, are integrated exactly, so results do not depend on the \
+     communication step beyond that hold. Parameters are fixed (set them before \
+     fmi2ExitInitializationMode). All values are SI.",
+];
+
+fn real(
+    vr: Vr,
+    name: &'static str,
+    causality: Causality,
+    start: Option<f64>,
+    unit: &'static str,
+    display_unit: Option<&'static str>,
+    description: &'static str,
+) -> VarInfo {
+    VarInfo {
+        name,
+        vr: vr as u32,
+        var_type: VarType::Real,
+        causality,
+        variability: if causality == Causality::Parameter {
+            Variability::Fixed
+        } else {
+            Variability::Continuous
+        },
+        start: start.map(Start::Real),
+        unit: Some(unit),
+        display_unit,
+        range: None,
+        description,
+    }
+}
+
+pub(crate) fn info() -> &'static ModelInfo {
+    static INFO: std::sync::OnceLock<ModelInfo> = std::sync::OnceLock::new();
+    INFO.get_or_init(|| {
+        use Causality::*;
+        let d = Params::default();
+        ModelInfo::new(
+            MODEL_IDENTIFIER,
+            "Rotor inertia driven by a speed-droop or DC-motor torque law and by the torque of a connected shaft",
+            env!("CARGO_PKG_VERSION"),
+            env!("CARGO_PKG_LICENSE"),
+            "crates/fmu-motor/src/variables.rs",
+            (0.0, 1.0, 1e-4),
+            vec![
+                VarInfo {
+                    name: "torque_law",
+                    vr: Vr::TorqueLaw as u32,
+                    var_type: VarType::Integer,
+                    causality: Parameter,
+                    variability: Variability::Fixed,
+                    start: Some(Start::Integer(d.torque_law)),
+                    unit: None,
+                    display_unit: None,
+                    range: Some((Law::FIRST, Law::LAST)),
+                    description: Law::DESCRIPTION,
+                },
+                real(Vr::Inertia, "inertia", Parameter, Some(d.inertia), "kg.m2", None, "Rotor inertia J (> 0)"),
+                real(Vr::InitialAngle, "initial_angle", Parameter, Some(d.initial_angle), "rad", Some("deg"), "Angle at the start"),
+                real(Vr::InitialSpeed, "initial_speed", Parameter, Some(d.initial_speed), "rad/s", Some("rpm"), "Speed at the start"),
+                real(Vr::InitialCurrent, "initial_current", Parameter, Some(d.initial_current), "A", None, "Armature current at the start (dc_motor with inductance > 0; otherwise unused)"),
+                real(Vr::DroopGain, "droop_gain", Parameter, Some(d.droop_gain), "N.m.s/rad", None, "droop: torque per unit speed below the set-point k_d (>= 0)"),
+                real(Vr::TorqueLimit, "torque_limit", Parameter, Some(d.torque_limit), "N.m", None, "droop: largest magnitude of the motor torque T_max (> 0)"),
+                real(Vr::Resistance, "resistance", Parameter, Some(d.resistance), "Ohm", None, "dc_motor: armature resistance R (> 0)"),
+                real(Vr::Inductance, "inductance", Parameter, Some(d.inductance), "H", None, "dc_motor: armature inductance L (>= 0; 0: the current follows the voltage at once)"),
+                real(Vr::TorqueConstant, "torque_constant", Parameter, Some(d.torque_constant), "N.m/A", None, "dc_motor: torque constant k_t, T_m = k_t i (> 0)"),
+                real(Vr::BackEmfConstant, "back_emf_constant", Parameter, Some(d.back_emf_constant), "V.s/rad", None, "dc_motor: back-EMF constant k_e, back EMF = k_e speed (> 0)"),
+                real(Vr::SpeedSetpoint, "speed_setpoint", Input, Some(0.0), "rad/s", Some("rpm"), "droop: speed set-point (unused by dc_motor)"),
+                real(Vr::Voltage, "voltage", Input, Some(0.0), "V", None, "dc_motor: armature voltage (unused by droop)"),
+                real(Vr::ShaftTorque, "shaft_torque", Input, Some(0.0), "N.m", None, "Torque of the connected shaft on the rotor, positive when it accelerates the rotor (a TorsionalShaft's torque_a)"),
+                real(Vr::Angle, "angle", Output, None, "rad", Some("deg"), "Rotor angle"),
+                real(Vr::Speed, "speed", Output, None, "rad/s", Some("rpm"), "Rotor speed"),
+                real(Vr::Acceleration, "acceleration", Output, None, "rad/s2", None, "Rotor acceleration (motor_torque + shaft_torque) / J at the current inputs"),
+                real(Vr::MotorTorque, "motor_torque", Output, None, "N.m", None, "Electromagnetic torque T_m of the selected law"),
+                real(Vr::Power, "power", Output, None, "W", None, "Mechanical power of the electromagnetic torque motor_torque speed"),
+                real(Vr::Current, "current", Output, None, "A", None, "dc_motor: armature current i (0 for droop)"),
+            ],
+            UNITS,
+            SUMMARY,
+            "the motor's equations are integrated exactly over each step and need no tolerance",
+            StateFormat {
+                magic: *b"MOTFMU2S",
+                version: 1,
+            },
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn value_references_are_the_table_order() {
+        let info = info();
+        assert_eq!(info.variables.len(), Vr::ALL.len());
+        for (v, vr) in info.variables.iter().zip(Vr::ALL) {
+            assert_eq!(v.vr, vr as u32, "{}", v.name);
+            assert_eq!(Vr::from_u32(v.vr), Some(vr));
+        }
+        assert_eq!(Vr::from_u32(Vr::ALL.len() as u32), None);
+    }
+}
