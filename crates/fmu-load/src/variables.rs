@@ -1,0 +1,209 @@
+//! The Load's variables: one row per variable (name, value reference, causality, start,
+//! unit, description), from which the layer writes `modelDescription.xml`, the FMU's
+//! documentation page and the table of `docs/fmu-load.md`.
+
+use crate::dynamics::{Law, Params};
+use fmi_layer::{
+    Causality, ModelInfo, Start, StateFormat, UnitDef, VarInfo, VarType, Variability, exps,
+};
+
+pub const MODEL_IDENTIFIER: &str = "Load";
+
+/// Value references, in table order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub(crate) enum Vr {
+    LoadLaw = 0,
+    Inertia = 1,
+    InitialAngle = 2,
+    InitialSpeed = 3,
+    ConstantTorque = 4,
+    LinearCoefficient = 5,
+    QuadraticCoefficient = 6,
+    ShaftTorque = 7,
+    Angle = 8,
+    Speed = 9,
+    Acceleration = 10,
+    LoadTorque = 11,
+    Power = 12,
+}
+
+impl Vr {
+    pub(crate) const ALL: [Vr; 13] = [
+        Vr::LoadLaw,
+        Vr::Inertia,
+        Vr::InitialAngle,
+        Vr::InitialSpeed,
+        Vr::ConstantTorque,
+        Vr::LinearCoefficient,
+        Vr::QuadraticCoefficient,
+        Vr::ShaftTorque,
+        Vr::Angle,
+        Vr::Speed,
+        Vr::Acceleration,
+        Vr::LoadTorque,
+        Vr::Power,
+    ];
+
+    pub(crate) fn from_u32(vr: u32) -> Option<Vr> {
+        Vr::ALL.get(vr as usize).copied()
+    }
+}
+
+static UNITS: &[UnitDef] = &[
+    UnitDef {
+        name: "rad",
+        exponents: exps(0, 0, 0, 1),
+        factor: 1.0,
+        display: &[("deg", 180.0 / std::f64::consts::PI)],
+    },
+    UnitDef {
+        name: "rad/s",
+        exponents: exps(0, 0, -1, 1),
+        factor: 1.0,
+        display: &[("rpm", 30.0 / std::f64::consts::PI)],
+    },
+    UnitDef {
+        name: "rad/s2",
+        exponents: exps(0, 0, -2, 1),
+        factor: 1.0,
+        display: &[],
+    },
+    UnitDef {
+        name: "kg.m2",
+        exponents: exps(1, 2, 0, 0),
+        factor: 1.0,
+        display: &[],
+    },
+    UnitDef {
+        name: "N.m",
+        exponents: exps(1, 2, -2, 0),
+        factor: 1.0,
+        display: &[],
+    },
+    UnitDef {
+        name: "N.m.s/rad",
+        exponents: exps(1, 2, -1, -1),
+        factor: 1.0,
+        display: &[],
+    },
+    UnitDef {
+        name: "N.m.s2/rad2",
+        exponents: exps(1, 2, 0, -2),
+        factor: 1.0,
+        display: &[],
+    },
+    UnitDef {
+        name: "W",
+        exponents: exps(1, 2, -3, 0),
+        factor: 1.0,
+        display: &[],
+    },
+];
+
+const SUMMARY: &[&str] = &[
+    "Load is an inertia J driven by the torque shaft_torque of a connected shaft and braked by \
+     a load torque T_L: J d(speed)/dt = shaft_torque - T_L, d(angle)/dt = speed. load_law \
+     selects T_L: 0 constant, T_0 sign(speed); 1 linear (viscous), c_1 speed; 2 quadratic \
+     (fan), c_2 speed |speed|; 3 combined, the sum of the three. The constant term acts like \
+     dry friction: it opposes the rotation, and at rest it holds the load as long as \
+     |shaft_torque| <= T_0 (the load then stays at rest and load_torque equals shaft_torque).",
+    "Connect angle and speed to a TorsionalShaft's angle_b and speed_b and its torque_b to \
+     shaft_torque. The input is held over each communication step, which is integrated by an \
+     adaptive Dormand-Prince 5(4) method (relative tolerance 1e-10) that stops exactly where \
+     the speed reaches zero, so results do not depend on the communication step beyond that \
+     hold. Parameters are fixed (set them before fmi2ExitInitializationMode). All values \
+     are SI.",
+];
+
+fn real(
+    vr: Vr,
+    name: &'static str,
+    causality: Causality,
+    start: Option<f64>,
+    unit: &'static str,
+    display_unit: Option<&'static str>,
+    description: &'static str,
+) -> VarInfo {
+    VarInfo {
+        name,
+        vr: vr as u32,
+        var_type: VarType::Real,
+        causality,
+        variability: if causality == Causality::Parameter {
+            Variability::Fixed
+        } else {
+            Variability::Continuous
+        },
+        start: start.map(Start::Real),
+        unit: Some(unit),
+        display_unit,
+        range: None,
+        description,
+    }
+}
+
+pub(crate) fn info() -> &'static ModelInfo {
+    static INFO: std::sync::OnceLock<ModelInfo> = std::sync::OnceLock::new();
+    INFO.get_or_init(|| {
+        use Causality::*;
+        let d = Params::default();
+        ModelInfo::new(
+            MODEL_IDENTIFIER,
+            "Inertia braked by a constant, viscous, fan or combined load torque and driven by the torque of a connected shaft",
+            env!("CARGO_PKG_VERSION"),
+            env!("CARGO_PKG_LICENSE"),
+            "crates/fmu-load/src/variables.rs",
+            (0.0, 1.0, 1e-4),
+            vec![
+                VarInfo {
+                    name: "load_law",
+                    vr: Vr::LoadLaw as u32,
+                    var_type: VarType::Integer,
+                    causality: Parameter,
+                    variability: Variability::Fixed,
+                    start: Some(Start::Integer(d.load_law)),
+                    unit: None,
+                    display_unit: None,
+                    range: Some((Law::FIRST, Law::LAST)),
+                    description: Law::DESCRIPTION,
+                },
+                real(Vr::Inertia, "inertia", Parameter, Some(d.inertia), "kg.m2", None, "Load inertia J (> 0)"),
+                real(Vr::InitialAngle, "initial_angle", Parameter, Some(d.initial_angle), "rad", Some("deg"), "Angle at the start"),
+                real(Vr::InitialSpeed, "initial_speed", Parameter, Some(d.initial_speed), "rad/s", Some("rpm"), "Speed at the start"),
+                real(Vr::ConstantTorque, "constant_torque", Parameter, Some(d.constant_torque), "N.m", None, "constant and combined: dry-friction-like torque T_0, opposing the rotation and holding the load at rest up to T_0 (>= 0)"),
+                real(Vr::LinearCoefficient, "linear_coefficient", Parameter, Some(d.linear_coefficient), "N.m.s/rad", None, "linear and combined: viscous coefficient c_1 of c_1 speed (>= 0)"),
+                real(Vr::QuadraticCoefficient, "quadratic_coefficient", Parameter, Some(d.quadratic_coefficient), "N.m.s2/rad2", None, "quadratic and combined: fan coefficient c_2 of c_2 speed |speed| (>= 0)"),
+                real(Vr::ShaftTorque, "shaft_torque", Input, Some(0.0), "N.m", None, "Torque of the connected shaft on the load, positive when it accelerates the load (a TorsionalShaft's torque_b)"),
+                real(Vr::Angle, "angle", Output, None, "rad", Some("deg"), "Load angle"),
+                real(Vr::Speed, "speed", Output, None, "rad/s", Some("rpm"), "Load speed"),
+                real(Vr::Acceleration, "acceleration", Output, None, "rad/s2", None, "Load acceleration (shaft_torque - load_torque) / J at the current input"),
+                real(Vr::LoadTorque, "load_torque", Output, None, "N.m", None, "Load torque T_L of the selected law, positive when it opposes positive rotation (at rest: the holding torque)"),
+                real(Vr::Power, "power", Output, None, "W", None, "Power absorbed by the load torque load_torque speed"),
+            ],
+            UNITS,
+            SUMMARY,
+            "the load is integrated with its own fixed tolerance (relative 1e-10)",
+            StateFormat {
+                magic: *b"LODFMU2S",
+                version: 1,
+            },
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn value_references_are_the_table_order() {
+        let info = info();
+        assert_eq!(info.variables.len(), Vr::ALL.len());
+        for (v, vr) in info.variables.iter().zip(Vr::ALL) {
+            assert_eq!(v.vr, vr as u32, "{}", v.name);
+            assert_eq!(Vr::from_u32(v.vr), Some(vr));
+        }
+        assert_eq!(Vr::from_u32(Vr::ALL.len() as u32), None);
+    }
+}
