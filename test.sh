@@ -81,7 +81,7 @@ fi
 section "build FMU + CLI (release)"
 cargo run --release -p fmu-build
 cargo build --release --bin gearpair
-for fmu in SpurGearPair TorsionalShaft; do
+for fmu in SpurGearPair TorsionalShaft Motor Load; do
     if [ ! -f "target/fmu/$fmu.fmu" ]; then
         echo "test.sh: fmu-build finished but target/fmu/$fmu.fmu does not exist" >&2
         exit 1

@@ -1,9 +1,9 @@
-//! Packages the FMUs of the workspace: `SpurGearPair.fmu` (the `spur-gear-pair-cdylib`
-//! binary of `gearpair-fmu`) and `TorsionalShaft.fmu` (`torsional-shaft-cdylib`), both on
-//! `fmi-layer`.
+//! Packages the FMUs of the workspace, all on `fmi-layer`: `SpurGearPair.fmu` (the
+//! `spur-gear-pair-cdylib` binary of `gearpair-fmu`), `TorsionalShaft.fmu`
+//! (`torsional-shaft-cdylib`), `Motor.fmu` (`motor-cdylib`) and `Load.fmu` (`load-cdylib`).
 //!
 //! ```sh
-//! cargo run --release -p fmu-build                       # → target/fmu/SpurGearPair.fmu, TorsionalShaft.fmu
+//! cargo run --release -p fmu-build                       # → target/fmu/SpurGearPair.fmu, TorsionalShaft.fmu, Motor.fmu, Load.fmu
 //! cargo run --release -p fmu-build -- --model TorsionalShaft --out /tmp/shaft.fmu
 //! cargo run -p fmu-build -- --write-model-description    # regenerate checked-in files
 //! ```
@@ -50,7 +50,7 @@ struct Fmu {
     write_generated: fn(&Path) -> std::io::Result<Vec<PathBuf>>,
 }
 
-const FMUS: [Fmu; 2] = [
+const FMUS: [Fmu; 4] = [
     Fmu {
         identifier: "SpurGearPair",
         package: "spur-gear-pair-cdylib",
@@ -70,6 +70,26 @@ const FMUS: [Fmu; 2] = [
         index_html: torsional_shaft_fmu::index_html,
         checked_in: torsional_shaft_fmu::MODEL_DESCRIPTION_PATH,
         write_generated: torsional_shaft_fmu::write_generated_files,
+    },
+    Fmu {
+        identifier: motor_fmu::MODEL_IDENTIFIER,
+        package: "motor-cdylib",
+        lib_target: "motor_cdylib",
+        model_description: motor_fmu::model_description,
+        guid: motor_fmu::guid,
+        index_html: motor_fmu::index_html,
+        checked_in: motor_fmu::MODEL_DESCRIPTION_PATH,
+        write_generated: motor_fmu::write_generated_files,
+    },
+    Fmu {
+        identifier: load_fmu::MODEL_IDENTIFIER,
+        package: "load-cdylib",
+        lib_target: "load_cdylib",
+        model_description: load_fmu::model_description,
+        guid: load_fmu::guid,
+        index_html: load_fmu::index_html,
+        checked_in: load_fmu::MODEL_DESCRIPTION_PATH,
+        write_generated: load_fmu::write_generated_files,
     },
 ];
 

@@ -208,6 +208,98 @@ fn torsional_shaft_files_are_current_and_valid() {
     }
 }
 
+/// The drivetrain components on the FMI layer: each one's checked-in model description and
+/// docs table are current, fmi-rs parses the description as valid FMI 2.0, and the
+/// connection names of docs/fmu-motor.md and docs/fmu-load.md are there with their units.
+fn component_files_are_current_and_valid(
+    what: &str,
+    xml: String,
+    md_path: &str,
+    docs_path: &str,
+    current_table: fn(&str) -> Option<String>,
+    guid: String,
+    required: &[(&str, Causality, Option<&str>)],
+) {
+    let on_disk = std::fs::read_to_string(root().join(md_path))
+        .unwrap_or_else(|e| panic!("{md_path}: {e}; {HOW}"));
+    assert!(on_disk == xml, "{md_path} is stale; {HOW}");
+    let doc = std::fs::read_to_string(root().join(docs_path)).unwrap();
+    assert!(
+        current_table(&doc).as_deref() == Some(doc.as_str()),
+        "the table in {docs_path} is stale; {HOW}"
+    );
+    let md = ModelDescription::from_string(&xml)
+        .unwrap_or_else(|e| panic!("fmi-rs rejects {what}: {e:?}"));
+    let problems: Vec<String> = md.validate().into_iter().map(|p| p.message).collect();
+    assert!(problems.is_empty(), "{what}: {problems:#?}");
+    assert_eq!(md.guid, guid);
+    let cs = md.coSimulation.as_ref().unwrap();
+    assert_eq!(cs.modelIdentifier, what);
+    assert!(cs.canGetAndSetFMUstate && cs.canSerializeFMUstate);
+    for (name, causality, unit) in required {
+        let v = md
+            .variable_by_name(name)
+            .unwrap_or_else(|_| panic!("{what} lacks `{name}`"));
+        assert_eq!(v.causality, *causality, "{what}.{name}");
+        if let VariableType::Real { unit: u, .. } = &v.variableType {
+            assert_eq!(u.as_deref(), *unit, "{what}.{name}");
+        }
+    }
+    // Speeds display in rpm (fmi-rs misses the unit list: check the text).
+    assert!(xml.contains("<DisplayUnit name=\"rpm\""), "{what}");
+}
+
+#[test]
+fn motor_files_are_current_and_valid() {
+    use Causality::*;
+    component_files_are_current_and_valid(
+        "Motor",
+        motor_fmu::model_description(),
+        motor_fmu::MODEL_DESCRIPTION_PATH,
+        motor_fmu::DOCS_PATH,
+        motor_fmu::with_current_table,
+        motor_fmu::guid(),
+        &[
+            ("torque_law", Parameter, None),
+            ("inertia", Parameter, Some("kg.m2")),
+            ("initial_speed", Parameter, Some("rad/s")),
+            ("speed_setpoint", Input, Some("rad/s")),
+            ("voltage", Input, Some("V")),
+            ("shaft_torque", Input, Some("N.m")),
+            ("angle", Output, Some("rad")),
+            ("speed", Output, Some("rad/s")),
+            ("acceleration", Output, Some("rad/s2")),
+            ("motor_torque", Output, Some("N.m")),
+            ("power", Output, Some("W")),
+            ("current", Output, Some("A")),
+        ],
+    );
+}
+
+#[test]
+fn load_files_are_current_and_valid() {
+    use Causality::*;
+    component_files_are_current_and_valid(
+        "Load",
+        load_fmu::model_description(),
+        load_fmu::MODEL_DESCRIPTION_PATH,
+        load_fmu::DOCS_PATH,
+        load_fmu::with_current_table,
+        load_fmu::guid(),
+        &[
+            ("load_law", Parameter, None),
+            ("inertia", Parameter, Some("kg.m2")),
+            ("quadratic_coefficient", Parameter, Some("N.m.s2/rad2")),
+            ("shaft_torque", Input, Some("N.m")),
+            ("angle", Output, Some("rad")),
+            ("speed", Output, Some("rad/s")),
+            ("acceleration", Output, Some("rad/s2")),
+            ("load_torque", Output, Some("N.m")),
+            ("power", Output, Some("W")),
+        ],
+    );
+}
+
 /// Names in value-reference order (1, 2, …) as masters were configured with them before
 /// the explicit `time` variable (value reference 0) was removed.
 const EARLIER_VALUE_REFERENCES: [&str; 68] = [

@@ -190,10 +190,7 @@ pub(crate) fn advance(p: &Params, s: &State, shaft_torque: f64, h: f64) -> Resul
         let g = |w: f64| (shaft_torque - sigma * t0 - c1 * w - sigma * c2 * w * w) / j;
         match integrate(g, [angle, speed], left, sigma)? {
             End::Reached([a, w]) => {
-                return Ok(State {
-                    angle: a,
-                    speed: w,
-                });
+                return Ok(State { angle: a, speed: w });
             }
             End::Zero { after, angle: a } => {
                 angle = a;
@@ -244,12 +241,30 @@ mod tests {
         // T_0 = 3 N·m, J = 0.2: from 30 rad/s with no shaft torque ω' = −15 rad/s², zero
         // at 2 s after 30 rad of travel, then held.
         let p = law(0);
-        let s = advance(&p, &State { angle: 1.0, speed: 30.0 }, 0.0, 5.0).unwrap();
+        let s = advance(
+            &p,
+            &State {
+                angle: 1.0,
+                speed: 30.0,
+            },
+            0.0,
+            5.0,
+        )
+        .unwrap();
         assert_eq!(s.speed, 0.0);
         assert!((s.angle - 31.0).abs() < 1e-12, "{}", s.angle);
         // With −5 N·m it decelerates at 40 rad/s² to zero (0.75 s), then reverses at
         // 10 rad/s² for the remaining 0.25 s.
-        let s = advance(&p, &State { angle: 0.0, speed: 30.0 }, -5.0, 1.0).unwrap();
+        let s = advance(
+            &p,
+            &State {
+                angle: 0.0,
+                speed: 30.0,
+            },
+            -5.0,
+            1.0,
+        )
+        .unwrap();
         assert!((s.speed + 2.5).abs() < 1e-11, "{}", s.speed);
         let angle = 30.0 * 0.75 / 2.0 - 10.0 * 0.25 * 0.25 / 2.0;
         assert!((s.angle - angle).abs() < 1e-11, "{}", s.angle);
@@ -269,6 +284,9 @@ mod tests {
         }
         assert_eq!(one.speed, 0.0, "held: |−1| < T_0");
         assert_eq!(many.speed, 0.0);
-        assert!((one.angle - many.angle).abs() < 1e-9 * one.angle, "{one:?} {many:?}");
+        assert!(
+            (one.angle - many.angle).abs() < 1e-9 * one.angle,
+            "{one:?} {many:?}"
+        );
     }
 }

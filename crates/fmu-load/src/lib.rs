@@ -119,7 +119,11 @@ mod tests {
         let (j, c2, w0) = (0.05, 1.5e-3, 150.0);
         let mut m = load(
             2,
-            &[(Vr::Inertia, j), (Vr::QuadraticCoefficient, c2), (Vr::InitialSpeed, w0)],
+            &[
+                (Vr::Inertia, j),
+                (Vr::QuadraticCoefficient, c2),
+                (Vr::InitialSpeed, w0),
+            ],
         );
         let h = 0.01;
         for (k, w) in speeds(&mut m, 0.0, h, 300).iter().enumerate() {
@@ -137,24 +141,36 @@ mod tests {
         let (j, c1, w0) = (0.05, 0.2, 80.0);
         let mut m = load(
             1,
-            &[(Vr::Inertia, j), (Vr::LinearCoefficient, c1), (Vr::InitialSpeed, w0)],
+            &[
+                (Vr::Inertia, j),
+                (Vr::LinearCoefficient, c1),
+                (Vr::InitialSpeed, w0),
+            ],
         );
         for (k, w) in speeds(&mut m, 0.0, 0.02, 100).iter().enumerate() {
             let exact = w0 * (-c1 * k as f64 * 0.02 / j).exp();
-            assert!((w - exact).abs() < 1e-9 * exact + 1e-12, "{k}: {w} vs {exact}");
+            assert!(
+                (w - exact).abs() < 1e-9 * exact + 1e-12,
+                "{k}: {w} vs {exact}"
+            );
         }
         // Constant law: stops at J ω0 / T0 = 0.05 · 80 / 2 = 2 s, then held by T0 against
         // a shaft torque below it.
         let mut m = load(
             0,
-            &[(Vr::Inertia, j), (Vr::ConstantTorque, 2.0), (Vr::InitialSpeed, w0)],
+            &[
+                (Vr::Inertia, j),
+                (Vr::ConstantTorque, 2.0),
+                (Vr::InitialSpeed, w0),
+            ],
         );
         let w = speeds(&mut m, 0.0, 0.1, 30);
         assert!((w[19] - 80.0 * 0.05).abs() < 1e-9, "{}", w[19]);
         // t = 20 · 0.1 lands within rounding of the stop (the master's 1.9 + 0.1 is not 2).
         assert!(w[20].abs() < 1e-12, "{}", w[20]);
         assert!(w[21..].iter().all(|&x| x == 0.0), "{:?}", &w[18..]);
-        m.set_real(&[(Vr::ShaftTorque as u32, -1.5)], &cx(0.0)).unwrap();
+        m.set_real(&[(Vr::ShaftTorque as u32, -1.5)], &cx(0.0))
+            .unwrap();
         assert_eq!(out(&mut m, Vr::LoadTorque), -1.5);
         assert_eq!(out(&mut m, Vr::Acceleration), 0.0);
     }
@@ -174,9 +190,16 @@ mod tests {
     fn bad_parameters_are_refused_by_name_and_change_nothing() {
         let mut i = instance();
         let err = i.set_integer(&[Vr::LoadLaw as u32], &[4]).unwrap_err();
-        assert!(err.msg.contains("`load_law` = 4") && err.msg.contains("3 combined"), "{}", err.msg);
+        assert!(
+            err.msg.contains("`load_law` = 4") && err.msg.contains("3 combined"),
+            "{}",
+            err.msg
+        );
         let err = i
-            .set_real(&[Vr::InitialSpeed as u32, Vr::QuadraticCoefficient as u32], &[5.0, -1.0])
+            .set_real(
+                &[Vr::InitialSpeed as u32, Vr::QuadraticCoefficient as u32],
+                &[5.0, -1.0],
+            )
             .unwrap_err();
         assert!(err.msg.contains("`quadratic_coefficient`"), "{}", err.msg);
         assert_eq!(i.model().params.initial_speed, 0.0, "nothing changed");
@@ -197,10 +220,15 @@ mod tests {
     #[test]
     fn a_step_that_would_overflow_is_refused_and_changes_nothing() {
         let mut m = load(1, &[(Vr::LinearCoefficient, 0.0)]);
-        m.set_real(&[(Vr::ShaftTorque as u32, 1e307)], &cx(0.0)).unwrap();
+        m.set_real(&[(Vr::ShaftTorque as u32, 1e307)], &cx(0.0))
+            .unwrap();
         let before = m.clone();
         let err = m.do_step(1e3, &cx(0.0)).unwrap_err();
-        assert!(!err.enter_error_state && err.msg.contains("shaft_torque"), "{}", err.msg);
+        assert!(
+            !err.enter_error_state && err.msg.contains("shaft_torque"),
+            "{}",
+            err.msg
+        );
         assert_eq!(m, before);
     }
 
@@ -208,8 +236,11 @@ mod tests {
     fn states_round_trip_bit_for_bit_and_refuse_corruption() {
         let mut i = instance();
         i.set_integer(&[Vr::LoadLaw as u32], &[3]).unwrap();
-        i.set_real(&[Vr::InitialSpeed as u32, Vr::ShaftTorque as u32], &[20.0, -4.0])
-            .unwrap();
+        i.set_real(
+            &[Vr::InitialSpeed as u32, Vr::ShaftTorque as u32],
+            &[20.0, -4.0],
+        )
+        .unwrap();
         let h = i.get_fmu_state(None, "t").unwrap();
         let bytes = i.serialized_state(h, "t").unwrap().to_vec();
         let restored = i.deserialize(&bytes).unwrap().core.model;

@@ -198,8 +198,9 @@ pub(crate) fn current(p: &Params, s: &State, u: &Inputs) -> f64 {
 /// Electromagnetic torque T_m (N·m).
 pub(crate) fn motor_torque(p: &Params, s: &State, u: &Inputs) -> f64 {
     match p.law() {
-        Law::Droop => (p.droop_gain * (u.speed_setpoint - s.speed))
-            .clamp(-p.torque_limit, p.torque_limit),
+        Law::Droop => {
+            (p.droop_gain * (u.speed_setpoint - s.speed)).clamp(-p.torque_limit, p.torque_limit)
+        }
         Law::DcMotor => p.torque_constant * current(p, s, u),
     }
 }
@@ -217,8 +218,7 @@ pub(crate) fn advance(p: &Params, s: &State, u: &Inputs, h: f64) -> State {
         Law::DcMotor => {
             // ω' = (k_t (V − k_e ω) / R + T_s) / J: linear, rate k_t k_e / (R J).
             let r = p.torque_constant * p.back_emf_constant / (p.resistance * p.inertia);
-            let (angle, speed) =
-                linear_segment(s.angle, s.speed, acceleration(p, s, u), r, h);
+            let (angle, speed) = linear_segment(s.angle, s.speed, acceleration(p, s, u), r, h);
             State {
                 angle,
                 speed,
@@ -448,7 +448,10 @@ mod tests {
             // RK4 is only piecewise accurate across a kink in the torque: 1e5 steps keep its
             // error near 1e-9.
             let reference = rk4(&p, &s0, &u, h, 100_000);
-            assert!(close(&exact, &reference, 1e-8), "{t_s}: {exact:?} vs {reference:?}");
+            assert!(
+                close(&exact, &reference, 1e-8),
+                "{t_s}: {exact:?} vs {reference:?}"
+            );
         }
     }
 
@@ -477,7 +480,10 @@ mod tests {
             let exact = advance(&p, &s0, &u, h);
             let n = if l < 1e-4 { 200_000 } else { 20_000 };
             let reference = rk4(&p, &s0, &u, h, n);
-            assert!(close(&exact, &reference, 1e-9), "L = {l}: {exact:?} vs {reference:?}");
+            assert!(
+                close(&exact, &reference, 1e-9),
+                "L = {l}: {exact:?} vs {reference:?}"
+            );
         }
     }
 

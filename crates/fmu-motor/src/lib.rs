@@ -126,7 +126,11 @@ mod tests {
             1e-3,
         );
         // τ = J / k_d = 12.5 ms: after 40 τ the transient is e^-40 of the droop.
-        assert!((out(&mut m, Vr::Speed) - 135.0).abs() < 1e-9, "{}", out(&mut m, Vr::Speed));
+        assert!(
+            (out(&mut m, Vr::Speed) - 135.0).abs() < 1e-9,
+            "{}",
+            out(&mut m, Vr::Speed)
+        );
         assert!((out(&mut m, Vr::MotorTorque) - 12.0).abs() < 1e-8);
         assert!(out(&mut m, Vr::Acceleration).abs() < 1e-6);
         assert!((out(&mut m, Vr::Power) - 12.0 * 135.0).abs() < 1e-6);
@@ -139,7 +143,11 @@ mod tests {
         // 100 rad/s (T_m already at its limit: k_d (100 − 100) = 0 until ω drops 20 rad/s).
         let mut m = motor(
             0,
-            &[(Vr::DroopGain, 1.0), (Vr::TorqueLimit, 20.0), (Vr::InitialSpeed, 100.0)],
+            &[
+                (Vr::DroopGain, 1.0),
+                (Vr::TorqueLimit, 20.0),
+                (Vr::InitialSpeed, 100.0),
+            ],
         );
         run(
             &mut m,
@@ -165,7 +173,12 @@ mod tests {
                     (Vr::BackEmfConstant, 0.5),
                 ],
             );
-            run(&mut m, &[(Vr::Voltage, 80.0), (Vr::ShaftTorque, -6.0)], 3.0, 1e-2);
+            run(
+                &mut m,
+                &[(Vr::Voltage, 80.0), (Vr::ShaftTorque, -6.0)],
+                3.0,
+                1e-2,
+            );
             let (w, i) = (out(&mut m, Vr::Speed), out(&mut m, Vr::Current));
             assert!((w - 124.0).abs() < 1e-9, "L = {l}: {w}");
             assert!((i - 15.0).abs() < 1e-9, "L = {l}: {i}");
@@ -178,7 +191,11 @@ mod tests {
         // At rest without inductance, i = V / R and T_m = k_t V / R; unloaded, ω → V / k_e.
         let mut m = motor(
             1,
-            &[(Vr::Inductance, 0.0), (Vr::TorqueConstant, 0.3), (Vr::BackEmfConstant, 0.25)],
+            &[
+                (Vr::Inductance, 0.0),
+                (Vr::TorqueConstant, 0.3),
+                (Vr::BackEmfConstant, 0.25),
+            ],
         );
         m.set_real(&[(Vr::Voltage as u32, 50.0)], &cx(0.0)).unwrap();
         assert_eq!(out(&mut m, Vr::Current), 50.0);
@@ -191,11 +208,19 @@ mod tests {
     fn bad_parameters_are_refused_by_name_and_change_nothing() {
         let mut i = instance();
         let err = i.set_integer(&[Vr::TorqueLaw as u32], &[2]).unwrap_err();
-        assert!(err.msg.contains("`torque_law` = 2") && err.msg.contains("1 dc_motor"), "{}", err.msg);
+        assert!(
+            err.msg.contains("`torque_law` = 2") && err.msg.contains("1 dc_motor"),
+            "{}",
+            err.msg
+        );
         let err = i
             .set_real(&[Vr::DroopGain as u32, Vr::Inertia as u32], &[3.0, 0.0])
             .unwrap_err();
-        assert!(err.msg.contains("`inertia`") && err.msg.contains("> 0"), "{}", err.msg);
+        assert!(
+            err.msg.contains("`inertia`") && err.msg.contains("> 0"),
+            "{}",
+            err.msg
+        );
         assert_eq!(i.model().params.droop_gain, 1.0, "nothing changed");
         for (vr, x, name) in [
             (Vr::Resistance, -1.0, "resistance"),
@@ -207,7 +232,11 @@ mod tests {
             assert!(err.msg.contains(&format!("`{name}`")), "{}", err.msg);
         }
         i.set_real(&[Vr::InitialSpeed as u32], &[42.0]).unwrap();
-        assert_eq!(get(&mut i, Vr::Speed), 42.0, "the start state follows before init");
+        assert_eq!(
+            get(&mut i, Vr::Speed),
+            42.0,
+            "the start state follows before init"
+        );
         i.enter_initialization_mode().unwrap();
         i.exit_initialization_mode().unwrap();
         let err = i.set_real(&[Vr::Inertia as u32], &[1.0]).unwrap_err();
@@ -219,10 +248,15 @@ mod tests {
     #[test]
     fn a_step_that_would_overflow_is_refused_and_changes_nothing() {
         let mut m = motor(0, &[]);
-        m.set_real(&[(Vr::ShaftTorque as u32, 1e306)], &cx(0.0)).unwrap();
+        m.set_real(&[(Vr::ShaftTorque as u32, 1e306)], &cx(0.0))
+            .unwrap();
         let before = m.clone();
         let err = m.do_step(100.0, &cx(0.0)).unwrap_err();
-        assert!(!err.enter_error_state && err.msg.contains("shaft_torque"), "{}", err.msg);
+        assert!(
+            !err.enter_error_state && err.msg.contains("shaft_torque"),
+            "{}",
+            err.msg
+        );
         assert_eq!(m, before);
     }
 
@@ -230,8 +264,11 @@ mod tests {
     fn states_round_trip_bit_for_bit_and_refuse_corruption() {
         let mut i = instance();
         i.set_integer(&[Vr::TorqueLaw as u32], &[1]).unwrap();
-        i.set_real(&[Vr::InitialCurrent as u32, Vr::Voltage as u32], &[2.5, 33.0])
-            .unwrap();
+        i.set_real(
+            &[Vr::InitialCurrent as u32, Vr::Voltage as u32],
+            &[2.5, 33.0],
+        )
+        .unwrap();
         let h = i.get_fmu_state(None, "t").unwrap();
         let bytes = i.serialized_state(h, "t").unwrap().to_vec();
         let restored = i.deserialize(&bytes).unwrap().core.model;
@@ -253,12 +290,18 @@ mod tests {
     #[test]
     fn reset_returns_to_the_start_values() {
         let mut i = instance();
-        i.set_real(&[Vr::InitialSpeed as u32, Vr::ShaftTorque as u32], &[10.0, 3.0])
-            .unwrap();
+        i.set_real(
+            &[Vr::InitialSpeed as u32, Vr::ShaftTorque as u32],
+            &[10.0, 3.0],
+        )
+        .unwrap();
         i.enter_initialization_mode().unwrap();
         i.exit_initialization_mode().unwrap();
         i.reset().unwrap();
         assert_eq!(*i.model(), <Motor as Model>::new());
-        assert_eq!(i.model().state, dynamics::State::initial(&Default::default()));
+        assert_eq!(
+            i.model().state,
+            dynamics::State::initial(&Default::default())
+        );
     }
 }

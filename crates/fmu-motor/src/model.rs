@@ -262,7 +262,10 @@ impl Model for Motor {
             return Err("serialised state holds non-finite states or inputs".into());
         }
         if !restored.params.current_is_state() && restored.state.current != 0.0 {
-            return Err("serialised state holds a current, but the current is no state of its parameters".into());
+            return Err(
+                "serialised state holds a current, but the current is no state of its parameters"
+                    .into(),
+            );
         }
         if params_fixed && restored.params_bytes().buf != self.params_bytes().buf {
             return Err("serialised state was made with other parameters; this instance's parameters are fixed since fmi2ExitInitializationMode: call fmi2Reset first".into());
