@@ -158,11 +158,14 @@ pub(crate) fn integrate(
 /// The time τ in (0, dt] at which a step from `y` ends on ω = 0, with the angle there: the
 /// step is a smooth function of its size, so the zero of τ ↦ σ ω(τ) is bracketed between 0
 /// (σ ω > 0) and dt (σ ω ≤ 0) and found by regula falsi with the Illinois modification,
-/// to the resolution of τ.
+/// to the resolution of τ. The caller sets ω to exactly 0 there.
 fn locate_zero(g: &impl Fn(f64) -> f64, y: [f64; 2], dt: f64, sigma: f64) -> (f64, f64) {
     let at = |tau: f64| step(g, y, tau).0;
     let (mut a, mut fa) = (0.0, sigma * y[1]);
     let (mut b, mut fb) = (dt, sigma * at(dt)[1]);
+    // The point with the smallest |σ ω| so far (the Illinois halving changes fa and fb, not
+    // the true values kept here).
+    let mut best = (b, fb.abs());
     // -1: a moved last, 1: b moved last.
     let mut moved = 0;
     for _ in 0..200 {
@@ -174,6 +177,12 @@ fn locate_zero(g: &impl Fn(f64) -> f64, y: [f64; 2], dt: f64, sigma: f64) -> (f6
             break;
         }
         let fc = sigma * at(c)[1];
+        if fc.abs() <= best.1 {
+            best = (c, fc.abs());
+        }
+        if fc == 0.0 {
+            break;
+        }
         if fc > 0.0 {
             (a, fa) = (c, fc);
             if moved == -1 {
@@ -188,8 +197,7 @@ fn locate_zero(g: &impl Fn(f64) -> f64, y: [f64; 2], dt: f64, sigma: f64) -> (f6
             moved = 1;
         }
     }
-    // b is the earliest time found with σ ω ≤ 0.
-    (b, at(b)[0])
+    (best.0, at(best.0)[0])
 }
 
 #[cfg(test)]
@@ -220,6 +228,26 @@ mod tests {
         let e = |h: f64| (step(&|w: f64| -w, [0.0, 1.0], h).0[1] - (-h).exp()).abs();
         let ratio = e(0.2) / e(0.1);
         assert!((ratio - 64.0).abs() < 8.0, "{ratio}");
+    }
+
+    #[test]
+    fn a_zero_inside_a_long_step_is_found_where_the_motion_is_linear() {
+        // ω' = −7 from 2.1 over 1 s: zero at 0.3 s, found to rounding (the secant is exact
+        // on a linear ω, so the bracket's far end must not be returned).
+        for w0 in [2.1, 1e-3, 123.0] {
+            let end = integrate(|_| -7.0, [0.0, w0], 1e3, 1.0).unwrap();
+            let End::Zero { after, angle } = end else {
+                panic!("{end:?}")
+            };
+            assert!(
+                (after - w0 / 7.0).abs() < 1e-15 * (1.0 + w0),
+                "{w0}: {after}"
+            );
+            assert!(
+                (angle - w0 * w0 / 14.0).abs() < 1e-13 * (1.0 + w0 * w0),
+                "{w0}: {angle}"
+            );
+        }
     }
 
     #[test]
