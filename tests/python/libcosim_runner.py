@@ -1,4 +1,4 @@
-"""Runs an FMU (SpurGearPair.fmu, TorsionalShaft.fmu) in libcosim (through libcosimpy) and writes the outputs to JSON.
+"""Runs an FMU (SpurGearPair.fmu, TorsionalShaft.fmu, Motor.fmu, Load.fmu) in libcosim (through libcosimpy) and writes the outputs to JSON.
 
 Run by test_libcosim.py in a separate process: an FMU error makes libcosim abort the whole
 process, which must not take pytest down with it.
