@@ -109,14 +109,15 @@ def test_shaft_between_motor_and_load_oscillates_at_the_closed_form_and_converge
         f, delta = identified(twist, h)
         f_pred, delta_pred = predicted(h)
         # 1. The FMUs integrate exactly with held inputs: the twist is the map's, to rounding
-        #    (the fit of 2500–10,000 samples resolves ~1e-10).
-        assert f == pytest.approx(f_pred, rel=1e-8), (h, f, f_pred)
-        assert delta == pytest.approx(delta_pred, rel=1e-6), (h, delta, delta_pred)
-        # The plain zero-crossing count agrees (the mean of a decaying cosine's crossings is
-        # at the damped frequency to within 1e-4 over 12 periods).
-        assert zero_crossing_frequency(twist, h) == pytest.approx(f, rel=1e-4)
+        #    (measured 2e-12; the load's integrator, tolerance 1e-10, is exact for the
+        #    constant acceleration of a held torque).
+        assert f == pytest.approx(f_pred, rel=1e-10), (h, f, f_pred)
+        assert delta == pytest.approx(delta_pred, rel=1e-10), (h, delta, delta_pred)
+        # The plain zero-crossing count agrees (a decaying cosine's crossings are spaced at
+        # its damped period; the linear interpolation between samples errs by ~1e-8).
+        assert zero_crossing_frequency(twist, h) == pytest.approx(f, rel=1e-6)
         # Equal and opposite shaft torques: the total angular momentum stays at 0.
-        assert np.max(np.abs(momentum)) < 1e-13
+        assert np.max(np.abs(momentum)) < 1e-14
         # 2. Against the closed form, within the leading-order coupling error: damping short
         #    by h ω_n / 4 (relative h ω_n / 4ζ, 3.9 % at 1e-5 s), frequency high by < 0.11 %.
         e_f, e_d = f / F_D - 1, delta / DELTA - 1
