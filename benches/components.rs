@@ -76,7 +76,10 @@ fn main() {
     // The motor near its operating point, loaded by a varying shaft torque.
     measure(
         "Motor droop (linear band)",
-        model::<motor_fmu::Motor>(&[("torque_law", 0)], &[("speed_setpoint", 157.0), ("initial_speed", 147.0)]),
+        model::<motor_fmu::Motor>(
+            &[("torque_law", 0)],
+            &[("speed_setpoint", 157.0), ("initial_speed", 147.0)],
+        ),
         "shaft_torque",
         2.0,
         -10.0,
@@ -93,14 +96,20 @@ fn main() {
     );
     measure(
         "Motor dc_motor, inductance 5 mH (exp of 4x4)",
-        model::<motor_fmu::Motor>(&[("torque_law", 1)], &[("initial_speed", 150.0), ("initial_current", 20.0)]),
+        model::<motor_fmu::Motor>(
+            &[("torque_law", 1)],
+            &[("initial_speed", 150.0), ("initial_current", 20.0)],
+        ),
         "shaft_torque",
         2.0,
         -10.0,
     );
     measure(
         "Motor dc_motor, no inductance",
-        model::<motor_fmu::Motor>(&[("torque_law", 1)], &[("inductance", 0.0), ("initial_speed", 150.0)]),
+        model::<motor_fmu::Motor>(
+            &[("torque_law", 1)],
+            &[("inductance", 0.0), ("initial_speed", 150.0)],
+        ),
         "shaft_torque",
         2.0,
         -10.0,

@@ -270,6 +270,68 @@ mod tests {
         assert!((s.angle - angle).abs() < 1e-11, "{}", s.angle);
     }
 
+    /// xorshift64*: a reproducible stream of test values without a dependency.
+    fn rng(state: &mut u64) -> f64 {
+        *state ^= *state >> 12;
+        *state ^= *state << 25;
+        *state ^= *state >> 27;
+        (state.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn random_parameters_inputs_and_steps_never_panic_and_moderate_ones_succeed() {
+        // Moderate cases (J 1e-2..1e2, coefficients 1e-3..1e1, speeds and torques to 1e3,
+        // steps to 0.1 s: at most ~1e5 sub-steps) must give finite states; extreme ones
+        // (magnitudes 10^±12, torques to 10^±300) may be refused but must not panic.
+        let mut seed = 0x2545_f491_4f6c_dd1d;
+        let mut mag = |lo: f64, hi: f64| 10f64.powf(lo + (hi - lo) * rng(&mut seed));
+        for case in 0..600 {
+            let moderate = case % 3 != 0;
+            let p = if moderate {
+                Params {
+                    load_law: case % 4,
+                    inertia: mag(-2.0, 2.0),
+                    constant_torque: mag(-3.0, 1.0),
+                    linear_coefficient: mag(-3.0, 1.0),
+                    quadratic_coefficient: mag(-3.0, 1.0),
+                    ..Params::default()
+                }
+            } else {
+                Params {
+                    load_law: case % 4,
+                    inertia: mag(-12.0, 12.0),
+                    constant_torque: mag(-12.0, 12.0),
+                    linear_coefficient: mag(-12.0, 12.0),
+                    quadratic_coefficient: mag(-12.0, 12.0),
+                    ..Params::default()
+                }
+            };
+            p.check().unwrap();
+            let (w_max, t_exp) = if moderate { (3.0, 3.0) } else { (6.0, 300.0) };
+            // The sign from the case number: mag's stream stays the only borrow of the seed.
+            let sign = |k: i32| if (case / k) % 2 == 0 { -1.0 } else { 1.0 };
+            let s0 = State {
+                angle: 0.0,
+                speed: if case % 5 == 0 {
+                    0.0
+                } else {
+                    sign(7) * mag(-3.0, w_max)
+                },
+            };
+            let t_s = sign(11) * mag(-t_exp, t_exp);
+            let h = if moderate {
+                mag(-6.0, -1.0)
+            } else {
+                mag(-9.0, 3.0)
+            };
+            let next = advance(&p, &s0, t_s, h);
+            if moderate {
+                let s = next.unwrap_or_else(|e| panic!("case {case}: {p:?} {s0:?} {t_s} {h}: {e}"));
+                assert!(s.angle.is_finite() && s.speed.is_finite(), "case {case}");
+            }
+        }
+    }
+
     #[test]
     fn one_step_equals_many_steps_through_the_stop() {
         let p = law(3);

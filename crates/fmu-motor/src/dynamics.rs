@@ -233,9 +233,10 @@ fn phi1(x: f64) -> f64 {
     if x == 0.0 { 1.0 } else { -(-x).exp_m1() / x }
 }
 
-/// (x − 1 + e^(−x)) / x², continued by 1/2 at x = 0. Below x = 0.1 the direct formula
-/// loses up to 2ε/x to cancellation, so the series Σ (−x)^n / (n + 2)! is summed instead
-/// (its terms fall by at least 30× each, 12 of them reach ε).
+/// (x − 1 + e^(−x)) / x², continued by 1/2 at x = 0. Below x = 0.1 the formula loses up
+/// to 2ε/x to cancellation, so the series Σ (−x)^n / (n + 2)! is summed instead (its terms
+/// fall by at least 30× each, 12 of them reach ε); above, it is written (1 − φ1(x)) / x,
+/// which stays finite (→ 0) as x → ∞.
 fn phi2(x: f64) -> f64 {
     if x < 0.1 {
         let mut term = 0.5;
@@ -246,7 +247,7 @@ fn phi2(x: f64) -> f64 {
         }
         sum
     } else {
-        (x + (-x).exp_m1()) / (x * x)
+        (1.0 - phi1(x)) / x
     }
 }
 
@@ -330,6 +331,10 @@ fn advance_droop(p: &Params, s: &State, u: &Inputs, h: f64) -> State {
     }
 }
 
+/// Largest Frobenius norm of F h handed to nalgebra's exponential as it is (see
+/// [`advance_dc`]); reached only by extreme parameters (R / L · h > 1e20).
+const EXP_NORM_LIMIT: f64 = 1e20;
+
 /// DC motor with inductance: z = (θ, ω, i, 1) obeys z' = F z with
 ///
 /// ```text
@@ -350,7 +355,30 @@ fn advance_dc(p: &Params, s: &State, u: &Inputs, h: f64) -> State {
         0.0, -p.back_emf_constant / l, -p.resistance / l, u.voltage / l,
         0.0, 0.0, 0.0, 0.0,
     );
-    let z = (f * h).exp() * Vector4::new(s.angle, s.speed, s.current, 1.0);
+    let fh = f * h;
+    let norm = fh.norm();
+    if !norm.is_finite() {
+        // Overflowing coefficients (absurd parameter or input magnitudes): report a
+        // non-finite state, which the step refuses.
+        return State {
+            angle: f64::NAN,
+            speed: f64::NAN,
+            current: f64::NAN,
+        };
+    }
+    // nalgebra forms the 6th to 10th powers of its argument before scaling it, which
+    // overflow beyond a norm of ~1e30 and then make its squaring loop practically endless:
+    // beyond EXP_NORM_LIMIT the step is halved k times here and the result squared back.
+    let k = if norm > EXP_NORM_LIMIT {
+        (norm / EXP_NORM_LIMIT).log2().ceil() as i32
+    } else {
+        0
+    };
+    let mut e = (fh * 2f64.powi(-k)).exp();
+    for _ in 0..k {
+        e = e * e;
+    }
+    let z = e * Vector4::new(s.angle, s.speed, s.current, 1.0);
     State {
         angle: z[0],
         speed: z[1],
@@ -484,6 +512,65 @@ mod tests {
                 close(&exact, &reference, 1e-9),
                 "L = {l}: {exact:?} vs {reference:?}"
             );
+        }
+    }
+
+    /// xorshift64*: a reproducible stream of test values without a dependency.
+    fn rng(state: &mut u64) -> f64 {
+        *state ^= *state >> 12;
+        *state ^= *state << 25;
+        *state ^= *state >> 27;
+        (state.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn random_parameters_inputs_and_steps_never_panic_and_moderate_ones_stay_finite() {
+        // Half the cases over magnitudes of 10^±12 (inputs to 10^±300), where a step may
+        // report a non-finite state (which `do_step` refuses) but must not panic or hang;
+        // half over 10^±3 with steps up to 1 s, where every step must stay finite.
+        let mut seed = 0x9e37_79b9_7f4a_7c15;
+        let mut r = || rng(&mut seed);
+        for case in 0..4000 {
+            let moderate = case % 4 < 2;
+            let (p_exp, u_exp) = if moderate { (3.0, 3.0) } else { (12.0, 300.0) };
+            let mut mag = |e: f64| {
+                let sign = if r() < 0.5 { -1.0 } else { 1.0 };
+                sign * 10f64.powf(e * (2.0 * r() - 1.0))
+            };
+            let p = Params {
+                torque_law: (case % 2) as i32,
+                inertia: mag(p_exp).abs(),
+                droop_gain: mag(p_exp).abs(),
+                torque_limit: mag(p_exp).abs(),
+                resistance: mag(p_exp).abs(),
+                inductance: if case % 8 < 2 { 0.0 } else { mag(p_exp).abs() },
+                torque_constant: mag(p_exp).abs(),
+                back_emf_constant: mag(p_exp).abs(),
+                ..Params::default()
+            };
+            p.check().unwrap();
+            let u = Inputs {
+                speed_setpoint: mag(u_exp),
+                voltage: mag(u_exp),
+                shaft_torque: mag(u_exp),
+            };
+            let s0 = State {
+                angle: mag(3.0),
+                speed: mag(3.0),
+                current: if p.current_is_state() { mag(3.0) } else { 0.0 },
+            };
+            let h = if moderate {
+                10f64.powf(-6.0 + 6.0 * r())
+            } else {
+                10f64.powf(-9.0 + 12.0 * r())
+            };
+            let next = advance(&p, &s0, &u, h);
+            if moderate {
+                assert!(
+                    next.is_finite(),
+                    "case {case}: {p:?} {u:?} {s0:?} h = {h}: {next:?}"
+                );
+            }
         }
     }
 
