@@ -538,7 +538,7 @@ mod tests {
                 sign * 10f64.powf(e * (2.0 * r() - 1.0))
             };
             let p = Params {
-                torque_law: (case % 2) as i32,
+                torque_law: case % 2,
                 inertia: mag(p_exp).abs(),
                 droop_gain: mag(p_exp).abs(),
                 torque_limit: mag(p_exp).abs(),
