@@ -133,3 +133,49 @@ def test_shaft_between_motor_and_load_oscillates_at_the_closed_form_and_converge
     print("\ncoupling error vs communication step (f_d = %.4f Hz, delta = %.5f):" % (F_D, DELTA))
     for h, e_f, e_d in errors:
         print(f"  h = {h:.0e} s: frequency {e_f:+.3e}, log decrement {e_d:+.3e}")
+
+
+@pytest.mark.parametrize("law", ["droop", "dc_motor"])
+def test_motor_drives_a_fan_through_the_shaft_to_the_closed_form_operating_point(dirs, law):
+    """Motor → shaft → fan load, connected as docs/fmu-motor.md and docs/fmu-load.md say
+    (motor.angle/speed → shaft end a, shaft.torque_a → motor, load.angle/speed → end b,
+    shaft.torque_b → load). From rest the drivetrain must settle where the motor torque
+    equals the fan's c2 ω²: droop k_d (ω_set − ω) = c2 ω², DC k_t (V − k_e ω) / R = c2 ω².
+    At a steady state the held inputs are exact, so the operating point has no coupling
+    error: speeds, torques, twist T / k and power balance to 1e-9."""
+    c2, k = 1.5e-3, 5000.0
+    if law == "droop":
+        k_d, w_set = 1.0, 50 * math.pi
+        motor_params = {"torque_law": 0, "droop_gain": k_d, "speed_setpoint": w_set}
+        a, b, cc = c2, k_d, -k_d * w_set  # c2 ω² + k_d ω − k_d ω_set = 0
+    else:
+        r, k_t, k_e, v = 1.0, 0.5, 0.5, 80.0
+        motor_params = {"torque_law": 1, "resistance": r, "torque_constant": k_t, "back_emf_constant": k_e,
+                        "voltage": v}
+        a, b, cc = c2, k_t * k_e / r, -k_t * v / r  # c2 ω² + (k_t k_e / R) ω − k_t V / R = 0
+    w = (-b + math.sqrt(b * b - 4 * a * cc)) / (2 * a)
+    torque = c2 * w * w
+    motor = Component(*dirs["Motor"], f"motor-{law}", motor_params)
+    shaft = Component(*dirs["TorsionalShaft"], f"shaft-{law}", {"stiffness": k, "damping": 1.0})
+    load = Component(*dirs["Load"], f"load-{law}", {"load_law": 2, "quadratic_coefficient": c2})
+    h = 1e-4
+    # 3 s: the slowest transient, the rigid-body speed with rate (motor slope + 2 c2 ω) / (J1 + J2)
+    # — 24 1/s for droop, 9.2 1/s for the DC motor — has decayed by e^-27, the shaft mode sooner.
+    for _ in range(30_000):
+        a_m, w_m = motor.get("angle", "speed")
+        a_l, w_l = load.get("angle", "speed")
+        shaft.set(angle_a=a_m, speed_a=w_m, angle_b=a_l, speed_b=w_l)
+        t_a, t_b = shaft.get("torque_a", "torque_b")
+        motor.set(shaft_torque=t_a)
+        load.set(shaft_torque=t_b)
+        for c in (motor, shaft, load):
+            c.step(h)
+    w_m, t_m, p_m = motor.get("speed", "motor_torque", "power")
+    w_l, t_l, p_l = load.get("speed", "load_torque", "power")
+    twist = shaft.get("twist")[0]
+    for c in (motor, shaft, load):
+        c.free()
+    assert w_m == pytest.approx(w, rel=1e-9) and w_l == pytest.approx(w, rel=1e-9), (w_m, w_l, w)
+    assert t_m == pytest.approx(torque, rel=1e-9) and t_l == pytest.approx(torque, rel=1e-9)
+    assert twist == pytest.approx(torque / k, rel=1e-9)  # the shaft winds up by T / k
+    assert p_m == pytest.approx(p_l, rel=1e-9)  # power in = power out
