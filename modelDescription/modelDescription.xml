@@ -4,7 +4,7 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="SpurGearPair"
-  guid="{08bc7888-cdaf-861d-9b5e-8e2b532766a2}"
+  guid="{454a3900-418a-83da-ae75-30128c1076f7}"
   description="6-DOF bending-torsional spur gear pair with fixed or time-varying backlash, time-varying mesh stiffness and mesh damping"
   version="0.1.0"
   license="MIT OR Apache-2.0"
@@ -56,6 +56,13 @@
     <Unit name="N/m">
       <BaseUnit kg="1" s="-2"/>
       <DisplayUnit name="N/um" factor="1e-6"/>
+    </Unit>
+    <Unit name="N.s/m">
+      <BaseUnit kg="1" s="-1"/>
+    </Unit>
+    <Unit name="Hz">
+      <BaseUnit s="-1"/>
+      <DisplayUnit name="kHz" factor="0.001"/>
     </Unit>
     <Unit name="Pa">
       <BaseUnit kg="1" m="-1" s="-2"/>
@@ -416,6 +423,146 @@
     <ScalarVariable name="gear_mesh_torque" valueReference="83" causality="output" variability="continuous" initial="calculated" description="Torque of the mesh on the gear, positive in its sense of rotation: F_m r_bg">
       <Real unit="N.m"/>
     </ScalarVariable>
+    <!-- index 84 -->
+    <ScalarVariable name="pitch_radius_pinion" valueReference="84" causality="calculatedParameter" variability="fixed" initial="calculated" description="r_p = m z_p / 2">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- index 85 -->
+    <ScalarVariable name="pitch_radius_gear" valueReference="85" causality="calculatedParameter" variability="fixed" initial="calculated" description="r_g = m z_g / 2">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- index 86 -->
+    <ScalarVariable name="base_radius_pinion" valueReference="86" causality="calculatedParameter" variability="fixed" initial="calculated" description="r_bp = r_p cos α0">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- index 87 -->
+    <ScalarVariable name="base_radius_gear" valueReference="87" causality="calculatedParameter" variability="fixed" initial="calculated" description="r_bg = r_g cos α0">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- index 88 -->
+    <ScalarVariable name="tip_radius_pinion" valueReference="88" causality="calculatedParameter" variability="fixed" initial="calculated" description="r_ap = r_p + m">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- index 89 -->
+    <ScalarVariable name="tip_radius_gear" valueReference="89" causality="calculatedParameter" variability="fixed" initial="calculated" description="r_ag = r_g + m">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- index 90 -->
+    <ScalarVariable name="root_radius_pinion" valueReference="90" causality="calculatedParameter" variability="fixed" initial="calculated" description="r_fp = r_p − 1.25 m">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- index 91 -->
+    <ScalarVariable name="root_radius_gear" valueReference="91" causality="calculatedParameter" variability="fixed" initial="calculated" description="r_fg = r_g − 1.25 m">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- index 92 -->
+    <ScalarVariable name="center_distance_nominal" valueReference="92" causality="calculatedParameter" variability="fixed" initial="calculated" description="a0 = r_p + r_g">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- index 93 -->
+    <ScalarVariable name="base_pitch" valueReference="93" causality="calculatedParameter" variability="fixed" initial="calculated" description="p_b = π m cos α0">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- index 94 -->
+    <ScalarVariable name="contact_ratio" valueReference="94" causality="calculatedParameter" variability="fixed" initial="calculated" description="transverse contact ratio ε">
+      <Real/>
+    </ScalarVariable>
+    <!-- index 95 -->
+    <ScalarVariable name="backlash_lever" valueReference="95" causality="calculatedParameter" variability="fixed" initial="calculated" description="L0 = r_bp + r_bg (paper eq. 2)">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- index 96 -->
+    <ScalarVariable name="mass_pinion_used" valueReference="96" causality="calculatedParameter" variability="fixed" initial="calculated" description="pinion mass in use: mass_pinion, or the steel disc&apos;s when 0">
+      <Real unit="kg"/>
+    </ScalarVariable>
+    <!-- index 97 -->
+    <ScalarVariable name="mass_gear_used" valueReference="97" causality="calculatedParameter" variability="fixed" initial="calculated" description="gear mass in use: mass_gear, or the disc&apos;s when 0">
+      <Real unit="kg"/>
+    </ScalarVariable>
+    <!-- index 98 -->
+    <ScalarVariable name="inertia_pinion_used" valueReference="98" causality="calculatedParameter" variability="fixed" initial="calculated" description="pinion polar inertia in use: inertia_pinion, or the disc&apos;s when 0">
+      <Real unit="kg.m2"/>
+    </ScalarVariable>
+    <!-- index 99 -->
+    <ScalarVariable name="inertia_gear_used" valueReference="99" causality="calculatedParameter" variability="fixed" initial="calculated" description="gear polar inertia in use: inertia_gear, or the disc&apos;s when 0">
+      <Real unit="kg.m2"/>
+    </ScalarVariable>
+    <!-- index 100 -->
+    <ScalarVariable name="mass_equivalent" valueReference="100" causality="calculatedParameter" variability="fixed" initial="calculated" description="m_e = I_p I_g / (I_p r_bg² + I_g r_bp²)">
+      <Real unit="kg"/>
+    </ScalarVariable>
+    <!-- index 101 -->
+    <ScalarVariable name="mesh_stiffness_mean_used" valueReference="101" causality="calculatedParameter" variability="fixed" initial="calculated" description="k̄, mean over one mesh period, of the selected stiffness model">
+      <Real unit="N/m"/>
+    </ScalarVariable>
+    <!-- index 102 -->
+    <ScalarVariable name="mesh_stiffness_single_pair" valueReference="102" causality="calculatedParameter" variability="fixed" initial="calculated" description="mean stiffness of the single-contact zone [ε − 1, 1) of a mesh period">
+      <Real unit="N/m"/>
+    </ScalarVariable>
+    <!-- index 103 -->
+    <ScalarVariable name="mesh_stiffness_double_pair" valueReference="103" causality="calculatedParameter" variability="fixed" initial="calculated" description="mean stiffness of the double-contact zone [0, ε − 1) of a mesh period">
+      <Real unit="N/m"/>
+    </ScalarVariable>
+    <!-- index 104 -->
+    <ScalarVariable name="mesh_damping" valueReference="104" causality="calculatedParameter" variability="fixed" initial="calculated" description="c_m = 2 ξ_m √(k̄ m_e)">
+      <Real unit="N.s/m"/>
+    </ScalarVariable>
+    <!-- index 105 -->
+    <ScalarVariable name="bearing_damping_pinion_x" valueReference="105" causality="calculatedParameter" variability="fixed" initial="calculated" description="2 ζ_b √(k m_p)">
+      <Real unit="N.s/m"/>
+    </ScalarVariable>
+    <!-- index 106 -->
+    <ScalarVariable name="bearing_damping_pinion_y" valueReference="106" causality="calculatedParameter" variability="fixed" initial="calculated" description="2 ζ_b √(k m_p)">
+      <Real unit="N.s/m"/>
+    </ScalarVariable>
+    <!-- index 107 -->
+    <ScalarVariable name="bearing_damping_gear_x" valueReference="107" causality="calculatedParameter" variability="fixed" initial="calculated" description="2 ζ_b √(k m_g)">
+      <Real unit="N.s/m"/>
+    </ScalarVariable>
+    <!-- index 108 -->
+    <ScalarVariable name="bearing_damping_gear_y" valueReference="108" causality="calculatedParameter" variability="fixed" initial="calculated" description="2 ζ_b √(k m_g)">
+      <Real unit="N.s/m"/>
+    </ScalarVariable>
+    <!-- index 109 -->
+    <ScalarVariable name="load_torque_balanced" valueReference="109" causality="calculatedParameter" variability="fixed" initial="calculated" description="T_p r_bg / r_bp: the load torque that balances drive_torque">
+      <Real unit="N.m"/>
+    </ScalarVariable>
+    <!-- index 110 -->
+    <ScalarVariable name="load_torque_used" valueReference="110" causality="calculatedParameter" variability="fixed" initial="calculated" description="load torque on the gear at the start (load_torque, or the balanced one)">
+      <Real unit="N.m"/>
+    </ScalarVariable>
+    <!-- index 111 -->
+    <ScalarVariable name="static_mesh_force" valueReference="111" causality="calculatedParameter" variability="fixed" initial="calculated" description="T_p / r_bp">
+      <Real unit="N"/>
+    </ScalarVariable>
+    <!-- index 112 -->
+    <ScalarVariable name="static_dte" valueReference="112" causality="calculatedParameter" variability="fixed" initial="calculated" description="δ = b0 + F/k̄ at equilibrium">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- index 113 -->
+    <ScalarVariable name="mesh_frequency" valueReference="113" causality="calculatedParameter" variability="fixed" initial="calculated" description="z_p Ω_p / 2π at pinion_speed">
+      <Real unit="Hz"/>
+    </ScalarVariable>
+    <!-- index 114 -->
+    <ScalarVariable name="natural_frequency_1" valueReference="114" causality="calculatedParameter" variability="fixed" initial="calculated" description="lowest natural frequency: linearised, teeth in contact, mean stiffness, undamped (the backlash model&apos;s own equations about the static equilibrium)">
+      <Real unit="Hz"/>
+    </ScalarVariable>
+    <!-- index 115 -->
+    <ScalarVariable name="natural_frequency_2" valueReference="115" causality="calculatedParameter" variability="fixed" initial="calculated" description="second natural frequency (as natural_frequency_1; 0 if the model has fewer modes)">
+      <Real unit="Hz"/>
+    </ScalarVariable>
+    <!-- index 116 -->
+    <ScalarVariable name="natural_frequency_3" valueReference="116" causality="calculatedParameter" variability="fixed" initial="calculated" description="third natural frequency (as natural_frequency_1; 0 if the model has fewer modes)">
+      <Real unit="Hz"/>
+    </ScalarVariable>
+    <!-- index 117 -->
+    <ScalarVariable name="natural_frequency_4" valueReference="117" causality="calculatedParameter" variability="fixed" initial="calculated" description="fourth natural frequency (as natural_frequency_1; 0 if the model has fewer modes)">
+      <Real unit="Hz"/>
+    </ScalarVariable>
+    <!-- index 118 -->
+    <ScalarVariable name="natural_frequency_5" valueReference="118" causality="calculatedParameter" variability="fixed" initial="calculated" description="fifth natural frequency (as natural_frequency_1; 0 if the model has fewer modes)">
+      <Real unit="Hz"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -509,6 +656,41 @@
       <Unknown index="81"/>
       <Unknown index="82"/>
       <Unknown index="83"/>
+      <Unknown index="84"/>
+      <Unknown index="85"/>
+      <Unknown index="86"/>
+      <Unknown index="87"/>
+      <Unknown index="88"/>
+      <Unknown index="89"/>
+      <Unknown index="90"/>
+      <Unknown index="91"/>
+      <Unknown index="92"/>
+      <Unknown index="93"/>
+      <Unknown index="94"/>
+      <Unknown index="95"/>
+      <Unknown index="96"/>
+      <Unknown index="97"/>
+      <Unknown index="98"/>
+      <Unknown index="99"/>
+      <Unknown index="100"/>
+      <Unknown index="101"/>
+      <Unknown index="102"/>
+      <Unknown index="103"/>
+      <Unknown index="104"/>
+      <Unknown index="105"/>
+      <Unknown index="106"/>
+      <Unknown index="107"/>
+      <Unknown index="108"/>
+      <Unknown index="109"/>
+      <Unknown index="110"/>
+      <Unknown index="111"/>
+      <Unknown index="112"/>
+      <Unknown index="113"/>
+      <Unknown index="114"/>
+      <Unknown index="115"/>
+      <Unknown index="116"/>
+      <Unknown index="117"/>
+      <Unknown index="118"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -925,3 +925,43 @@ fn torque_driven_the_shafts_follow_the_torques_and_the_native_library() {
         o.pinion_shaft_speed
     );
 }
+
+#[test]
+fn calculated_parameters_are_the_derived_quantities_in_use() {
+    // Before initialisation they follow the parameters set so far; after it they are the
+    // values of the run, the library's `derived_values` of the same parameters.
+    let fmu = api().instantiate("derived");
+    assert_eq!(fmu.setup(0.0, None), fmi2Status::Ok);
+    assert_eq!(fmu.enter_init(), fmi2Status::Ok);
+    let disc = fmu.get_real("inertia_pinion_used");
+    assert!(disc > 0.0, "the disc's inertia, not the 0 sentinel: {disc}");
+    assert_eq!(fmu.get_real("inertia_pinion"), 0.0);
+    assert_eq!(
+        fmu.set_real(&["module", "drive_torque"], &[3e-3, 12.0]),
+        fmi2Status::Ok
+    );
+    assert_eq!(fmu.exit_init(), fmi2Status::Ok);
+    let mut p = Params::default();
+    p.design.module = 3e-3;
+    p.operating_point.drive_torque = 12.0;
+    // The load torque input keeps its start value, balanced for the default 10 N·m.
+    p.operating_point.load_torque = Some(variables::default_inputs()[2]);
+    let want = gearpair_core::derived::derived_values(&p).unwrap();
+    for (d, w) in gearpair_core::derived::DERIVED.iter().zip(&want) {
+        let got = fmu.get_real(d.name);
+        assert_eq!(got.to_bits(), w.to_bits(), "{}: {got} vs {w}", d.name);
+    }
+    assert!(
+        fmu.get_real("inertia_pinion_used") > disc,
+        "a larger module, a larger disc"
+    );
+    let r_bp = fmu.get_real("base_radius_pinion");
+    let balanced = fmu.get_real("load_torque_balanced");
+    assert!((balanced - 12.0 * fmu.get_real("base_radius_gear") / r_bp).abs() < 1e-12);
+    // Fixed for the run: an input changed later does not move them.
+    fmu.run(0.0, 1e-4, 5);
+    assert_eq!(fmu.set_real(&["drive_torque"], &[20.0]), fmi2Status::Ok);
+    assert_eq!(fmu.get_real("load_torque_balanced"), balanced);
+    // They cannot be set.
+    assert_eq!(fmu.set_real(&["contact_ratio"], &[1.5]), fmi2Status::Error);
+}

@@ -125,6 +125,18 @@ pub(crate) static NEWTON_METRE: Unit = Unit {
     exponents: [1, 2, -2, 0],
     display: &[],
 };
+pub(crate) static NEWTON_SECOND_PER_METRE: Unit = Unit {
+    name: "N.s/m",
+    symbol: "N·s/m",
+    exponents: [1, 0, -1, 0],
+    display: &[],
+};
+pub(crate) static HERTZ: Unit = Unit {
+    name: "Hz",
+    symbol: "Hz",
+    exponents: [0, 0, -1, 0],
+    display: &[display("kHz", "kHz", 1e-3, |x| x * 1e3)],
+};
 pub(crate) static NEWTON_PER_METRE: Unit = Unit {
     name: "N/m",
     symbol: "N/m",
@@ -173,6 +185,8 @@ pub static ALL: &[&Unit] = &[
     &NEWTON,
     &NEWTON_METRE,
     &NEWTON_PER_METRE,
+    &NEWTON_SECOND_PER_METRE,
+    &HERTZ,
     &PASCAL,
     &KILOGRAM,
     &KILOGRAM_METRE2,

@@ -23,6 +23,9 @@ pub struct GearPair {
     sim_stale: bool,
     /// Outputs at the current time, computed on the first get after a change.
     outputs: Option<Outputs>,
+    /// The calculated parameters and the parameter set they were derived from (a cache:
+    /// deriving them builds the model and its linearised modes).
+    derived: Option<(Params, Vec<f64>)>,
 }
 
 // Masters call one instance from several threads (one at a time): everything it owns must
@@ -64,15 +67,21 @@ fn first_non_finite(o: &Outputs) -> Option<(&'static str, f64)> {
     })
 }
 
-/// Builds the simulator from the parameters and the inputs (the inputs set the operating
+/// The parameters with the operating point of the inputs (the inputs set the operating
 /// point that the initial equilibrium is computed for).
-fn build_simulator(params: &Params, inputs: &[f64; 3]) -> Result<Simulator, String> {
+fn with_inputs(params: &Params, inputs: &[f64; 3]) -> Params {
     let mut p = params.clone();
     p.operating_point = OperatingPoint {
         pinion_speed: inputs[Input::Speed as usize],
         drive_torque: inputs[Input::DriveTorque as usize],
         load_torque: Some(inputs[Input::LoadTorque as usize]),
     };
+    p
+}
+
+/// Builds the simulator from the parameters and the inputs.
+fn build_simulator(params: &Params, inputs: &[f64; 3]) -> Result<Simulator, String> {
+    let p = with_inputs(params, inputs);
     let mut sim = Simulator::new(p).map_err(|e| {
         let mut msg = e.to_string();
         if let ParamError::Inconsistent(_) = e {
@@ -121,6 +130,24 @@ fn row(vr: u32) -> Result<&'static variables::Variable, Failure> {
 }
 
 impl GearPair {
+    /// Calculated parameter `i`: derived from the parameters and inputs in force, which
+    /// after initialisation are those the simulator was built with (fixed for the run).
+    fn derived_value(&mut self, i: usize) -> Result<f64, Failure> {
+        let params = match (&self.sim, self.sim_stale) {
+            (Some(sim), false) => sim.params().clone(),
+            _ => with_inputs(&self.params, &self.inputs),
+        };
+        if self.derived.as_ref().is_none_or(|(p, _)| *p != params) {
+            let values = gearpair_core::derived::derived_values(&params).map_err(|e| {
+                Failure::rejected(format!(
+                    "fmi2GetReal: the calculated parameters cannot be derived: {e}"
+                ))
+            })?;
+            self.derived = Some((params, values));
+        }
+        Ok(self.derived.as_ref().map_or(f64::NAN, |(_, v)| v[i]))
+    }
+
     /// Builds the simulator if parameters or inputs changed since it was last built.
     fn ensure_sim(&mut self, func: &str, cx: &Context) -> Result<(), Failure> {
         if self.sim.is_some() && !self.sim_stale {
@@ -230,6 +257,7 @@ impl fmi_layer::Model for GearPair {
             sim: None,
             sim_stale: true,
             outputs: None,
+            derived: None,
         }
     }
 
@@ -242,6 +270,7 @@ impl fmi_layer::Model for GearPair {
                 _ => unreachable_type(v)?,
             },
             Binding::Output(o) => variables::real_output(o, &self.outputs("fmi2GetReal", cx)?),
+            Binding::Derived(i) => self.derived_value(i)?,
         })
     }
 
@@ -256,7 +285,7 @@ impl fmi_layer::Model for GearPair {
             Binding::Output(o) => {
                 variables::integer_output(o, &self.outputs("fmi2GetInteger", cx)?)
             }
-            Binding::Input(_) => unreachable_type(v)?,
+            Binding::Input(_) | Binding::Derived(_) => unreachable_type(v)?,
         })
     }
 
@@ -438,6 +467,7 @@ impl fmi_layer::Model for GearPair {
             sim,
             sim_stale,
             outputs: None,
+            derived: None,
         })
     }
 

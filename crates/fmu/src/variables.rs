@@ -12,6 +12,7 @@
 //! The value reference of a row is its index in [`VARIABLES`] plus [`FIRST_VR`], so a
 //! lookup is an index, not a search: libcosim reads every Real variable after every step.
 
+use gearpair_core::derived::DERIVED;
 use gearpair_core::outputs::{Output, OutputKind, output};
 use gearpair_core::params::{Kind, PARAMETERS, Parameter, Params, Role, Value, parameter};
 use gearpair_core::simulator::Outputs;
@@ -48,6 +49,9 @@ pub(crate) enum Binding {
     Input(Input),
     Param(&'static Parameter),
     Output(&'static Output),
+    /// A derived quantity (`gearpair_core::derived::DERIVED`, by index): a calculated
+    /// parameter, readable once the parameters are set.
+    Derived(usize),
 }
 
 /// One row of the table.
@@ -71,6 +75,7 @@ impl Variable {
                 OutputKind::Real => VarType::Real,
                 OutputKind::Count | OutputKind::Contact => VarType::Integer,
             },
+            Binding::Derived(_) => VarType::Real,
         }
     }
 
@@ -79,12 +84,13 @@ impl Variable {
             Binding::Input(_) => Causality::Input,
             Binding::Param(_) => Causality::Parameter,
             Binding::Output(_) => Causality::Output,
+            Binding::Derived(_) => Causality::CalculatedParameter,
         }
     }
 
     pub(crate) fn variability(&self) -> Variability {
         match self.binding {
-            Binding::Param(_) => Variability::Fixed,
+            Binding::Param(_) | Binding::Derived(_) => Variability::Fixed,
             Binding::Output(o) if o.kind != OutputKind::Real => Variability::Discrete,
             Binding::Input(_) | Binding::Output(_) => Variability::Continuous,
         }
@@ -93,7 +99,7 @@ impl Variable {
     /// The start value (parameters: the core's defaults; inputs: [`default_inputs`]).
     pub fn start(&self) -> Option<Start> {
         match self.binding {
-            Binding::Output(_) => None,
+            Binding::Output(_) | Binding::Derived(_) => None,
             Binding::Input(i) => Some(Start::Real(default_inputs()[i as usize])),
             Binding::Param(p) => Some(match p.default_value() {
                 Value::Real(x) => Start::Real(x),
@@ -109,7 +115,7 @@ impl Variable {
         match self.binding {
             Binding::Param(p) => Some(p),
             Binding::Input(_) => parameter(self.name),
-            Binding::Output(_) => None,
+            Binding::Output(_) | Binding::Derived(_) => None,
         }
     }
 
@@ -117,6 +123,10 @@ impl Variable {
     pub fn info(&self) -> VarInfo {
         let (unit, display_unit, description) = match self.binding {
             Binding::Output(o) => (o.unit, o.display_unit, o.description),
+            Binding::Derived(i) => {
+                let d = &DERIVED[i];
+                (d.unit, None, d.description)
+            }
             Binding::Input(_) | Binding::Param(_) => {
                 let p = self
                     .parameter()
@@ -282,6 +292,42 @@ const ORDER: &[&str] = &[
     "gear_shaft_acceleration",
     "pinion_mesh_torque",
     "gear_mesh_torque",
+    // calculated parameters (`gearpair_core::derived::DERIVED`)
+    "pitch_radius_pinion",
+    "pitch_radius_gear",
+    "base_radius_pinion",
+    "base_radius_gear",
+    "tip_radius_pinion",
+    "tip_radius_gear",
+    "root_radius_pinion",
+    "root_radius_gear",
+    "center_distance_nominal",
+    "base_pitch",
+    "contact_ratio",
+    "backlash_lever",
+    "mass_pinion_used",
+    "mass_gear_used",
+    "inertia_pinion_used",
+    "inertia_gear_used",
+    "mass_equivalent",
+    "mesh_stiffness_mean_used",
+    "mesh_stiffness_single_pair",
+    "mesh_stiffness_double_pair",
+    "mesh_damping",
+    "bearing_damping_pinion_x",
+    "bearing_damping_pinion_y",
+    "bearing_damping_gear_x",
+    "bearing_damping_gear_y",
+    "load_torque_balanced",
+    "load_torque_used",
+    "static_mesh_force",
+    "static_dte",
+    "mesh_frequency",
+    "natural_frequency_1",
+    "natural_frequency_2",
+    "natural_frequency_3",
+    "natural_frequency_4",
+    "natural_frequency_5",
 ];
 
 fn binding(name: &str) -> Binding {
@@ -299,9 +345,12 @@ fn binding(name: &str) -> Binding {
         }
         return Binding::Param(p);
     }
-    match output(name) {
-        Some(o) => Binding::Output(o),
-        None => panic!("FMU variable `{name}` is neither a parameter nor an output"),
+    if let Some(o) = output(name) {
+        return Binding::Output(o);
+    }
+    match DERIVED.iter().position(|d| d.name == name) {
+        Some(i) => Binding::Derived(i),
+        None => panic!("FMU variable `{name}` is neither a parameter, an output nor derived"),
     }
 }
 
