@@ -1,5 +1,5 @@
 """Runs the two-stage reducer in libcosim (libcosimpy) from the OSP system structure or from the
-SSP package, and writes every recorded variable of both stages to a CSV file.
+SSP package, and writes every input and output of every simulator to a CSV file.
 
     python examples/two_stage/run_libcosim.py osp [--stop-time 0.5] [--out two_stage_osp.csv]
     python examples/two_stage/run_libcosim.py ssp [--ssp target/two_stage/TwoStageReducer.ssp]
@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import two_stage as ts  # noqa: E402
 
 
-def run(kind: str, path: Path, stop_time: float, step: float) -> dict[str, np.ndarray]:
+def run(kind: str, path: Path, stop_time: float, system: ts.System) -> dict[str, np.ndarray]:
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
@@ -30,44 +30,38 @@ def run(kind: str, path: Path, stop_time: float, step: float) -> dict[str, np.nd
     if kind == "osp":
         execution = CosimExecution.from_osp_config_file(str(path))
     else:
-        # The SSD's DefaultExperiment carries the OSP fixed-step annotation (base step 1e-4 s).
+        # The SSD's DefaultExperiment carries the OSP fixed-step annotation (the base step).
         execution = CosimExecution.from_ssp_file(str(path))
     if execution is None:
         raise SystemExit(f"libcosim could not load {path}")
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer=observer)
 
-    index = {s: execution.slave_index_from_instance_name(s) for s in ts.STAGES}
-    refs = {}
-    for s in ts.STAGES:
-        by_name = {v.name.decode(): v.reference for v in execution.slave_variables(index[s])}
-        refs[s] = (
-            [by_name[n] for n in ts.REAL_VARIABLES],
-            [by_name[n] for n in ts.INTEGER_VARIABLES],
-        )
-    step_ns = round(step * 1e9)
-    steps = round(stop_time / step)
-    out: dict[str, list] = {"time": []}
-    for s in ts.STAGES:
-        for n in ts.VARIABLES:
-            out[f"{s}.{n}"] = []
-    for _ in range(steps):
+    plan = []  # per simulator: index, (names, refs) of its Reals and of its Integers
+    for sim in system.simulators.values():
+        index = execution.slave_index_from_instance_name(sim.name)
+        by_name = {v.name.decode(): v.reference for v in execution.slave_variables(index)}
+        iface = ts.interface(sim.source)
+        reals = [n for n, kind, _ in iface if kind == "Real"]
+        ints = [n for n, kind, _ in iface if kind == "Integer"]
+        plan.append((sim.name, index, reals, [by_name[n] for n in reals], ints, [by_name[n] for n in ints]))
+    steps = round(stop_time / system.step)
+    out = {name: np.empty(steps) for name in ts.recorded(system)}
+    for k in range(steps):
         if not execution.step():
             raise SystemExit(f"libcosim step failed at t = {execution.status().current_time} ns")
         # ns / 1e9 is the double libcosim itself passes to fmi2DoStep
-        out["time"].append(execution.status().current_time / 1e9)
-        for s in ts.STAGES:
-            reals = observer.last_real_values(index[s], refs[s][0])
-            ints = observer.last_integer_values(index[s], refs[s][1])
-            for n, v in zip(ts.REAL_VARIABLES, reals):
-                out[f"{s}.{n}"].append(v)
-            for n, v in zip(ts.INTEGER_VARIABLES, ints):
-                out[f"{s}.{n}"].append(v)
+        out["time"][k] = execution.status().current_time / 1e9
+        for name, index, reals, real_refs, ints, int_refs in plan:
+            for n, v in zip(reals, observer.last_real_values(index, real_refs)):
+                out[f"{name}.{n}"][k] = v
+            if ints:
+                for n, v in zip(ints, observer.last_integer_values(index, int_refs)):
+                    out[f"{name}.{n}"][k] = v
     # The base step is checked: a result on another grid would not be comparable.
-    t = np.asarray(out["time"])
-    if not np.allclose(np.diff(t), step, rtol=1e-9, atol=0):
-        raise SystemExit(f"libcosim did not step with {step} s")
-    return {k: np.asarray(v, dtype=float) for k, v in out.items()}
+    if not np.allclose(np.diff(out["time"]), system.step, rtol=1e-9, atol=0):
+        raise SystemExit(f"libcosim did not step with {system.step} s")
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -80,13 +74,14 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     path = a.osp if a.kind == "osp" else a.ssp
     if not path.is_file():
-        hint = "python examples/two_stage/build_ssp.py" if a.kind == "ssp" else ""
-        raise SystemExit(f"{path} does not exist {('(build it: ' + hint + ')') if hint else ''}")
-    step = ts.osp_system()["step"]
-    result = run(a.kind, path, a.stop_time, step)
+        hint = " (build it: python examples/two_stage/build_ssp.py)" if a.kind == "ssp" else ""
+        raise SystemExit(f"{path} does not exist{hint}")
+    # The SSP package is generated from the system file: its simulators and step are these.
+    system = ts.osp_system(a.osp)
+    result = run(a.kind, path, a.stop_time, system)
     out = a.out or Path(f"two_stage_{a.kind}.csv")
     ts.write_csv(result, out)
-    print(f"wrote {out}: {len(result['time'])} steps of {step} s")
+    print(f"wrote {out}: {len(result['time'])} steps of {system.step} s")
     return 0
 
 
