@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -82,9 +83,13 @@ def couple(system: ts.System, outputs: dict[str, dict[str, float]]) -> dict[str,
 
 def run(stop_time: float = 0.5, osp_path: Path = ts.OSP_FILE,
         overrides: dict[str, dict[str, tuple[str, object]]] | None = None,
-        step: float | None = None) -> dict[str, np.ndarray]:
+        step: float | None = None,
+        driven: Callable[[float], dict[str, dict[str, float]]] | None = None) -> dict[str, np.ndarray]:
     """Runs the system; `overrides` replaces start values per simulator ({"load":
-    {"quadratic_coefficient": ("Real", 0.01)}}), `step` the communication step of the file."""
+    {"quadratic_coefficient": ("Real", 0.01)}}), `step` the communication step of the file.
+    `driven(t)` gives inputs that no connection feeds ({"motor": {"speed_setpoint": w}}), set
+    with the connected ones before the step from t (the run-up's ramp; libcosim would need a
+    scenario for it)."""
     from fmpy import extract, read_model_description
 
     system = ts.osp_system(osp_path)
@@ -124,9 +129,12 @@ def run(stop_time: float = 0.5, osp_path: Path = ts.OSP_FILE,
             step_ns = round(h * 1e9)
             rec = {name: np.empty(n) for name in ts.recorded(system)}
             for k in range(n):
+                t, t_next = (k * step_ns) / 1e9, ((k + 1) * step_ns) / 1e9
+                if driven is not None:
+                    for name, values in driven(t).items():
+                        u[name].update(values)
                 for s in every:
                     s.set_inputs(u[s.name])
-                t, t_next = (k * step_ns) / 1e9, ((k + 1) * step_ns) / 1e9
                 for s in every:
                     s.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=t_next - t)
                 outputs = {s.name: s.read() for s in every}
