@@ -131,32 +131,43 @@ def last_loss_rpm(r: dict[str, np.ndarray], direction: int) -> float | None:
 
 
 def plot(cosim_r: dict[str, np.ndarray], native_r: dict[str, np.ndarray] | None, path: Path) -> None:
+    """DTE against the step's mean speed, up and down side by side (native in grey behind),
+    and the largest mesh force per 10 rpm on both ramps of both runs."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax_dte, ax_force) = plt.subplots(2, 1, figsize=(10, 8), sharex=True)
-    for r, label, alpha in ((native_r, "native", 0.35), (cosim_r, "co-simulation", 1.0)):
+    fig = plt.figure(figsize=(11, 8))
+    grid = fig.add_gridspec(2, 2)
+    ways = ((1, "up", "tab:red"), (-1, "down", "tab:blue"))
+    ax_force = fig.add_subplot(grid[1, :])
+    for col, (direction, way, colour) in enumerate(ways):
+        ax = fig.add_subplot(grid[0, col])
+        for r, c, label in ((native_r, "0.75", "native"), (cosim_r, colour, "co-simulation")):
+            if r is None:
+                continue
+            m = r["direction"] == direction
+            ax.plot(r["pinion_speed_mean_rpm"][m], r["dte"][m] * 1e6, ",", color=c, label=label)
+        ax.set_title(f"run-{way}: DTE")
+        ax.set_xlabel("pinion speed (rpm)")
+        ax.set_ylabel("DTE (µm)")
+        ax.legend(loc="lower left", markerscale=30)
+    for r, label, style in ((native_r, "native", ":"), (cosim_r, "co-simulation", "-")):
         if r is None:
             continue
-        for direction, colour in ((1, "tab:red"), (-1, "tab:blue")):
+        for direction, way, colour in ways:
             m = r["direction"] == direction
-            way = "up" if direction == 1 else "down"
             speed = r["pinion_speed_mean_rpm"][m]
-            ax_dte.plot(speed, r["dte"][m] * 1e6, ",", color=colour, alpha=alpha)
-            bins = np.floor(speed / 10) * 10  # the largest mesh force per 10 rpm
+            bins = np.floor(speed / 10) * 10
             keys = np.unique(bins)
-            peak = [r["mesh_force"][m][bins == b].max() for b in keys]
-            style = "-" if label == "co-simulation" else ":"
-            ax_force.plot(keys, peak, style, color=colour, alpha=max(alpha, 0.6), label=f"{label}, {way}")
-    ax_dte.set_ylabel("DTE (µm)")
-    ax_dte.set_title("Run-up (red) and run-down (blue): co-simulation (dark), native (light)")
-    ax_force.set_ylabel("peak mesh force per 10 rpm (N)")
+            peak = [r["mesh_force"][m][bins == k].max() for k in keys]
+            ax_force.plot(keys, peak, style, color=colour, label=f"{label}, {way}")
+    ax_force.set_ylabel("largest mesh force per 10 rpm (N)")
     ax_force.set_xlabel("pinion speed, mean over the step (rpm)")
     ax_force.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
 
 
 def write_csv(r: dict[str, np.ndarray], path: Path) -> None:
