@@ -36,8 +36,8 @@ OSP_FILE = HERE / "OspSystemStructure.xml"
 CLI = Path(os.environ.get("GEARPAIR_CLI", REPO / "target" / "release" / "gearpair"))
 T0 = 10.0  # N·m: the motor torque at a steady set-point (the pair's default drive torque)
 RPM = 30 / math.pi  # rad/s → rpm
-# Onset rule of `gearpair runup` (RunUp::first_loss_speed): the first contact loss after which
-# at least PERSIST more follow within WINDOW_S.
+# Onset rule of `gearpair runup` (RunUp::first_loss_speed): the first contact loss such that
+# at least PERSIST losses, itself included, fall within the next WINDOW_S.
 WINDOW_S, PERSIST = 0.01, 5
 
 

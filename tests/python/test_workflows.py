@@ -137,8 +137,7 @@ def test_the_connections_carry_what_the_docs_say(results):
     # ... and the shafts' torques are the spring-damper law of those inputs.
     for shaft in SHAFTS:
         s = lambda n: r[f"{shaft}.{n}"]  # noqa: E731
-        k = s("torque_b")
-        assert np.allclose(k, -s("torque_a"), rtol=0, atol=0)
+        assert np.array_equal(s("torque_b"), -s("torque_a"))
         assert np.allclose(s("twist"), s("angle_a") - s("angle_b"), rtol=1e-12, atol=1e-15)
 
 
