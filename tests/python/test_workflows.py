@@ -275,7 +275,7 @@ def pair_inertias(system: ts.System, stage: str, tmp: Path) -> tuple[float, floa
     p = subprocess.run([str(cli), "params", "--params", str(path), "--json"], capture_output=True, text=True,
                        check=True)
     derived = {e["name"]: e["value"] for e in json.loads(p.stdout)["derived"]}
-    return derived["inertia_pinion"], derived["inertia_gear"]
+    return derived["inertia_pinion_used"], derived["inertia_gear_used"]
 
 
 def test_the_step_resolves_the_stiffest_torsional_mode(system, tmp_path):
