@@ -4,17 +4,20 @@
 //!
 //! ```sh
 //! cargo run --release -p fmu-build                       # → target/fmu/SpurGearPair.fmu, TorsionalShaft.fmu
+//! cargo run --release -p fmu-build -- --platforms all    # binaries for linux64, win64, linux-aarch64, darwin64
 //! cargo run --release -p fmu-build -- --model TorsionalShaft --out /tmp/shaft.fmu
 //! cargo run -p fmu-build -- --write-model-description    # regenerate checked-in files
 //! ```
 //!
-//! Steps, per FMU: build the release cdylib (`cargo build --release --lib -p <package>` as a
-//! subprocess), check that its ELF dynamic symbol table exports every FMI 2.0 function, load
-//! it and instantiate it once with the GUID of the model description (so a binary and an
-//! XML from different builds cannot be packaged together), write the zip
-//! (`modelDescription.xml`, `binaries/<platform>/<modelIdentifier>.so`,
-//! `documentation/index.html`) and print its path on stdout (one line per FMU; progress
-//! goes to stderr).
+//! Steps, per FMU: build the release cdylib for each selected platform (`platforms.rs`:
+//! by default only the build machine's, with `cargo build --release --lib -p <package>` as
+//! a subprocess; `--platforms all` cross-builds the others and names each one it skips and
+//! why), check that each binary exports exactly the FMI 2.0 functions (and, for Linux, that
+//! it needs no glibc newer than 2.17), load the one the build machine can run and
+//! instantiate it once with the GUID of the model description (so a binary and an XML from
+//! different builds cannot be packaged together), write the zip (`modelDescription.xml`,
+//! `binaries/<platform>/<modelIdentifier>.<so|dll|dylib>`, `documentation/index.html`) and
+//! print its path on stdout (one line per FMU; progress goes to stderr).
 //!
 //! The model descriptions and the documentation come from each FMU crate's description
 //! (rendered by `fmi_layer::xml` and `fmi_layer::docs`), the same code the binary uses for
@@ -25,13 +28,13 @@ use fmi_rs::fmi2::types::{
     fmi2CallbackFunctions, fmi2ComponentEnvironment, fmi2FreeInstanceTYPE, fmi2GetVersionTYPE,
     fmi2InstantiateTYPE, fmi2Status, fmi2String, fmi2Type,
 };
-use object::{Object, ObjectSymbol, SymbolKind};
 use sha2::{Digest, Sha256};
-use std::collections::BTreeSet;
 use std::ffi::{CStr, CString};
-use std::io::{BufRead, BufReader, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode, Stdio};
+
+mod platforms;
 
 type Error = Box<dyn std::error::Error>;
 
@@ -108,85 +111,6 @@ fn target_dir(root: &Path) -> Result<PathBuf, Error> {
         .ok_or_else(|| "cargo metadata gave no target_directory".into())
 }
 
-/// Builds the release cdylib of `fmu` and returns the path of the shared library.
-fn build_cdylib(root: &Path, fmu: &Fmu) -> Result<PathBuf, Error> {
-    eprintln!("fmu-build: cargo build --release --lib -p {}", fmu.package);
-    let mut child = Command::new(cargo())
-        .args([
-            "build",
-            "--release",
-            "--lib",
-            "-p",
-            fmu.package,
-            "--message-format=json-render-diagnostics",
-            "--manifest-path",
-        ])
-        .arg(root.join("Cargo.toml"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()?;
-    let mut library = None;
-    let stdout = child.stdout.take().ok_or("no stdout from cargo")?;
-    for line in BufReader::new(stdout).lines() {
-        let line = line?;
-        let Ok(msg) = serde_json::from_str::<serde_json::Value>(&line) else {
-            continue;
-        };
-        if msg["reason"] == "compiler-artifact" && msg["target"]["name"] == fmu.lib_target {
-            let kinds = msg["target"]["kind"]
-                .as_array()
-                .cloned()
-                .unwrap_or_default();
-            if kinds.iter().any(|k| k == "cdylib") {
-                for f in msg["filenames"].as_array().into_iter().flatten() {
-                    if let Some(f) = f.as_str()
-                        && f.ends_with(fmi_rs::SHARED_LIBRARY_EXTENSION)
-                    {
-                        library = Some(PathBuf::from(f));
-                    }
-                }
-            }
-        }
-    }
-    if !child.wait()?.success() {
-        return Err(format!("cargo build of the {} cdylib failed", fmu.package).into());
-    }
-    library.ok_or_else(|| {
-        format!(
-            "cargo built no {} cdylib (is crate-type cdylib set?)",
-            fmu.package
-        )
-        .into()
-    })
-}
-
-/// Reads the ELF dynamic symbol table and checks every FMI 2 function is a defined,
-/// global function symbol.
-fn check_exports(lib: &Path) -> Result<usize, Error> {
-    let data = std::fs::read(lib)?;
-    let file = object::File::parse(&*data)?;
-    let exported: BTreeSet<String> = file
-        .dynamic_symbols()
-        .filter(|s| s.is_definition() && s.is_global() && s.kind() == SymbolKind::Text)
-        .filter_map(|s| s.name().ok().map(str::to_owned))
-        .collect();
-    let missing: Vec<&str> = fmi_layer::FUNCTIONS
-        .iter()
-        .copied()
-        .filter(|f| !exported.contains(*f))
-        .collect();
-    if !missing.is_empty() {
-        return Err(format!(
-            "{} does not export {} FMI 2 functions: {}",
-            lib.display(),
-            missing.len(),
-            missing.join(", ")
-        )
-        .into());
-    }
-    Ok(fmi_layer::FUNCTIONS.len())
-}
-
 unsafe extern "C" fn print_log(
     _env: fmi2ComponentEnvironment,
     _name: fmi2String,
@@ -248,12 +172,29 @@ fn smoke_test(lib: &Path, guid: &str) -> Result<(), Error> {
     Ok(())
 }
 
-fn write_fmu(out: &Path, lib: &Path, fmu: &Fmu, model_description: &str) -> Result<(), Error> {
+fn write_fmu(
+    out: &Path,
+    binaries: &[platforms::Binary],
+    fmu: &Fmu,
+    model_description: &str,
+) -> Result<(), Error> {
     if let Some(dir) = out.parent() {
         std::fs::create_dir_all(dir)?;
     }
-    let binary = std::fs::read(lib)?;
     let html = (fmu.index_html)();
+    let mut entries: Vec<(String, Vec<u8>, u32)> = vec![(
+        "modelDescription.xml".into(),
+        model_description.as_bytes().to_vec(),
+        0o644,
+    )];
+    for b in binaries {
+        entries.push((
+            format!("binaries/{}/{}{}", b.platform, fmu.identifier, b.extension),
+            std::fs::read(&b.path)?,
+            0o755,
+        ));
+    }
+    entries.push(("documentation/index.html".into(), html.into_bytes(), 0o644));
     let tmp = out.with_extension("fmu.partial");
     {
         let file = std::fs::File::create(&tmp)?;
@@ -262,27 +203,9 @@ fn write_fmu(out: &Path, lib: &Path, fmu: &Fmu, model_description: &str) -> Resu
         let opts = zip::write::SimpleFileOptions::default()
             .compression_method(zip::CompressionMethod::Deflated)
             .last_modified_time(zip::DateTime::default());
-        let entries: [(String, &[u8], u32); 3] = [
-            (
-                "modelDescription.xml".into(),
-                model_description.as_bytes(),
-                0o644,
-            ),
-            (
-                format!(
-                    "binaries/{}/{}{}",
-                    fmi_rs::fmi2::PLATFORM,
-                    fmu.identifier,
-                    fmi_rs::SHARED_LIBRARY_EXTENSION
-                ),
-                &binary,
-                0o755,
-            ),
-            ("documentation/index.html".into(), html.as_bytes(), 0o644),
-        ];
         for (name, bytes, mode) in entries {
             zip.start_file(name, opts.unix_permissions(mode))?;
-            zip.write_all(bytes)?;
+            zip.write_all(&bytes)?;
         }
         zip.finish()?.flush()?;
     }
@@ -294,6 +217,7 @@ fn run(args: &[String]) -> Result<(), Error> {
     let root = workspace_root();
     let mut out: Option<PathBuf> = None;
     let mut only: Vec<String> = vec![];
+    let mut selection = platforms::Selection::Host;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -313,16 +237,21 @@ fn run(args: &[String]) -> Result<(), Error> {
             "--out" => {
                 out = Some(PathBuf::from(it.next().ok_or("--out needs a path")?));
             }
+            "--platforms" => {
+                selection =
+                    platforms::Selection::parse(it.next().ok_or("--platforms needs a value")?)?;
+            }
             "--model" => {
                 only.push(it.next().ok_or("--model needs a model identifier")?.clone());
             }
             "-h" | "--help" => {
                 eprintln!(
-                    "usage: cargo run --release -p fmu-build [-- [--model ID]... [--out FILE.fmu]]\n       cargo run -p fmu-build -- --write-model-description\nmodels: {}",
+                    "usage: cargo run --release -p fmu-build [-- [--model ID]... [--out FILE.fmu] [--platforms host|all|P,P...]]\n       cargo run -p fmu-build -- --write-model-description\nmodels: {}\nplatforms: {} (default: host, the build machine's own binary only)",
                     FMUS.iter()
                         .map(|f| f.identifier)
                         .collect::<Vec<_>>()
-                        .join(", ")
+                        .join(", "),
+                    platforms::names_of_all()
                 );
                 return Ok(());
             }
@@ -360,18 +289,23 @@ fn run(args: &[String]) -> Result<(), Error> {
             );
         }
 
-        let lib = build_cdylib(&root, fmu)?;
-        let n = check_exports(&lib)?;
-        eprintln!(
-            "fmu-build: {} exports all {n} FMI 2.0 functions",
-            lib.display()
-        );
+        let krate = platforms::Crate {
+            root: &root,
+            package: fmu.package,
+            lib_target: fmu.lib_target,
+        };
+        let (binaries, skipped) = platforms::build(&krate, &selection)?;
         let guid = (fmu.guid)();
-        smoke_test(&lib, &guid)?;
-        eprintln!(
-            "fmu-build: {} instantiated with GUID {guid}",
-            fmu.identifier
-        );
+        for b in binaries.iter().filter(|b| b.runs_here) {
+            smoke_test(&b.path, &guid)?;
+            eprintln!(
+                "fmu-build: {} ({}) instantiated with GUID {guid}",
+                fmu.identifier, b.platform
+            );
+        }
+        for (platform, why) in &skipped {
+            eprintln!("fmu-build: {}: SKIPPED {platform}: {why}", fmu.identifier);
+        }
 
         let path = match &out {
             Some(p) => p.clone(),
@@ -379,7 +313,13 @@ fn run(args: &[String]) -> Result<(), Error> {
                 .join("fmu")
                 .join(format!("{}.fmu", fmu.identifier)),
         };
-        write_fmu(&path, &lib, fmu, &model_description)?;
+        write_fmu(&path, &binaries, fmu, &model_description)?;
+        for b in &binaries {
+            eprintln!(
+                "fmu-build: {} holds binaries/{}/ (run {})",
+                fmu.identifier, b.platform, b.run_by
+            );
+        }
         let digest = Sha256::digest(std::fs::read(&path)?);
         let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
         eprintln!("fmu-build: sha256 {hex}");
