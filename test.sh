@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The project's whole test suite, from a fresh machine (run from anywhere, as root or not):
 #
-#   ./test.sh                 everything: system package, venv, fmt, clippy, cargo doc, FMU
-#                             build, cargo test, Python tests against the FMU in fmpy, fmutool
-#                             and libcosim
+#   ./test.sh                 everything: system package, venv, cross toolchains, fmt, clippy,
+#                             cargo doc, FMU build for every platform, cargo test, Python tests
+#                             against the FMU in fmpy, fmutool and libcosim, and of the win64
+#                             and linux-aarch64 binaries under Wine and qemu-user
 #   ./test.sh -- -k slave     the same, passing the arguments after `--` to pytest
 #   SKIP_RUST_CHECKS=1 ./test.sh   skip fmt, clippy, cargo doc and cargo test (quick Python
 #                             iteration; the FMU and the CLI are still rebuilt when their
@@ -60,6 +61,11 @@ scripts/ensure_libtbb12.sh
 section "python venv"
 scripts/setup_venv.sh .venv requirements-test.txt
 
+section "cross toolchains (win64, linux-aarch64, glibc 2.17)"
+# Installs what it can and writes target/cross-toolchains.txt; a platform it cannot set up
+# is named here, skipped by fmu-build with the reason, and skipped by the platform tests.
+scripts/ensure_cross_toolchains.sh .venv
+
 if [ "${SKIP_RUST_CHECKS:-0}" != 1 ]; then
     section "cargo fmt --check"
     # rustfmt colours its diff even into a pipe; keep CI logs free of escape codes.
@@ -79,7 +85,9 @@ fi
 
 # Before `cargo test`: a Rust integration test loads the packaged FMU.
 section "build FMU + CLI (release)"
-cargo run --release -p fmu-build
+# Every platform whose tools are installed (linux64 against glibc 2.17, win64,
+# linux-aarch64); fmu-build names each platform it skips and why.
+cargo run --release -p fmu-build -- --platforms all
 cargo build --release --bin gearpair
 for fmu in SpurGearPair TorsionalShaft; do
     if [ ! -f "target/fmu/$fmu.fmu" ]; then
