@@ -20,7 +20,7 @@ pytest_args=()
 while [ $# -gt 0 ]; do
     case "$1" in
         --) shift; pytest_args=("$@"); break ;;
-        -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
+        -h|--help) sed -n '2,14p' "$0"; exit 0 ;;
         *) echo "test.sh: unknown argument '$1' (pytest arguments go after --)" >&2; exit 2 ;;
     esac
 done

@@ -4,11 +4,13 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="TorsionalShaft"
-  guid="{29856296-5165-8516-9d85-5b894eba1738}"
+  guid="{29b7d0a9-a470-8ede-9297-85b64cca6c79}"
   description="Torsional spring-damper between two shaft ends: torques from the angles and speeds of the ends"
   version="0.1.0"
   license="MIT OR Apache-2.0"
+  author="SpurGearPair contributors"
   generationTool="fmi-layer 0.1.0 (fmi_layer::xml)"
+  generationDateAndTime="2026-12-17T00:00:00Z"
   variableNamingConvention="flat"
   numberOfEventIndicators="0">
   <CoSimulation

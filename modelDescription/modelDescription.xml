@@ -4,11 +4,13 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="SpurGearPair"
-  guid="{5aa2db09-1a60-8333-88ec-9634054794d1}"
+  guid="{d9196c0e-13d2-8638-8e3c-f4c3cee11a02}"
   description="6-DOF bending-torsional spur gear pair with fixed or time-varying backlash, time-varying mesh stiffness and mesh damping"
   version="0.1.0"
   license="MIT OR Apache-2.0"
+  author="SpurGearPair contributors"
   generationTool="fmi-layer 0.1.0 (fmi_layer::xml)"
+  generationDateAndTime="2026-12-17T00:00:00Z"
   variableNamingConvention="flat"
   numberOfEventIndicators="0">
   <CoSimulation

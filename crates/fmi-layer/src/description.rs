@@ -151,6 +151,19 @@ pub struct StateFormat {
     pub version: u32,
 }
 
+/// `author` of the model descriptions: every FMU of this workspace is the project's work.
+pub const AUTHOR: &str = "SpurGearPair contributors";
+
+/// The workspace version and the date it was set, written as `generationDateAndTime`.
+///
+/// Why a constant per version rather than the build time, the commit time or
+/// `SOURCE_DATE_EPOCH`: the GUID is a hash of the model description, and the binary computes
+/// it from this same code when it is loaded, so the text must be a constant compiled into
+/// the binary; and the checked-in `modelDescription/` copies, compared with the generated
+/// text by the tests, must not change with every build or commit. The date changes with the
+/// version, and a test fails when the version moves without it.
+pub const VERSION_DATE: (&str, &str) = ("0.1.0", "2026-12-17T00:00:00Z");
+
 /// Everything the layer needs to know about a model besides its behaviour.
 #[derive(Debug)]
 pub struct ModelInfo {
@@ -159,6 +172,10 @@ pub struct ModelInfo {
     pub description: &'static str,
     pub version: &'static str,
     pub license: &'static str,
+    /// `author` ([`AUTHOR`] unless the model sets another after [`ModelInfo::new`]).
+    pub author: &'static str,
+    /// `generationDateAndTime`, xs:dateTime ([`VERSION_DATE`] unless the model sets another).
+    pub generation_date_and_time: &'static str,
     /// Name of the file that holds the variable table, quoted in the generated XML.
     pub source: &'static str,
     /// Default experiment: start time, stop time and step size (s).
@@ -220,6 +237,8 @@ impl ModelInfo {
             description,
             version,
             license,
+            author: AUTHOR,
+            generation_date_and_time: VERSION_DATE.1,
             source,
             default_experiment,
             variables,

@@ -89,13 +89,17 @@ fn render(info: &ModelInfo, guid: &str) -> String {
   description="{}"
   version="{}"
   license="{}"
+  author="{}"
   generationTool="fmi-layer {} (fmi_layer::xml)"
+  generationDateAndTime="{}"
   variableNamingConvention="flat"
   numberOfEventIndicators="0">"#,
         escape(info.description),
         escape(info.version),
         escape(info.license),
+        escape(info.author),
         env!("CARGO_PKG_VERSION"),
+        escape(info.generation_date_and_time),
     );
     let _ = writeln!(
         w,
@@ -230,6 +234,25 @@ mod tests {
         for x in [157.07963267948966, 1e-11, 207e9, 0.1, 1.0 / 3.0, -2.5e-300] {
             assert_eq!(real_text(x).parse::<f64>().unwrap().to_bits(), x.to_bits());
         }
+    }
+
+    #[test]
+    fn the_generation_date_belongs_to_this_version() {
+        // Bump `VERSION_DATE` with the workspace version: the date says when the version
+        // was set, and a stale one would date this version's model descriptions wrongly.
+        let (version, date) = crate::description::VERSION_DATE;
+        assert_eq!(version, env!("CARGO_PKG_VERSION"), "update VERSION_DATE");
+        // xs:dateTime in UTC, as FMI 2.0 asks: YYYY-MM-DDThh:mm:ssZ.
+        let b = date.as_bytes();
+        assert_eq!(b.len(), 20, "{date}");
+        for (i, c) in b.iter().enumerate() {
+            let want_digit = !matches!(i, 4 | 7 | 10 | 13 | 16 | 19);
+            assert_eq!(c.is_ascii_digit(), want_digit, "{date}");
+        }
+        assert_eq!(
+            (b[4], b[7], b[10], b[13], b[16], b[19]),
+            (b'-', b'-', b'T', b':', b':', b'Z')
+        );
     }
 
     #[test]

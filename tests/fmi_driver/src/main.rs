@@ -49,13 +49,8 @@ struct Callbacks {
     component_environment: fmi2ComponentEnvironment,
 }
 
-type Logger = unsafe extern "C" fn(
-    fmi2ComponentEnvironment,
-    fmi2String,
-    c_int,
-    fmi2String,
-    fmi2String,
-);
+type Logger =
+    unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, c_int, fmi2String, fmi2String);
 
 unsafe extern "C" fn log(
     _env: fmi2ComponentEnvironment,
@@ -106,7 +101,10 @@ fn parse_args(args: &[String]) -> Result<Scenario, Error> {
     let vr_list = |v: &str| -> Result<Vec<u32>, Error> {
         v.split(',')
             .filter(|x| !x.is_empty())
-            .map(|x| x.parse().map_err(|e| format!("value reference `{x}`: {e}").into()))
+            .map(|x| {
+                x.parse()
+                    .map_err(|e| format!("value reference `{x}`: {e}").into())
+            })
             .collect()
     };
     fn assignment<T: std::str::FromStr>(v: &str) -> Result<(u32, T), Error>
@@ -117,10 +115,9 @@ fn parse_args(args: &[String]) -> Result<Scenario, Error> {
             .split_once('=')
             .ok_or_else(|| format!("`{v}` is not VR=VALUE"))?;
         Ok((
-            vr.parse().map_err(|e| format!("value reference `{vr}`: {e}"))?,
-            value
-                .parse()
-                .map_err(|e| format!("value `{value}`: {e}"))?,
+            vr.parse()
+                .map_err(|e| format!("value reference `{vr}`: {e}"))?,
+            value.parse().map_err(|e| format!("value `{value}`: {e}"))?,
         ))
     }
     let mut it = args.iter();
@@ -176,18 +173,10 @@ fn ok(name: &str, status: c_int) -> Result<(), Error> {
     }
 }
 
-type Get<T> = unsafe extern "C" fn(
-    fmi2Component,
-    *const fmi2ValueReference,
-    usize,
-    *mut T,
-) -> c_int;
-type Set<T> = unsafe extern "C" fn(
-    fmi2Component,
-    *const fmi2ValueReference,
-    usize,
-    *const T,
-) -> c_int;
+type Get<T> =
+    unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *mut T) -> c_int;
+type Set<T> =
+    unsafe extern "C" fn(fmi2Component, *const fmi2ValueReference, usize, *const T) -> c_int;
 type OneArg = unsafe extern "C" fn(fmi2Component) -> c_int;
 
 fn run(s: &Scenario) -> Result<(), Error> {
@@ -205,8 +194,7 @@ fn run(s: &Scenario) -> Result<(), Error> {
                 CStr::from_ptr(p).to_string_lossy().into_owned()
             }
         };
-        let types_platform: unsafe extern "C" fn() -> fmi2String =
-            f.get("fmi2GetTypesPlatform")?;
+        let types_platform: unsafe extern "C" fn() -> fmi2String = f.get("fmi2GetTypesPlatform")?;
         println!("platform {}", text(types_platform()));
         let version: unsafe extern "C" fn() -> fmi2String = f.get("fmi2GetVersion")?;
         println!("version {}", text(version()));
@@ -281,7 +269,10 @@ fn run(s: &Scenario) -> Result<(), Error> {
         // The FMUs have no Boolean or String variables: empty calls, which must succeed.
         let no_vr: [u32; 1] = [0];
         let set_boolean: Set<fmi2Boolean> = f.get("fmi2SetBoolean")?;
-        ok("fmi2SetBoolean", set_boolean(c, no_vr.as_ptr(), 0, [0].as_ptr()))?;
+        ok(
+            "fmi2SetBoolean",
+            set_boolean(c, no_vr.as_ptr(), 0, [0].as_ptr()),
+        )?;
         let set_string: Set<fmi2String> = f.get("fmi2SetString")?;
         ok(
             "fmi2SetString",
@@ -343,8 +334,12 @@ fn run(s: &Scenario) -> Result<(), Error> {
             "fmi2SerializedFMUstateSize",
             size_of_state(c, state, &mut size),
         )?;
-        let serialize: unsafe extern "C" fn(fmi2Component, fmi2FMUstate, *mut fmi2Byte, usize) -> c_int =
-            f.get("fmi2SerializeFMUstate")?;
+        let serialize: unsafe extern "C" fn(
+            fmi2Component,
+            fmi2FMUstate,
+            *mut fmi2Byte,
+            usize,
+        ) -> c_int = f.get("fmi2SerializeFMUstate")?;
         let mut bytes = vec![0u8; size];
         ok(
             "fmi2SerializeFMUstate",
@@ -411,21 +406,30 @@ fn run(s: &Scenario) -> Result<(), Error> {
         let mut r = f64::NAN;
         let status = get_real_status(c, 2, &mut r); // fmi2LastSuccessfulTime
         status_kind("fmi2GetRealStatus", status, format!("{r:?}"));
-        let get_integer_status: unsafe extern "C" fn(fmi2Component, c_int, *mut fmi2Integer) -> c_int =
-            f.get("fmi2GetIntegerStatus")?;
+        let get_integer_status: unsafe extern "C" fn(
+            fmi2Component,
+            c_int,
+            *mut fmi2Integer,
+        ) -> c_int = f.get("fmi2GetIntegerStatus")?;
         let mut i = -1;
         status_kind(
             "fmi2GetIntegerStatus",
             get_integer_status(c, 0, &mut i),
             String::new(),
         );
-        let get_boolean_status: unsafe extern "C" fn(fmi2Component, c_int, *mut fmi2Boolean) -> c_int =
-            f.get("fmi2GetBooleanStatus")?;
+        let get_boolean_status: unsafe extern "C" fn(
+            fmi2Component,
+            c_int,
+            *mut fmi2Boolean,
+        ) -> c_int = f.get("fmi2GetBooleanStatus")?;
         let mut b = -1;
         let status = get_boolean_status(c, 3, &mut b); // fmi2Terminated
         status_kind("fmi2GetBooleanStatus", status, b.to_string());
-        let get_string_status: unsafe extern "C" fn(fmi2Component, c_int, *mut fmi2String) -> c_int =
-            f.get("fmi2GetStringStatus")?;
+        let get_string_status: unsafe extern "C" fn(
+            fmi2Component,
+            c_int,
+            *mut fmi2String,
+        ) -> c_int = f.get("fmi2GetStringStatus")?;
         let mut sv: fmi2String = ptr::null();
         let status = get_string_status(c, 1, &mut sv); // fmi2PendingStatus
         status_kind("fmi2GetStringStatus", status, String::new());
@@ -441,7 +445,15 @@ fn run(s: &Scenario) -> Result<(), Error> {
             *mut fmi2Real,
         ) -> c_int = f.get("fmi2GetDirectionalDerivative")?;
         let mut dz = [0.0];
-        let status = directional(c, vr.as_ptr(), 1, vr.as_ptr(), 1, [1.0].as_ptr(), dz.as_mut_ptr());
+        let status = directional(
+            c,
+            vr.as_ptr(),
+            1,
+            vr.as_ptr(),
+            1,
+            [1.0].as_ptr(),
+            dz.as_mut_ptr(),
+        );
         status_kind("fmi2GetDirectionalDerivative", status, String::new());
         let set_input_derivatives: unsafe extern "C" fn(
             fmi2Component,
@@ -481,7 +493,11 @@ fn run(s: &Scenario) -> Result<(), Error> {
             .copied()
             .filter(|n| !f.called.contains(n))
             .collect();
-        println!("called {} of {}", standard.len() - missed.len(), standard.len());
+        println!(
+            "called {} of {}",
+            standard.len() - missed.len(),
+            standard.len()
+        );
         if !missed.is_empty() {
             return Err(format!("not called: {}", missed.join(", ")).into());
         }
