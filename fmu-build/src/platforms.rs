@@ -171,12 +171,12 @@ pub fn host_platform() -> &'static str {
     fmi_rs::fmi2::PLATFORM
 }
 
+/// Platforms skipped for a missing toolchain, with what is missing.
+pub type Skipped = Vec<(&'static str, String)>;
+
 /// Builds and checks the binaries of `krate` for `selection`. Platforms skipped for a
 /// missing toolchain are returned with the reason; the caller prints them.
-pub fn build(
-    krate: &Crate,
-    selection: &Selection,
-) -> Result<(Vec<Binary>, Vec<(&'static str, String)>), Error> {
+pub fn build(krate: &Crate, selection: &Selection) -> Result<(Vec<Binary>, Skipped), Error> {
     let wanted: Vec<&Platform> = match selection {
         Selection::Host => {
             let lib = build_host(krate)?;

@@ -138,7 +138,12 @@ fn parse_args(args: &[String]) -> Result<Scenario, Error> {
             other => return Err(format!("unknown argument `{other}`").into()),
         }
     }
-    if s.lib.is_empty() || s.guid.is_empty() || s.steps < 2 || !(s.step_size > 0.0) {
+    if s.lib.is_empty()
+        || s.guid.is_empty()
+        || s.steps < 2
+        || !s.step_size.is_finite()
+        || s.step_size <= 0.0
+    {
         return Err("needs --lib, --guid, --steps (>= 2) and --step-size (> 0)".into());
     }
     Ok(s)
