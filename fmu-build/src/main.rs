@@ -4,7 +4,7 @@
 //!
 //! ```sh
 //! cargo run --release -p fmu-build                       # → target/fmu/SpurGearPair.fmu, TorsionalShaft.fmu
-//! cargo run --release -p fmu-build -- --platforms all    # binaries for linux64, win64, linux-aarch64, darwin64
+//! cargo run --release -p fmu-build -- --platforms all    # binaries for linux64 (glibc 2.17), win64, linux-aarch64
 //! cargo run --release -p fmu-build -- --model TorsionalShaft --out /tmp/shaft.fmu
 //! cargo run -p fmu-build -- --write-model-description    # regenerate checked-in files
 //! ```
