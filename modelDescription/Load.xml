@@ -4,11 +4,13 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="Load"
-  guid="{dd20ac80-ba05-8b7c-8c10-3a8d6defe158}"
+  guid="{c687ac02-d3d6-8bd1-8462-f36872797075}"
   description="Inertia braked by a constant, viscous, fan or combined load torque and driven by the torque of a connected shaft"
   version="0.1.0"
   license="MIT OR Apache-2.0"
+  author="SpurGearPair contributors"
   generationTool="fmi-layer 0.1.0 (fmi_layer::xml)"
+  generationDateAndTime="2026-12-17T00:00:00Z"
   variableNamingConvention="flat"
   numberOfEventIndicators="0">
   <CoSimulation

@@ -4,11 +4,13 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="Motor"
-  guid="{30e351a2-ad7d-8bbe-affe-893fa4946d94}"
+  guid="{8cc0c52a-ed82-8e52-9c42-1a964149daef}"
   description="Rotor inertia driven by a speed-droop or DC-motor torque law and by the torque of a connected shaft"
   version="0.1.0"
   license="MIT OR Apache-2.0"
+  author="SpurGearPair contributors"
   generationTool="fmi-layer 0.1.0 (fmi_layer::xml)"
+  generationDateAndTime="2026-12-17T00:00:00Z"
   variableNamingConvention="flat"
   numberOfEventIndicators="0">
   <CoSimulation

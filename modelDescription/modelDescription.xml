@@ -4,11 +4,13 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="SpurGearPair"
-  guid="{454a3900-418a-83da-ae75-30128c1076f7}"
+  guid="{445e4a06-bd67-8162-824b-29b3a03c9328}"
   description="6-DOF bending-torsional spur gear pair with fixed or time-varying backlash, time-varying mesh stiffness and mesh damping"
   version="0.1.0"
   license="MIT OR Apache-2.0"
+  author="SpurGearPair contributors"
   generationTool="fmi-layer 0.1.0 (fmi_layer::xml)"
+  generationDateAndTime="2026-12-17T00:00:00Z"
   variableNamingConvention="flat"
   numberOfEventIndicators="0">
   <CoSimulation
