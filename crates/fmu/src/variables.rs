@@ -456,7 +456,8 @@ mod tests {
     use gearpair_core::units::rad_s_to_rpm;
     use std::collections::BTreeSet;
 
-    /// Every parameter and every output but `time` is a variable, once; nothing else is.
+    /// Every parameter, every output but `time` and every derived quantity is a variable,
+    /// once; nothing else is.
     #[test]
     fn every_parameter_and_output_is_a_variable_once() {
         let names: Vec<&str> = VARIABLES.iter().map(|v| v.name).collect();
@@ -464,6 +465,7 @@ mod tests {
         assert_eq!(unique.len(), names.len(), "a name twice in ORDER");
         let mut expected: BTreeSet<&str> = PARAMETERS.iter().map(|p| p.name).collect();
         expected.extend(OUTPUTS.iter().map(|o| o.name).filter(|n| *n != "time"));
+        expected.extend(DERIVED.iter().map(|d| d.name));
         assert_eq!(unique, expected);
     }
 
