@@ -208,6 +208,9 @@ pub fn build(krate: &Crate, selection: &Selection) -> Result<(Vec<Binary>, Skipp
     let mut binaries = vec![];
     let mut skipped = vec![];
     for p in wanted {
+        // The host build that stands in for a cross build links the build machine's glibc:
+        // the floor is not enforced on it, only reported.
+        let mut floor = p.glibc_floor;
         let lib = match p.toolchain(krate.root) {
             Ok(tools) => p.build_with(krate, &tools)?,
             Err(why) if p.name == host_platform() => {
@@ -217,6 +220,7 @@ pub fn build(krate: &Crate, selection: &Selection) -> Result<(Vec<Binary>, Skipp
                     "fmu-build: {}: cross build not possible ({why}); packaging the host build instead",
                     p.name
                 );
+                floor = None;
                 build_host(krate)?
             }
             Err(why) if strict => {
@@ -227,7 +231,7 @@ pub fn build(krate: &Crate, selection: &Selection) -> Result<(Vec<Binary>, Skipp
                 continue;
             }
         };
-        check(p, &lib)?;
+        check(p, &lib, floor)?;
         binaries.push(Binary {
             platform: p.name,
             extension: p.extension,
@@ -389,7 +393,7 @@ fn run_cargo_build(mut cmd: Command, krate: &Crate, extension: &str) -> Result<P
 /// Everything checked in a platform's binary before it is packaged: file format and
 /// architecture, the exported functions, the glibc floor, and (Windows) that it needs no
 /// DLL that Windows does not ship.
-fn check(p: &Platform, lib: &Path) -> Result<(), Error> {
+fn check(p: &Platform, lib: &Path, glibc_floor: Option<(u32, u32)>) -> Result<(), Error> {
     let data = std::fs::read(lib)?;
     let file = object::File::parse(&*data)?;
     if file.format() != p.format || file.architecture() != p.architecture {
@@ -406,7 +410,7 @@ fn check(p: &Platform, lib: &Path) -> Result<(), Error> {
     }
     let n = check_exports(lib, Some(p))?;
     let mut line = format!("exports exactly the {n} FMI 2.0 functions");
-    if let Some((major, minor)) = p.glibc_floor {
+    if let Some((major, minor)) = glibc_floor {
         let newest = newest_glibc(&data)?;
         match newest {
             Some(v) if v > (major, minor) => {
