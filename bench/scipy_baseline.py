@@ -264,9 +264,14 @@ def simulate(model: Model, duration: float, method: str, rtol: float, atol_m: fl
     return dte, dict(steps=steps, nfev=nfev, switches=switches, contact_losses=losses)
 
 
+# Extra `name = value` lines for the Rust side's parameter file (`--core-set`).
+CORE_SET: list = []
+
+
 def write_toml(path: Path, p: dict, tolerances: tuple | None = None):
     """The parameters for the Rust side; `tolerances` = (rel_tol, abs_tol) or the defaults."""
     extra = [] if tolerances is None else [f"rel_tol = {tolerances[0]!r}", f"abs_tol = {tolerances[1]!r}"]
+    extra += list(CORE_SET)
     text = "\n".join(extra + [
         'stiffness_model = "rectangular"',
         f"mesh_stiffness_single = {p['mesh_stiffness_single']!r}",
@@ -287,12 +292,26 @@ def run_cli(cli: Path, params: Path, duration: float, dt: float, out: Path) -> f
     return time.perf_counter() - t0
 
 
-def time_core(example: Path, params: Path, duration: float) -> float:
+def time_core(example: Path, params: Path, duration: float, repeat: int = 5) -> float:
     """Median wall time of `advance_to(duration)` in the core alone (no process start-up,
     no CSV), from `cargo build --release --example onesec`."""
     out = subprocess.run([str(example), "--params", str(params), "--duration", repr(duration),
-                          "--repeat", "5"], check=True, capture_output=True, text=True).stdout
+                          "--repeat", str(repeat)], check=True, capture_output=True, text=True).stdout
     return float(out.strip().splitlines()[-1])
+
+
+def interleaved(rounds: int, scipy_run, core_run):
+    """Wall times of SciPy and the core measured alternately in one loop (on a loaded machine
+    two measurements at different moments are not comparable): the medians of each and the
+    median of the per-round ratios."""
+    scipy_walls, core_walls, ratios = [], [], []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        scipy_run()
+        scipy_walls.append(time.perf_counter() - t0)
+        core_walls.append(core_run())
+        ratios.append(scipy_walls[-1] / core_walls[-1])
+    return float(np.median(scipy_walls)), float(np.median(core_walls)), float(np.median(ratios))
 
 
 def sweep_ratio(model_params: dict, cli: Path, rpms: list, periods: int) -> None:
@@ -321,10 +340,14 @@ def sweep_ratio(model_params: dict, cli: Path, rpms: list, periods: int) -> None
           f"command) {wall_rust:.2f} s: speed ratio {wall_scipy / wall_rust:.0f}x")
 
 
-def equal_accuracy(args, p: dict, grid, ref, bound: float, scipy_rtol: float, scipy_wall: float) -> None:
+def equal_accuracy(args, p: dict, model, grid, ref, bound: float, scipy_rtol: float) -> None:
     """The equal-accuracy comparison: each integrator at the loosest tolerance of a comparable grid
-    (factors 2-2.5 apart) whose DTE stays within 1e-3 b0 of the common DOP853 reference."""
+    (factors 2-2.5 apart) whose DTE stays within 1e-3 b0 of the common DOP853 reference. The
+    core's grid reaches abs_tol 1e-4 m (rel_tol 0.1, the largest the parameter allows); a grid
+    on which every tolerance passes says only that the loosest one passes, and is reported as
+    such. The two wall times are then measured alternately (`interleaved`)."""
     chosen = None
+    failed = []
     print(f"\naccuracy of the Rust core over {args.check_window} s (rel_tol = 1000 abs_tol):")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -338,15 +361,26 @@ def equal_accuracy(args, p: dict, grid, ref, bound: float, scipy_rtol: float, sc
             ok = err <= bound
             print(f"  abs_tol {abs_tol:.0e} m: max |DTE - ref| = {err:.2e} m ({err / p['backlash']:.1e} b0) "
                   f"-> {'ok' if ok else 'too inaccurate'}")
+            if not ok:
+                failed.append(abs_tol)
             if ok and chosen is None:
-                chosen = (abs_tol, time_core(args.core_timer, params, args.duration))
-    if chosen is None:
-        print("  no Rust tolerance met the bound")
-        return
-    abs_tol, wall = chosen
-    print(f"equal accuracy (each at its loosest passing tolerance): scipy RK45 rtol {scipy_rtol:.0e} "
-          f"{scipy_wall:.2f} s, Rust core abs_tol {abs_tol:.0e} m {wall * 1e3:.1f} ms: "
-          f"speed ratio {scipy_wall / wall:.0f}x")
+                chosen = abs_tol
+        if chosen is None:
+            print("  no Rust tolerance met the bound")
+            return
+        if not failed:
+            print(f"  every tolerance of the grid passes: abs_tol {chosen:.0e} m is the loosest tried, "
+                  "not the loosest that passes (the ratio below is a lower bound)")
+        params = tmp / "chosen.toml"
+        write_toml(params, p, (1e3 * chosen, chosen))
+        scipy_atol = scipy_rtol * args.atol_scale
+        wall_scipy, wall_core, ratio = interleaved(
+            args.rounds,
+            lambda: simulate(model, args.duration, "RK45", scipy_rtol, scipy_atol),
+            lambda: time_core(args.core_timer, params, args.duration, 3))
+    print(f"equal accuracy (each at its loosest passing tolerance, {args.rounds} interleaved rounds, "
+          f"medians): scipy RK45 rtol {scipy_rtol:.0e} {wall_scipy:.2f} s, Rust core abs_tol "
+          f"{chosen:.0e} m {wall_core * 1e3:.2f} ms: speed ratio {ratio:.0f}x")
 
 
 def read_cli_dte(path: Path):
@@ -360,7 +394,8 @@ def main() -> int:
     ap.add_argument("--check-window", type=float, default=0.05, help="accuracy window [s]")
     ap.add_argument("--rtol", type=float, nargs="+", default=[1e-3, 5e-4, 2e-4, 1e-4, 1e-5, 1e-6, 1e-7],
                     help="RK45 relative tolerances tried (loosest passing one is timed)")
-    ap.add_argument("--rust-abs-tol", type=float, nargs="+", default=[1e-6, 5e-7, 2e-7, 1e-7, 1e-8, 1e-9],
+    ap.add_argument("--rust-abs-tol", type=float, nargs="+",
+                    default=[1e-4, 5e-5, 2e-5, 1e-5, 5e-6, 2e-6, 1e-6, 5e-7, 2e-7, 1e-7, 1e-8, 1e-9],
                     help="Rust abs_tol values tried, each with rel_tol = 1000 abs_tol (the default pairing)")
     ap.add_argument("--atol-scale", type=float, default=1e-5,
                     help="absolute tolerance = rtol x this length [m] (vibration scale)")
@@ -373,7 +408,14 @@ def main() -> int:
     ap.add_argument("--sweep-periods", type=int, default=400, help="mesh periods per sweep speed")
     ap.add_argument("--core-timer", type=Path, default=REPO / "target" / "release" / "examples" / "onesec",
                     help="built by `cargo build --release --example onesec`")
+    ap.add_argument("--rounds", type=int, default=5,
+                    help="interleaved SciPy/core timing rounds (medians are reported)")
+    ap.add_argument("--core-set", action="append", default=[], metavar="NAME=VALUE",
+                    help="extra parameter for the Rust side, e.g. integrator=exponential (repeatable)")
     args = ap.parse_args()
+    for item in args.core_set:
+        name, _, value = item.partition("=")
+        CORE_SET.append(f'{name.strip()} = "{value.strip()}"')
 
     p = dict(PARAMS, speed_rpm=args.speed, transmission_error_amplitude=args.transmission_error)
     model = Model(p)
@@ -437,14 +479,20 @@ def main() -> int:
               f"{wall_cli:.3f} s wall: {walls[0] / wall_cli:.0f}x less than scipy at its loosest "
               f"passing tolerance, {walls[1] / wall_cli:.0f}x at the same tolerances")
         if wall_core is not None:
-            print(f"  core alone (median of 5): {wall_core * 1e3:.1f} ms: speed ratio "
-                  f"{walls[0] / wall_core:.0f}x against scipy at its loosest passing tolerance, "
-                  f"{walls[1] / wall_core:.0f}x at the same tolerances")
+            with tempfile.TemporaryDirectory() as tmp:
+                params = Path(tmp) / "params.toml"
+                write_toml(params, p)
+                for label, rtol in (("its loosest passing tolerance", chosen), ("the same tolerances", 1e-6)):
+                    atol = rtol * args.atol_scale if rtol == chosen else 1e-9
+                    ws, wc, ratio = interleaved(
+                        args.rounds, lambda: simulate(model, args.duration, "RK45", rtol, atol),
+                        lambda: time_core(args.core_timer, params, args.duration, 3))
+                    print(f"  core alone, defaults, against scipy at {label} ({args.rounds} interleaved "
+                          f"rounds, medians): scipy {ws:.2f} s, core {wc * 1e3:.2f} ms: speed ratio {ratio:.0f}x")
+            equal_accuracy(args, p, model, grid, ref, bound, chosen)
         else:
             print(f"  (build {args.core_timer} with `cargo build --release --example onesec` "
                   "for the core-alone ratio)")
-        if wall_core is not None:
-            equal_accuracy(args, p, grid, ref, bound, chosen, walls[0])
         if args.sweep:
             sweep_ratio(p, args.cli, args.sweep, args.sweep_periods)
     else:
