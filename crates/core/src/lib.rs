@@ -7,6 +7,7 @@
 //! exactly as implemented here.
 
 pub mod derived;
+mod exponential;
 pub mod geometry;
 pub mod modal;
 pub mod model;
@@ -24,8 +25,8 @@ pub mod units;
 // right-hand side).
 pub use outputs::{OUTPUTS, Output, output};
 pub use params::{
-    BacklashModel, Design, InitialConditions, InitialState, OperatingPoint, PARAMETERS, ParamError,
-    Parameter, Params, SolverSettings, StiffnessModel, Value, parameter,
+    BacklashModel, Design, InitialConditions, InitialState, IntegratorChoice, OperatingPoint,
+    PARAMETERS, ParamError, Parameter, Params, SolverSettings, StiffnessModel, Value, parameter,
 };
 pub use simulator::{
     Contact, DEFAULT_MAX_STEPS_PER_CALL, InputError, Inputs, Outputs, SimError, Simulator,

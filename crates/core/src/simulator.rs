@@ -1,10 +1,11 @@
 //! The public simulation API: `Simulator::new(params)`, `set_inputs`, `advance_to`,
 //! `outputs`. The FMU calls exactly this from `fmi2DoStep`.
 
+use crate::exponential::Exponential;
 pub use crate::model::Contact;
 use crate::model::{Model, N_CONTROLLED, N_STATE, Segment, State};
 pub use crate::outputs::Outputs;
-use crate::params::{Compact, InitialState, ParamError, Params};
+use crate::params::{Compact, InitialState, IntegratorChoice, ParamError, Params};
 use crate::solver::{Counters, Integrator, SolverOptions, StepError, zone_end_after};
 use serde::Serialize;
 use std::f64::consts::PI;
@@ -135,7 +136,21 @@ pub struct Simulator {
     /// whether a call is integrated in one go or in chunks. A heuristic only: chunking does
     /// not change the trajectory, so it is not serialised, and `restore_state` forgets it.
     step_estimate: f64,
+    /// The exponential integrator's propagator cache, when the parameters select it and it
+    /// handles the model (`exponential::supports`); None: Dormand–Prince only.
+    exponential: Option<Exponential>,
+    /// Which integrator takes the next steps (state: under `auto` it follows the input
+    /// history, see `set_inputs`).
+    use_exponential: bool,
+    /// When the inputs last changed (s; −∞ before any change): what `auto` decides by.
+    last_input_change: f64,
 }
+
+/// Under `integrator = auto`, inputs that change again within this many mesh periods (at
+/// the new speed) make the following interval Dormand–Prince's: each change needs new
+/// propagators (one per zone and contact mode), which cost about as much as
+/// Dormand–Prince's integration of this many periods (`examples/integrators.rs`).
+const AUTO_MIN_PERIODS: f64 = 40.0;
 
 /// The work limit of one [`Simulator::advance_to`] unless
 /// [`Simulator::set_max_steps_per_call`] sets another: 10⁶ integrator steps, ≈ 0.5–0.8 s in a
@@ -265,6 +280,13 @@ impl Simulator {
         let kin = model.kinematics(0.0, &y0, &seg);
         let contact = Contact::classify(kin.delta, kin.backlash);
         let integ = Integrator::new(&model, 0.0, y0, contact, seg, 0.1 * max_step);
+        let exponential = match params.solver.integrator {
+            IntegratorChoice::DormandPrince => None,
+            IntegratorChoice::Exponential | IntegratorChoice::Auto => {
+                crate::exponential::supports(&model, &opts).then(Exponential::default)
+            }
+        };
+        let use_exponential = exponential.is_some();
         let at_out = Snapshot {
             y: y0,
             contact,
@@ -281,6 +303,9 @@ impl Simulator {
             fingerprint,
             max_steps_per_call: Some(DEFAULT_MAX_STEPS_PER_CALL),
             step_estimate: 0.0,
+            exponential,
+            use_exponential,
+            last_input_change: f64::NEG_INFINITY,
         })
     }
 
@@ -449,6 +474,15 @@ impl Simulator {
         self.integ.counters.back_flank_impacts = counters.back_flank_impacts;
         self.integ.counters.drive_flank_impacts = counters.drive_flank_impacts;
         self.at_out.seg = seg;
+        if self.model.params.solver.integrator == IntegratorChoice::Auto
+            && self.exponential.is_some()
+        {
+            // Inputs that changed within AUTO_MIN_PERIODS mesh periods will likely change
+            // again soon (a ramp, a coupled master): Dormand–Prince until they settle.
+            let periods = (self.t_out - self.last_input_change) / self.mesh_period();
+            self.use_exponential = periods >= AUTO_MIN_PERIODS;
+        }
+        self.last_input_change = self.t_out;
         Ok(())
     }
 
@@ -563,7 +597,13 @@ impl Simulator {
     /// Integrates to `t` (> the output time) without a work limit.
     fn integrate_to(&mut self, t: f64) -> Result<(), SimError> {
         while self.integ.t < t {
-            if let Err(e) = self.integ.step(&self.model, &self.opts) {
+            let stepped = match self.exponential.as_mut() {
+                Some(exp) if self.use_exponential => {
+                    exp.step(&mut self.integ, &self.model, &self.opts)
+                }
+                _ => self.integ.step(&self.model, &self.opts),
+            };
+            if let Err(e) = stepped {
                 return Err(match e {
                     StepError::Underflow(at) => SimError::StepUnderflow(at),
                     StepError::NonFinite(at) => SimError::NonFinite(at),
@@ -584,8 +624,12 @@ impl Simulator {
                 .dense
                 .as_ref()
                 .expect("a step was taken past t, so its dense output exists");
+            let y = match self.exponential.as_mut() {
+                Some(exp) if self.use_exponential => exp.eval(&self.model, &self.opts, d, t),
+                _ => d.eval(t),
+            };
             Snapshot {
-                y: d.eval(t),
+                y,
                 contact: d.contact,
                 seg: d.seg,
                 counters: d.counters,
@@ -732,6 +776,8 @@ impl Simulator {
     /// directions (so writer and reader cannot drift apart).
     fn visit_state(&mut self, w: &mut impl Words) {
         w.real(&mut self.t_out);
+        w.flag(&mut self.use_exponential);
+        w.real(&mut self.last_input_change);
         w.real(&mut self.inputs.speed);
         w.real(&mut self.inputs.drive_torque);
         w.real(&mut self.inputs.load_torque);
@@ -810,7 +856,8 @@ fn segment(model: &Model, t0: f64, phase0: f64, inputs: &Inputs) -> Segment {
 }
 
 const STATE_MAGIC: u32 = u32::from_le_bytes(*b"SGPs");
-const STATE_VERSION: u32 = 1;
+/// 2: the integrator in use and the time of the last input change (`auto`).
+const STATE_VERSION: u32 = 2;
 
 /// FNV-1a 64: the checksum of a serialised state and the parameter fingerprint in it (not
 /// cryptographic: it guards against truncation and corruption, not against forgery).

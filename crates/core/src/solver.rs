@@ -127,7 +127,7 @@ pub fn stable_step(eigenvalues: &[Complex<f64>]) -> f64 {
 
 /// Relative length below which a zone left over from a restart is skipped (its stiffness
 /// would act for less than 1e-12 of the current time).
-const ZONE_SLIVER: f64 = 1e-12;
+pub(crate) const ZONE_SLIVER: f64 = 1e-12;
 
 /// Tolerances and step limits, resolved from the parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -293,7 +293,7 @@ impl SwitchValues {
 
     /// The functions watched in mode `contact` and their rates, signed so that g > 0 means
     /// "still in the mode" (∞ and rate 0 for a slot that mode does not watch).
-    fn watched(&self, contact: Contact) -> ([f64; 2], [f64; 2]) {
+    pub(crate) fn watched(&self, contact: Contact) -> ([f64; 2], [f64; 2]) {
         let (gd, gb) = self.g;
         let (rd, rb) = self.rate;
         match contact {
@@ -373,7 +373,7 @@ pub(crate) fn zone_end_after(model: &Model, phase: f64) -> f64 {
 
 /// The index of the stiffness zone a segment is in (`MeshStiffness::zones`): the zone that
 /// ends at its `zone_end`.
-fn zone_index(model: &Model, seg: &Segment) -> usize {
+pub(crate) fn zone_index(model: &Model, seg: &Segment) -> usize {
     let below = model
         .stiffness
         .switch_phases()
@@ -478,7 +478,7 @@ impl Integrator {
     }
 
     /// Moves to the next stiffness zone (called when t has reached the zone end).
-    fn next_zone(&mut self, model: &Model) {
+    pub(crate) fn next_zone(&mut self, model: &Model) {
         let mut phase0 = self.seg.zone_end;
         if phase0 >= 1.0 {
             phase0 = 0.0;
@@ -663,7 +663,7 @@ impl Integrator {
 
     /// Enters contact mode `to` at time `t` (the state `self.y` already belongs to `t`):
     /// counts the switch, logs it, restarts the FSAL stage.
-    fn switch_to(&mut self, model: &Model, t: f64, to: Contact) {
+    pub(crate) fn switch_to(&mut self, model: &Model, t: f64, to: Contact) {
         let from = self.contact;
         let event = SwitchEvent { time: t, from, to };
         self.t = t;
@@ -758,7 +758,7 @@ impl Integrator {
 /// comes below a quarter of the smaller end value (so that the true function is worth
 /// evaluating there); None otherwise. Both end values are positive.
 #[inline(always)]
-fn hermite_dip(p0: f64, m0: f64, p1: f64, m1: f64) -> Option<f64> {
+pub(crate) fn hermite_dip(p0: f64, m0: f64, p1: f64, m1: f64) -> Option<f64> {
     // The cubic lies within the hull of its Bernstein control points p0, p0 + m0/3,
     // p1 − m1/3, p1: when those stay above the threshold there is nothing to look for (the
     // common case, a few operations inlined into the step).
@@ -809,7 +809,7 @@ fn hermite_minimum(p0: f64, m0: f64, p1: f64, m1: f64, threshold: f64) -> Option
 
 /// Illinois (modified regula falsi) on a bracket with g(ta) > 0 ≥ g(tb): returns the right
 /// end of a bracket no wider than `tol` (or the point where g is exactly 0).
-fn refine(
+pub(crate) fn refine(
     g: impl Fn(f64) -> f64,
     mut ta: f64,
     mut ga: f64,

@@ -47,6 +47,19 @@ choice! {
 }
 
 choice! {
+    /// Which integrator advances the equations of motion (docs/model.md §8).
+    pub enum IntegratorChoice {
+        #[default]
+        DormandPrince = 0, "dormand_prince" | "dopri5",
+            "Dormand–Prince 5(4) with step control: every model";
+        Exponential = 1, "exponential",
+            "exact exponential propagation zone by zone where the equations are linear between switches (fixed backlash with constant or rectangular stiffness, adaptive steps); Dormand–Prince otherwise";
+        Auto = 2, "auto",
+            "exponential where it applies and the inputs stay constant for at least two mesh periods; Dormand–Prince otherwise";
+    }
+}
+
+choice! {
     /// Where a simulation starts.
     pub enum InitialState {
         #[default]
@@ -236,6 +249,10 @@ parameters! {
         event_tol: f64 = 1e-12 => {
             "Tolerance on the time of a contact switch",
             unit: S, display: None, limits: Limits::Positive, aliases: [],
+        },
+        integrator: IntegratorChoice = IntegratorChoice::DormandPrince => {
+            "Integrator",
+            unit: NONE, display: None, limits: Limits::Any, aliases: [],
         },
     }
 

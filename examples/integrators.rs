@@ -1,0 +1,138 @@
+//! A/B benchmark of the integrators (`integrator = dormand_prince` / `exponential`), medians
+//! in one process, alternating the two in every round (this machine is shared: figures
+//! measured at different moments are not comparable).
+//!
+//! `cargo run --release --example integrators -- [--rounds N] [--accuracy]`
+//!
+//! For each backlash and stiffness model at 1500 rpm, default tolerances: one simulated
+//! second in one `advance_to`, and the same second advanced in chunks of h = 1e-4 s and
+//! 1e-3 s with the outputs read after each (what `fmi2DoStep` does). Prints the median wall
+//! times and the ratio DP / exponential; a model the exponential integrator does not handle
+//! runs Dormand–Prince under both settings (ratio ≈ 1). With `--accuracy`, also the largest
+//! DTE difference of each against Dormand–Prince at rel_tol 1e-12, abs_tol 1e-15 m over the
+//! first 0.1 s, sampled every 1e-5 s.
+use gearpair_core::{BacklashModel, IntegratorChoice, Params, Simulator, StiffnessModel};
+use std::time::Instant;
+
+fn params(b: BacklashModel, k: StiffnessModel, integ: IntegratorChoice) -> Params {
+    let mut p = Params::default();
+    p.design.backlash_model = b;
+    p.design.stiffness_model = k;
+    p.solver.integrator = integ;
+    p
+}
+
+/// Wall time of advancing a fresh simulator over one second in chunks of `h` (None: one call).
+fn run(fresh: &Simulator, h: Option<f64>) -> f64 {
+    let mut sim = fresh.clone();
+    let t0 = Instant::now();
+    match h {
+        None => sim.advance_to(1.0).unwrap(),
+        Some(h) => {
+            let n = (1.0 / h).round() as usize;
+            let mut sink = 0.0;
+            for i in 1..=n {
+                sim.advance_to(i as f64 * h).unwrap();
+                sink += sim.outputs().dte;
+            }
+            std::hint::black_box(sink);
+        }
+    }
+    t0.elapsed().as_secs_f64()
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn dte_error(p: &Params) -> f64 {
+    let mut reference = p.clone();
+    reference.solver.integrator = IntegratorChoice::DormandPrince;
+    reference.solver.rel_tol = 1e-12;
+    reference.solver.abs_tol = 1e-15;
+    let mut a = Simulator::new(p.clone()).unwrap();
+    let mut b = Simulator::new(reference).unwrap();
+    a.set_max_steps_per_call(None);
+    b.set_max_steps_per_call(None);
+    let mut worst: f64 = 0.0;
+    for i in 1..=10_000 {
+        let t = i as f64 * 1e-5;
+        a.advance_to(t).unwrap();
+        b.advance_to(t).unwrap();
+        worst = worst.max((a.outputs().dte - b.outputs().dte).abs());
+    }
+    worst
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let rounds: usize = args
+        .iter()
+        .position(|a| a == "--rounds")
+        .map_or(5, |i| args[i + 1].parse().unwrap());
+    let accuracy = args.iter().any(|a| a == "--accuracy");
+    println!(
+        "median of {rounds} rounds, DP and exponential alternating; 1 s at 1500 rpm, default tolerances"
+    );
+    println!(
+        "{:<24} {:<18} {:>26} {:>26} {:>26}",
+        "backlash",
+        "stiffness",
+        "one call: DP / exp (ratio)",
+        "h=1e-4: DP / exp (ratio)",
+        "h=1e-3: DP / exp (ratio)"
+    );
+    for b in [
+        BacklashModel::Fixed,
+        BacklashModel::TimeVarying,
+        BacklashModel::TimeVaryingConsistent,
+    ] {
+        for k in [
+            StiffnessModel::PotentialEnergy,
+            StiffnessModel::Rectangular,
+            StiffnessModel::Harmonic,
+            StiffnessModel::Constant,
+        ] {
+            let mut sims = Vec::new();
+            for integ in [
+                IntegratorChoice::DormandPrince,
+                IntegratorChoice::Exponential,
+            ] {
+                let mut s = Simulator::new(params(b, k, integ)).unwrap();
+                s.set_max_steps_per_call(None);
+                sims.push(s);
+            }
+            let mut cells = Vec::new();
+            for h in [None, Some(1e-4), Some(1e-3)] {
+                let (mut dp, mut ex) = (Vec::new(), Vec::new());
+                for _ in 0..rounds {
+                    dp.push(run(&sims[0], h));
+                    ex.push(run(&sims[1], h));
+                }
+                let (dp, ex) = (median(dp), median(ex));
+                cells.push(format!(
+                    "{:.2} / {:.2} ms ({:.2}x)",
+                    dp * 1e3,
+                    ex * 1e3,
+                    dp / ex
+                ));
+            }
+            println!(
+                "{:<24} {:<18} {:>26} {:>26} {:>26}",
+                b.name(),
+                k.name(),
+                cells[0],
+                cells[1],
+                cells[2]
+            );
+            if accuracy {
+                println!(
+                    "    max |DTE - tight DP| over 0.1 s: DP {:.2e} m, exponential {:.2e} m",
+                    dte_error(&params(b, k, IntegratorChoice::DormandPrince)),
+                    dte_error(&params(b, k, IntegratorChoice::Exponential))
+                );
+            }
+        }
+    }
+}
