@@ -72,6 +72,26 @@ fn main() {
         .position(|a| a == "--rounds")
         .map_or(5, |i| args[i + 1].parse().unwrap());
     let accuracy = args.iter().any(|a| a == "--accuracy");
+    // The cost of the propagators of one zone and mode: advancing a fresh simulator by
+    // 1 µs builds exactly one (rectangular stiffness, fixed backlash).
+    let fresh = Simulator::new(params(
+        BacklashModel::Fixed,
+        StiffnessModel::Rectangular,
+        IntegratorChoice::Exponential,
+    ))
+    .unwrap();
+    let build: Vec<f64> = (0..rounds.max(5))
+        .map(|_| {
+            let mut s = fresh.clone();
+            let t0 = Instant::now();
+            s.advance_to(1e-6).unwrap();
+            t0.elapsed().as_secs_f64()
+        })
+        .collect();
+    println!(
+        "one propagator (zone, mode, inputs) built: {:.1} µs (median)",
+        median(build) * 1e6
+    );
     println!(
         "median of {rounds} rounds, DP and exponential alternating; 1 s at 1500 rpm, default tolerances"
     );

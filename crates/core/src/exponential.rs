@@ -359,10 +359,9 @@ impl Propagator {
     /// The sample before τ by its power, then the rungs of the rest's binary expansion, then
     /// a Taylor series of M below the finest rung.
     fn advance(&self, zeta0: &V, tau: f64) -> (V, V) {
-        let k = ((tau / self.h) as usize).min(MAX_SAMPLES);
+        let (k, mut rest) = self.split(tau);
         let p = &self.powers[k];
         let mut state = (p.b * zeta0, p.e * zeta0);
-        let mut rest = tau - k as f64 * self.h;
         let mut size = 0.5 * self.h;
         for rung in &self.rungs {
             if rest >= size {
@@ -377,20 +376,58 @@ impl Propagator {
         state
     }
 
-    /// e^{τM} (β, ζ) by its Taylor series, for τ below the finest rung (‖τ M̃‖ ≤ 1/16 on the
-    /// L̃ blocks: each term is at most 1/16 of the one before, so 14 terms reach rounding).
+    /// ζ alone at τ (as `advance`, a third of the work): for the switch functions.
+    fn advance_state(&self, zeta0: &V, tau: f64) -> V {
+        let (k, mut rest) = self.split(tau);
+        let mut zeta = self.powers[k].e * zeta0;
+        let mut size = 0.5 * self.h;
+        for rung in &self.rungs {
+            if rest >= size {
+                zeta = rung.e * zeta;
+                rest -= size;
+            }
+            size *= 0.5;
+        }
+        if rest > 0.0 {
+            let (mut sum, mut term) = (zeta, zeta);
+            for k in 1..=14 {
+                term = (self.l * term) * (rest / k as f64);
+                sum += term;
+                if term.amax() <= 1e-17 * sum.amax() {
+                    break;
+                }
+            }
+            zeta = sum;
+        }
+        zeta
+    }
+
+    /// τ as k whole samples and the rest.
+    fn split(&self, tau: f64) -> (usize, f64) {
+        let k = ((tau / self.h) as usize).min(MAX_SAMPLES);
+        (k, tau - k as f64 * self.h)
+    }
+
+    /// e^{τM} (β, ζ) by its Taylor series, for τ below the finest rung (‖τ L̃‖ ≤ 1/16, the
+    /// blocks of M̃ are L̃ and Q̃: each term is at most 1/16 of the one before, so 14 terms
+    /// reach rounding; the loop stops earlier when the terms do).
     fn taylor(&self, (beta, zeta): (V, V), tau: f64) -> (V, V) {
         let (mut sb, mut sz) = (beta, zeta);
         let (mut tb, mut tz) = (beta, zeta);
+        // ζ's sum stops exactly where `advance_state`'s does, so that both give the same
+        // bits (a switch located on one is past the switch on the other); β's may go on.
+        let mut zeta_done = false;
         for k in 1..=14 {
             let f = tau / k as f64;
-            let nb = (self.q * tz - self.l.transpose() * tb) * f;
-            let nz = (self.l * tz) * f;
+            let nb = (self.q * tz - self.l.tr_mul(&tb)) * f;
+            tz = (self.l * tz) * f;
             tb = nb;
-            tz = nz;
             sb += tb;
-            sz += tz;
-            if tz.amax() <= 1e-17 * sz.amax() && tb.amax() <= 1e-17 * sb.amax().max(1e-300) {
+            if !zeta_done {
+                sz += tz;
+                zeta_done = tz.amax() <= 1e-17 * sz.amax();
+            }
+            if zeta_done && tb.amax() <= 1e-17 * sb.amax() {
                 break;
             }
         }
@@ -468,7 +505,12 @@ impl Exponential {
         }
         // The state outside its mode at the start (a switch that rounding put exactly on
         // the boundary): switch now, as Dormand–Prince does.
-        let start = p.switch_values(p.delta_rows[0].dot(&zeta0), p.rate_rows[0].dot(&zeta0));
+        // The switch values at the start and wherever a switch is located come from the
+        // model's kinematics of the state (as Dormand–Prince's): the state just past a
+        // located switch is then, bit for bit, outside the old mode when the next step
+        // checks it. The samples in between use the precomputed rows (rounding apart, the
+        // same values), and a bracket they suggest is confirmed on the kinematics.
+        let start = SwitchValues::of(&model.kinematics(t0, &y0, &seg));
         if start.watched(contact).0.iter().any(|&g| g < 0.0) {
             let to = if start.g.0 > 0.0 {
                 Contact::Drive
@@ -508,8 +550,8 @@ impl Exponential {
             }
         };
         let watch = |tau: f64, which: usize| {
-            let (_, zeta) = p.advance(&zeta0, tau);
-            p.switch_values(p.delta_rows[0].dot(&zeta), p.rate_rows[0].dot(&zeta))
+            let y = p.to_state(&p.advance_state(&zeta0, tau), 0.0);
+            SwitchValues::of(&model.kinematics(t0 + tau, &y, &seg))
                 .watched(contact)
                 .0[which]
         };
@@ -593,7 +635,9 @@ fn first_bracket(
     for which in 0..2 {
         let (g0, g1) = (ga[which], gb[which]);
         let bracket = if g1 <= 0.0 && g0 >= 0.0 && !(g1 == 0.0 && g0 == 0.0) {
-            Some((tb, g1))
+            // Confirmed on the kinematics (a sample's row may round to the other side).
+            let g1 = watch(tb, which);
+            (g1 <= 0.0).then_some((tb, g1))
         } else if g0 > 0.0 && g1 > 0.0 && g0.is_finite() && g1.is_finite() {
             hermite_dip(g0, ra[which] * dt, g1, rb[which] * dt).and_then(|theta| {
                 let tm = ta + theta * dt;

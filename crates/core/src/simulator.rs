@@ -358,6 +358,16 @@ impl Simulator {
         if n.is_nan() { f64::INFINITY } else { n }
     }
 
+    /// The integrator that takes the next steps: [`IntegratorChoice::Exponential`] or
+    /// [`IntegratorChoice::DormandPrince`] (never `Auto`, which chooses between them).
+    pub fn integrator_in_use(&self) -> IntegratorChoice {
+        if self.exponential.is_some() && self.use_exponential {
+            IntegratorChoice::Exponential
+        } else {
+            IntegratorChoice::DormandPrince
+        }
+    }
+
     /// The time of the last `advance_to` (the output time).
     pub fn time(&self) -> f64 {
         self.t_out

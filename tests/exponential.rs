@@ -1,0 +1,442 @@
+//! The exponential integrator (`integrator = exponential`, docs/model.md §8a) against what
+//! does not depend on it: Dormand–Prince at a tight tolerance, closed forms (static
+//! equilibrium, energy balance, eigen-frequencies), and the invariants of the simulator
+//! (chunk independence, bit-identical state round trips, contact state consistent with δ).
+
+use gearpair_core::modal::natural_modes;
+use gearpair_core::units::rpm_to_rad_s;
+use gearpair_core::{
+    BacklashModel, Contact, InitialState, IntegratorChoice, Outputs, Params, Simulator,
+    StiffnessModel, SwitchEvent,
+};
+
+/// The models the exponential integrator handles: fixed backlash with a stiffness constant
+/// in each zone.
+const LINEAR_STIFFNESS: [StiffnessModel; 2] =
+    [StiffnessModel::Rectangular, StiffnessModel::Constant];
+
+fn params(stiffness: StiffnessModel, integrator: IntegratorChoice) -> Params {
+    let mut p = Params::default();
+    p.design.stiffness_model = stiffness;
+    p.solver.integrator = integrator;
+    p
+}
+
+/// Loses contact about once per mesh period (constant or rectangular stiffness, 4000 rpm,
+/// 20 µm transmission error, 5 N·m). The motion is chaotic: two runs that differ by 1e-12 s
+/// in a switch time differ by 1e-8 s some 20 mesh periods later (measured against
+/// Dormand–Prince at rel_tol 1e-12: 3e-11 s at 9 ms, 7e-9 s at 12 ms), so comparisons of
+/// the trajectory stop at `CHAOS_WINDOW`.
+const CHAOS_WINDOW: f64 = 0.008;
+
+fn impacting(stiffness: StiffnessModel, integrator: IntegratorChoice) -> Params {
+    let mut p = params(stiffness, integrator);
+    p.design.transmission_error_amplitude = 20e-6;
+    p.operating_point.drive_torque = 5.0;
+    p.operating_point.pinion_speed = rpm_to_rad_s(4000.0);
+    p
+}
+
+fn tight_dormand_prince(p: &Params) -> Params {
+    let mut r = p.clone();
+    r.solver.integrator = IntegratorChoice::DormandPrince;
+    r.solver.rel_tol = 1e-12;
+    r.solver.abs_tol = 1e-15;
+    r
+}
+
+fn simulator(p: Params) -> Simulator {
+    let mut sim = Simulator::new(p).unwrap();
+    sim.set_max_steps_per_call(None);
+    sim
+}
+
+/// Largest |DTE difference| of two runs sampled every `dt` up to `t_end`, and both runs'
+/// contact losses.
+fn dte_difference(a: Params, b: Params, t_end: f64, dt: f64) -> (f64, u64, u64) {
+    let (mut a, mut b) = (simulator(a), simulator(b));
+    let mut worst: f64 = 0.0;
+    let n = (t_end / dt).round() as usize;
+    for i in 1..=n {
+        let t = i as f64 * dt;
+        a.advance_to(t).unwrap();
+        b.advance_to(t).unwrap();
+        worst = worst.max((a.outputs().dte - b.outputs().dte).abs());
+    }
+    (
+        worst,
+        a.outputs().contact_losses,
+        b.outputs().contact_losses,
+    )
+}
+
+#[test]
+fn the_exponential_integrator_is_selected_where_it_applies() {
+    for k in LINEAR_STIFFNESS {
+        let sim = Simulator::new(params(k, IntegratorChoice::Exponential)).unwrap();
+        assert_eq!(
+            sim.integrator_in_use(),
+            IntegratorChoice::Exponential,
+            "{k:?}"
+        );
+    }
+    // Not linear between switches: Dormand–Prince, with the same bits as asked directly.
+    for (b, k) in [
+        (BacklashModel::Fixed, StiffnessModel::PotentialEnergy),
+        (BacklashModel::Fixed, StiffnessModel::Harmonic),
+        (BacklashModel::TimeVarying, StiffnessModel::Rectangular),
+        (
+            BacklashModel::TimeVaryingConsistent,
+            StiffnessModel::Constant,
+        ),
+    ] {
+        let mut p = params(k, IntegratorChoice::Exponential);
+        p.design.backlash_model = b;
+        let mut sim = simulator(p.clone());
+        assert_eq!(sim.integrator_in_use(), IntegratorChoice::DormandPrince);
+        p.solver.integrator = IntegratorChoice::DormandPrince;
+        let mut dp = simulator(p);
+        sim.advance_to(0.01).unwrap();
+        dp.advance_to(0.01).unwrap();
+        assert_eq!(
+            format!("{:?}", sim.outputs()),
+            format!("{:?}", dp.outputs())
+        );
+    }
+    // fixed_step (convergence studies) stays Dormand–Prince's.
+    let mut p = params(StiffnessModel::Constant, IntegratorChoice::Exponential);
+    p.solver.fixed_step = 1e-5;
+    assert_eq!(
+        Simulator::new(p).unwrap().integrator_in_use(),
+        IntegratorChoice::DormandPrince
+    );
+}
+
+#[test]
+fn the_dte_agrees_with_tight_dormand_prince_with_and_without_contact_loss() {
+    for k in LINEAR_STIFFNESS {
+        // Teeth in contact throughout (1500 rpm, the default 10 µm transmission error): the
+        // propagation is exact, so the difference is the reference's own error and
+        // rounding, far inside the 1e-9 m that the default abs_tol promises.
+        let p = params(k, IntegratorChoice::Exponential);
+        let (err, losses, ref_losses) =
+            dte_difference(p.clone(), tight_dormand_prince(&p), 0.05, 1e-5);
+        assert_eq!((losses, ref_losses), (0, 0), "{k:?}");
+        assert!(err < 1e-12, "{k:?}: max |ΔDTE| = {err:e} m");
+        // Dormand–Prince at the defaults, for scale: 1e-9 m.
+        let mut dp = p.clone();
+        dp.solver.integrator = IntegratorChoice::DormandPrince;
+        let (err_dp, _, _) = dte_difference(dp, tight_dormand_prince(&p), 0.05, 1e-5);
+        assert!(
+            err_dp > 100.0 * err,
+            "{k:?}: DP {err_dp:e} vs exponential {err:e}"
+        );
+
+        // Contact loss and back-flank impacts every mesh period: the switch times are
+        // located to event_tol on both sides.
+        let p = impacting(k, IntegratorChoice::Exponential);
+        let (err, losses, ref_losses) =
+            dte_difference(p.clone(), tight_dormand_prince(&p), CHAOS_WINDOW, 1e-5);
+        assert!(losses > 10, "{k:?}: {losses} contact losses");
+        assert_eq!(losses, ref_losses, "{k:?}: max |ΔDTE| = {err:e} m");
+        assert!(
+            err < 1e-10,
+            "{k:?}: max |ΔDTE| = {err:e} m with contact loss"
+        );
+    }
+}
+
+fn switches(p: Params, t_end: f64) -> Vec<SwitchEvent> {
+    let mut sim = simulator(p);
+    sim.record_switches(true);
+    sim.advance_to(t_end).unwrap();
+    // The log includes switches inside the integrator's current step, beyond t_end.
+    let mut log = sim.take_switches();
+    log.retain(|e| e.time <= t_end);
+    log
+}
+
+#[test]
+fn located_switch_times_agree_with_tight_dormand_prince_within_1e_9_s() {
+    for k in LINEAR_STIFFNESS {
+        let p = impacting(k, IntegratorChoice::Exponential);
+        let ours = switches(p.clone(), CHAOS_WINDOW);
+        let reference = switches(tight_dormand_prince(&p), CHAOS_WINDOW);
+        assert!(ours.len() > 20, "{k:?}: {} switches", ours.len());
+        assert_eq!(
+            ours.len(),
+            reference.len(),
+            "{k:?}: {ours:?}\n{reference:?}"
+        );
+        let worst = ours
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| {
+                assert_eq!((a.from, a.to), (b.from, b.to), "{k:?} at {}", a.time);
+                (a.time - b.time).abs()
+            })
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 1e-9,
+            "{k:?}: switch times differ by up to {worst:e} s"
+        );
+    }
+}
+
+/// The outputs' and the state's bits.
+fn bits(sim: &Simulator) -> (String, Vec<u64>) {
+    (
+        format!("{:?}", sim.outputs()),
+        sim.state().iter().map(|v| v.to_bits()).collect(),
+    )
+}
+
+#[test]
+fn chunking_changes_no_bit() {
+    for k in LINEAR_STIFFNESS {
+        let p = impacting(k, IntegratorChoice::Exponential);
+        let t_end = 0.02;
+        let mut one = simulator(p.clone());
+        one.advance_to(t_end).unwrap();
+        for n in [7usize, 200, 10_000] {
+            let mut many = simulator(p.clone());
+            for i in 1..=n {
+                many.advance_to(t_end * i as f64 / n as f64).unwrap();
+            }
+            // The last chunk ends at t_end up to rounding of the division: land exactly.
+            many.advance_to(t_end).unwrap();
+            assert_eq!(bits(&many), bits(&one), "{k:?}, {n} chunks");
+        }
+        assert!(
+            one.outputs().contact_losses > 20,
+            "{k:?}: {}",
+            one.outputs().contact_losses
+        );
+    }
+}
+
+#[test]
+fn a_serialised_state_restores_bit_for_bit() {
+    for k in LINEAR_STIFFNESS {
+        let p = impacting(k, IntegratorChoice::Exponential);
+        let mut sim = simulator(p.clone());
+        // Inside a step (the integrator is ahead of the output time).
+        sim.advance_to(0.003_1234).unwrap();
+        let saved = sim.serialize_state();
+        sim.advance_to(0.006).unwrap();
+        let first = bits(&sim);
+        sim.restore_state(&saved).unwrap();
+        sim.advance_to(0.006).unwrap();
+        assert_eq!(bits(&sim), first, "{k:?}: restore → advance");
+        // Into a fresh simulator, whose propagator cache is empty.
+        let mut other = simulator(p.clone());
+        other.restore_state(&saved).unwrap();
+        assert_eq!(other.serialize_state(), saved);
+        other.advance_to(0.006).unwrap();
+        assert_eq!(bits(&other), first, "{k:?}: restored in a fresh simulator");
+        // Another integrator is another parameter set: its states are refused.
+        let mut dp = p.clone();
+        dp.solver.integrator = IntegratorChoice::DormandPrince;
+        assert_eq!(
+            simulator(dp).restore_state(&saved),
+            Err(gearpair_core::StateError::OtherParameters)
+        );
+    }
+}
+
+#[test]
+fn static_equilibrium_from_rest() {
+    let mut p = params(StiffnessModel::Constant, IntegratorChoice::Exponential);
+    p.design.mesh_stiffness_mean = 1.8e8;
+    p.design.transmission_error_amplitude = 0.0;
+    p.initial.initial_state = InitialState::Rest;
+    let mut sim = simulator(p.clone());
+    sim.advance_to(0.4).unwrap();
+    let o = sim.outputs();
+    let force = p.operating_point.drive_torque / sim.model().geom.r_bp;
+    assert_eq!(o.contact, Contact::Drive);
+    assert!(
+        ((o.mesh_force - force) / force).abs() < 1e-9,
+        "{} vs {force}",
+        o.mesh_force
+    );
+    let expected = p.design.backlash_nominal + force / p.design.mesh_stiffness_mean;
+    assert!(
+        (o.dte - expected).abs() < 1e-9 * force / 1.8e8,
+        "{} vs {expected}",
+        o.dte
+    );
+}
+
+#[test]
+fn energy_is_balanced_over_a_run_with_impacts() {
+    // Fixed backlash, constant stiffness, no transmission error: KE + V − W_T + D is
+    // conserved (docs/model.md §6). From rest in the middle of the backlash the torques close
+    // the gap and the teeth impact and rebound; W_T is propagated exactly, D by Van Loan's
+    // integral, so the balance holds to rounding.
+    let mut p = params(StiffnessModel::Constant, IntegratorChoice::Exponential);
+    p.design.mesh_stiffness_mean = 1.8e8;
+    p.design.transmission_error_amplitude = 0.0;
+    p.design.mesh_damping_ratio = 0.02;
+    p.initial.initial_state = InitialState::Rest;
+    p.operating_point.drive_torque = 20.0;
+    let mut sim = simulator(p);
+    let energy = |o: &Outputs| o.energy_kinetic + o.energy_elastic;
+    let e0 = energy(&sim.outputs());
+    for t in [0.0123, 0.05] {
+        sim.advance_to(t).unwrap();
+        let o = sim.outputs();
+        let imbalance = (energy(&o) - e0) - (o.work_torques - o.energy_dissipated);
+        let scale = o.work_torques.abs().max(o.energy_dissipated);
+        assert!(o.contact_losses >= 5, "{} rebounds", o.contact_losses);
+        assert!(
+            imbalance.abs() < 1e-10 * scale,
+            "t = {t}: {imbalance:e} J of {scale:e} J"
+        );
+    }
+}
+
+/// The frequency of the largest peak of a signal's spectrum (Hz), refined by a parabola
+/// through the peak bin and its neighbours.
+fn peak_frequency(signal: &[f64], dt: f64) -> f64 {
+    use rustfft::{FftPlanner, num_complex::Complex};
+    let n = signal.len();
+    let mean = signal.iter().sum::<f64>() / n as f64;
+    let mut buf: Vec<Complex<f64>> = signal
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| {
+            let w = 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n as f64).cos();
+            Complex::new((v - mean) * w, 0.0)
+        })
+        .collect();
+    FftPlanner::new().plan_fft_forward(n).process(&mut buf);
+    let mag: Vec<f64> = buf[..n / 2].iter().map(|c| c.norm()).collect();
+    let k = (1..n / 2 - 1)
+        .max_by(|&a, &b| mag[a].total_cmp(&mag[b]))
+        .unwrap();
+    let (a, b, c) = (mag[k - 1].ln(), mag[k].ln(), mag[k + 1].ln());
+    let shift = 0.5 * (a - c) / (a - 2.0 * b + c);
+    (k as f64 + shift) / (n as f64 * dt)
+}
+
+#[test]
+fn free_vibration_frequencies_match_the_eigen_analysis() {
+    let mut p = params(StiffnessModel::Constant, IntegratorChoice::Exponential);
+    p.design.mesh_stiffness_mean = 1.8e8;
+    p.design.transmission_error_amplitude = 0.0;
+    p.design.mesh_damping_ratio = 0.0;
+    p.design.bearing_damping_ratio = 0.0;
+    let base = simulator(p);
+    let modes = natural_modes(base.model());
+    assert_eq!(modes.len(), 5);
+    for mode in &modes {
+        let mut sim = base.clone();
+        let g = &sim.model().geom;
+        let s = mode.shape;
+        let (sa, ca) = g.alpha0.sin_cos();
+        let mesh_part = (s[0] - s[3]) * sa + (s[1] - s[4]) * ca + g.r_bp * s[2] - g.r_bg * s[5];
+        let bearing_part = s[0].abs().max(s[1].abs()).max(s[3].abs()).max(s[4].abs());
+        let scale = 5e-8 / mesh_part.abs().max(bearing_part);
+        let mut q = [0.0; 12];
+        q[..6].copy_from_slice(&sim.state()[..6]);
+        for i in 0..6 {
+            q[i] += scale * s[i];
+        }
+        sim.set_state(&q).unwrap();
+        let eq = sim.state();
+        let dt = 1.0 / 50_000.0;
+        let signal: Vec<f64> = (1..=16_384)
+            .map(|i| {
+                sim.advance_to(i as f64 * dt).unwrap();
+                let y = sim.state();
+                (0..6).map(|j| (y[j] - eq[j]) * s[j]).sum::<f64>()
+            })
+            .collect();
+        assert_eq!(sim.outputs().contact_losses, 0);
+        let f = peak_frequency(&signal, dt);
+        let rel = (f - mode.frequency_hz).abs() / mode.frequency_hz;
+        assert!(
+            rel < 0.002,
+            "FFT {f:.2} Hz vs eigen {:.2} Hz",
+            mode.frequency_hz
+        );
+    }
+}
+
+#[test]
+fn no_contact_switch_is_missed_across_impacting_speeds() {
+    // As the Dormand–Prince test of tests/physics.rs: large transmission error, light mesh
+    // damping, 24 speeds; at every output point the contact state agrees with δ and b_t.
+    let mut mismatches = Vec::new();
+    for k in LINEAR_STIFFNESS {
+        for i in 0..24 {
+            let mut p = params(k, IntegratorChoice::Exponential);
+            p.operating_point.pinion_speed = rpm_to_rad_s(807.3 + 5200.0 * i as f64 / 23.0);
+            p.design.transmission_error_amplitude = 6e-5;
+            p.design.mesh_damping_ratio = 0.05;
+            let abs_tol = p.solver.abs_tol;
+            let mut sim = simulator(p);
+            let period = sim.mesh_period();
+            sim.advance_to(50.0 * period).unwrap();
+            let t0 = sim.time();
+            for j in 1..=60 * 50 {
+                sim.advance_to(t0 + j as f64 * period / 50.0).unwrap();
+                let o = sim.outputs();
+                let violation = match o.contact {
+                    Contact::Drive => o.backlash - o.dte,
+                    Contact::Back => o.dte + o.backlash,
+                    Contact::Separated => o.dte.abs() - o.backlash,
+                };
+                if violation > abs_tol {
+                    mismatches.push((k, o.time, violation));
+                }
+            }
+        }
+    }
+    assert!(
+        mismatches.is_empty(),
+        "contact state disagrees: {mismatches:?}"
+    );
+}
+
+#[test]
+fn auto_uses_dormand_prince_while_the_inputs_keep_changing() {
+    let p = params(StiffnessModel::Rectangular, IntegratorChoice::Auto);
+    let mut sim = simulator(p.clone());
+    assert_eq!(sim.integrator_in_use(), IntegratorChoice::Exponential);
+    // A speed ramp, one change per 1e-4 s communication step.
+    let mut t = 0.0;
+    for i in 0..100 {
+        t += 1e-4;
+        sim.set_inputs(
+            p.operating_point.pinion_speed * (1.0 + 1e-3 * i as f64),
+            10.0,
+            15.18,
+        )
+        .unwrap();
+        sim.advance_to(t).unwrap();
+        if i > 0 {
+            assert_eq!(
+                sim.integrator_in_use(),
+                IntegratorChoice::DormandPrince,
+                "change {i}"
+            );
+        }
+    }
+    // Held for 50 mesh periods (≥ 40), the next change goes back to the exponential one.
+    t += 50.0 * sim.mesh_period();
+    sim.advance_to(t).unwrap();
+    sim.set_inputs(p.operating_point.pinion_speed, 10.0, 15.18)
+        .unwrap();
+    assert_eq!(sim.integrator_in_use(), IntegratorChoice::Exponential);
+    // And the choice is state: a restored simulator continues with the same one.
+    sim.advance_to(t + 1e-3).unwrap();
+    let saved = sim.serialize_state();
+    let mut other = simulator(p);
+    other.restore_state(&saved).unwrap();
+    assert_eq!(other.integrator_in_use(), IntegratorChoice::Exponential);
+    sim.advance_to(t + 2e-3).unwrap();
+    other.advance_to(t + 2e-3).unwrap();
+    assert_eq!(bits(&sim), bits(&other));
+}
