@@ -440,3 +440,26 @@ fn auto_uses_dormand_prince_while_the_inputs_keep_changing() {
     other.advance_to(t + 2e-3).unwrap();
     assert_eq!(bits(&sim), bits(&other));
 }
+
+#[test]
+fn a_zone_takes_one_to_two_steps_and_the_work_limit_counts_them() {
+    // 1500 rpm, teeth in contact: 21 and 8 samples per zone, at most 16 per step, so three
+    // steps per mesh period (one more at the start); Dormand–Prince takes ≈ 29.
+    let p = params(StiffnessModel::Rectangular, IntegratorChoice::Exponential);
+    let mut sim = Simulator::new(p).unwrap();
+    let periods = 675.0;
+    sim.advance_to(periods * sim.mesh_period()).unwrap();
+    let steps = sim.counters().steps as f64;
+    assert!(
+        (3.0 * periods..=3.0 * periods + 5.0).contains(&steps),
+        "{steps} steps in {periods} mesh periods"
+    );
+    // The a-priori bound of the work limit uses the exponential integrator's longest step
+    // (16 samples of at most a cap), and the limit counts its steps.
+    assert!(sim.largest_step() > 16.0 * 4e-5);
+    sim.set_max_steps_per_call(Some(1_000_000));
+    let t = sim.time();
+    let before = sim.counters().steps;
+    sim.advance_to(t + 0.05).unwrap();
+    assert!(sim.counters().steps - before < 110);
+}

@@ -54,10 +54,13 @@ const ONE: usize = 15;
 const DISSIPATED: usize = 13;
 /// Samples per step at most: steps of up to 16 sample spacings (a zone of the defaults at
 /// 1500 rpm takes 21 or 8 samples, so 2 + 1 steps per mesh period).
-const MAX_SAMPLES: usize = 16;
+pub(crate) const MAX_SAMPLES: usize = 16;
 /// Propagators kept; when full, the cache starts again (a speed sweep moves on; a run at
 /// constant inputs needs 2 zones × 3 modes).
 const CACHE_ENTRIES: usize = 24;
+
+/// The finest rung has ‖h 2^-J L̃‖_F ≤ 1 / LEVEL_BOUND_INV (see `Propagator::build`).
+const LEVEL_BOUND_INV: f64 = 16.0;
 
 type V = SVector<f64, N>;
 type M = SMatrix<f64, N, N>;
@@ -291,9 +294,9 @@ impl Propagator {
         // Rungs: e^{M h 2^-J} by Padé scaling and squaring, squared up to e^{M h}, with
         // ‖h 2^-J L̃‖ ≤ 1/16 (Frobenius norm, an upper bound of the 2-norm).
         let size = (h * l.norm()).max(1e-300);
-        let levels = ((16.0 * size).log2().ceil().max(3.0) as usize).min(60);
+        let levels = ((LEVEL_BOUND_INV * size).log2().ceil().max(3.0) as usize).min(60);
         let finest = h / 2f64.powi(levels as i32);
-        debug_assert!(finest * l.norm() <= 1.0 / 16.0 + 1e-12);
+        debug_assert!(finest * l.norm() <= 1.0 / LEVEL_BOUND_INV + 1e-12);
         let mut big = Big::zeros();
         big.fixed_view_mut::<N, N>(0, 0)
             .copy_from(&(-l.transpose()));

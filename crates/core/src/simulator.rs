@@ -339,11 +339,14 @@ impl Simulator {
     }
 
     /// The integrator's largest step (s): `fixed_step`, or the largest of the zones' step caps
-    /// (`max_step`, given or derived from the highest natural frequency).
+    /// (`max_step`, given or derived from the highest natural frequency); for the
+    /// exponential integrator, the most samples one of its steps takes, each at most a cap.
     pub fn largest_step(&self) -> f64 {
         let o = &self.opts;
         if o.fixed_step > 0.0 {
             o.fixed_step
+        } else if self.integrator_in_use() == IntegratorChoice::Exponential {
+            crate::exponential::MAX_SAMPLES as f64 * o.max_step
         } else {
             o.max_step
         }
