@@ -221,7 +221,7 @@ fn a_serialised_state_restores_bit_for_bit() {
         let p = impacting(k, IntegratorChoice::Exponential);
         let mut sim = simulator(p.clone());
         // Inside a step (the integrator is ahead of the output time).
-        sim.advance_to(0.003_1234).unwrap();
+        sim.advance_to(0.003_123_4).unwrap();
         let saved = sim.serialize_state();
         sim.advance_to(0.006).unwrap();
         let first = bits(&sim);
