@@ -463,3 +463,39 @@ fn a_zone_takes_one_to_two_steps_and_the_work_limit_counts_them() {
     sim.advance_to(t + 0.05).unwrap();
     assert!(sim.counters().steps - before < 110);
 }
+
+#[test]
+fn grazing_separations_in_the_contact_loss_band_are_found() {
+    // Rectangular stiffness, 4040–4230 rpm: the orbit grazes the drive flank. With the
+    // switch functions checked at whole samples only (up to the cap apart), the bifurcation
+    // sweep found its contact state disagreeing with δ by more than abs_tol at 29 sampled
+    // points of 12 speeds; checked every half sample, at none (as Dormand–Prince).
+    for rpm in [4039.8998330550917, 4049.7495826377294, 4227.045075125208] {
+        let mut p = params(StiffnessModel::Rectangular, IntegratorChoice::Exponential);
+        p.operating_point.pinion_speed = rpm_to_rad_s(rpm);
+        let abs_tol = p.solver.abs_tol;
+        let mut sim = simulator(p);
+        let period = sim.mesh_period();
+        sim.advance_to(300.0 * period).unwrap();
+        let t0 = sim.time();
+        let mut worst: f64 = 0.0;
+        for j in 1..=100 * 55 {
+            sim.advance_to(t0 + j as f64 * period / 55.0).unwrap();
+            let o = sim.outputs();
+            let violation = match o.contact {
+                Contact::Drive => o.backlash - o.dte,
+                Contact::Back => o.dte + o.backlash,
+                Contact::Separated => o.dte.abs() - o.backlash,
+            };
+            worst = worst.max(violation);
+        }
+        assert!(
+            worst <= abs_tol,
+            "{rpm} rpm: contact state off by {worst:e} m"
+        );
+        assert!(
+            sim.outputs().contact_losses > 100,
+            "{rpm} rpm: the band loses contact"
+        );
+    }
+}

@@ -150,7 +150,8 @@ struct Propagator {
     rungs: Vec<Blocks>,
     /// e^{k h M}, k = 0…MAX_SAMPLES.
     powers: Vec<Blocks>,
-    /// Rows giving δ and δ̇ at k samples from a state: E_kᵀ w.
+    /// Rows giving δ and δ̇ at j half samples from a state, E(j h/2)ᵀ w, j = 0…2·MAX_SAMPLES + 1:
+    /// the switch functions are checked every half sample.
     delta_rows: Vec<V>,
     rate_rows: Vec<V>,
     /// b_t (constant: fixed backlash).
@@ -321,8 +322,18 @@ impl Propagator {
             let next = powers[k - 1].then(&step);
             powers.push(next);
         }
-        let delta_rows = powers.iter().map(|p| p.e.transpose() * w_delta).collect();
-        let rate_rows = powers.iter().map(|p| p.e.transpose() * w_rate).collect();
+        // Half samples: E((k + ½) h)ᵀ w = E(h/2)ᵀ E(k h)ᵀ w.
+        let half = rungs[0].e.transpose();
+        let rows = |w: &V| -> Vec<V> {
+            powers
+                .iter()
+                .flat_map(|p| {
+                    let whole = p.e.transpose() * w;
+                    [whole, half * whole]
+                })
+                .collect()
+        };
+        let (delta_rows, rate_rows) = (rows(&w_delta), rows(&w_rate));
         Propagator {
             key,
             scale,
@@ -540,15 +551,20 @@ impl Exponential {
         let tau_end = if hits_zone_end { room } else { n as f64 * p.h };
         let t1 = if hits_zone_end { t_zone } else { t0 + tau_end };
         let end_partial = partial.then(|| p.advance(&zeta0, tau_end));
-        let sample = |k: usize| -> (f64, SwitchValues) {
-            match (k > n, &end_partial) {
-                (true, Some((_, zeta))) => (
+        // Switch samples every half sample (a quarter of the zone's shortest natural period
+        // at most: the Hermite dip check between them then follows the switch functions
+        // closer than Dormand–Prince's between its step ends, which at the default
+        // tolerances are about half the cap), then the end of a partial step.
+        let halves = 2 * n + usize::from(partial && (2 * n + 1) as f64 * 0.5 * p.h < tau_end);
+        let sample = |j: usize| -> (f64, SwitchValues) {
+            match &end_partial {
+                Some((_, zeta)) if j > halves => (
                     tau_end,
                     p.switch_values(p.delta_rows[0].dot(zeta), p.rate_rows[0].dot(zeta)),
                 ),
                 _ => (
-                    k as f64 * p.h,
-                    p.switch_values(p.delta_rows[k].dot(&zeta0), p.rate_rows[k].dot(&zeta0)),
+                    j as f64 * 0.5 * p.h,
+                    p.switch_values(p.delta_rows[j].dot(&zeta0), p.rate_rows[j].dot(&zeta0)),
                 ),
             }
         };
@@ -558,11 +574,11 @@ impl Exponential {
                 .watched(contact)
                 .0[which]
         };
-        let last = n + usize::from(partial);
+        let last = halves + usize::from(partial);
         let mut prev = (0.0, start);
         let mut found: Option<(f64, usize)> = None;
-        for k in 1..=last {
-            let cur = sample(k);
+        for j in 1..=last {
+            let cur = sample(j);
             if let Some(hit) = first_bracket(prev, cur, contact, &watch, t0, opts.event_tol) {
                 found = Some(hit);
                 break;
