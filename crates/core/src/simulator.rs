@@ -789,8 +789,6 @@ impl Simulator {
     /// directions (so writer and reader cannot drift apart).
     fn visit_state(&mut self, w: &mut impl Words) {
         w.real(&mut self.t_out);
-        w.flag(&mut self.use_exponential);
-        w.real(&mut self.last_input_change);
         w.real(&mut self.inputs.speed);
         w.real(&mut self.inputs.drive_torque);
         w.real(&mut self.inputs.load_torque);
@@ -844,6 +842,14 @@ impl Simulator {
         w.contact(&mut s.contact);
         visit_segment(w, &mut s.seg);
         visit_counters(w, &mut s.counters);
+        // Version 2: which integrator is in use (state under `auto`), appended so that the
+        // offsets of everything before stay those of version 1. A simulator without the
+        // exponential integrator refuses a state that claims it.
+        w.flag(&mut self.use_exponential);
+        if self.use_exponential && self.exponential.is_none() {
+            w.invalid("integrator");
+        }
+        w.real(&mut self.last_input_change);
     }
 
     /// Back to t = 0 with the parameters' initial state and default inputs (the work limit
