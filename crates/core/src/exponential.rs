@@ -536,18 +536,21 @@ impl Exponential {
             it.switch_to(model, t0, to);
             return Ok(());
         }
-        // How far: `n` whole samples, then (`partial`) the rest to the zone end.
+        // How far: `n` whole samples, then (`partial`) the rest to the zone end. From a zone
+        // start the room is a whole number of samples up to the rounding of t_zone − t.
         let ratio = room / p.h;
         let whole = ratio.round();
-        let (n, partial, hits_zone_end) =
-            if whole >= 1.0 && (ratio - whole).abs() <= 1e-9 * ratio && whole <= MAX_SAMPLES as f64
-            {
-                (whole as usize, false, true)
-            } else if ratio > MAX_SAMPLES as f64 {
-                (MAX_SAMPLES, false, false)
-            } else {
-                (ratio.floor() as usize, true, true)
-            };
+        let rounding = 1e-13 * room + 8.0 * f64::EPSILON * t_zone.abs();
+        let (n, partial, hits_zone_end) = if whole >= 1.0
+            && (room - whole * p.h).abs() <= rounding
+            && whole <= MAX_SAMPLES as f64
+        {
+            (whole as usize, false, true)
+        } else if ratio > MAX_SAMPLES as f64 {
+            (MAX_SAMPLES, false, false)
+        } else {
+            (ratio.floor() as usize, true, true)
+        };
         let tau_end = if hits_zone_end { room } else { n as f64 * p.h };
         let t1 = if hits_zone_end { t_zone } else { t0 + tau_end };
         let end_partial = partial.then(|| p.advance(&zeta0, tau_end));
