@@ -4,7 +4,7 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="SpurGearPair"
-  guid="{445e4a06-bd67-8162-824b-29b3a03c9328}"
+  guid="{3d9749bc-4401-841e-897a-80cfd40a7dcc}"
   description="6-DOF bending-torsional spur gear pair with fixed or time-varying backlash, time-varying mesh stiffness and mesh damping"
   version="0.1.0"
   license="MIT OR Apache-2.0"
@@ -564,6 +564,10 @@
     <!-- index 118 -->
     <ScalarVariable name="natural_frequency_5" valueReference="118" causality="calculatedParameter" variability="fixed" initial="calculated" description="fifth natural frequency (as natural_frequency_1; 0 if the model has fewer modes)">
       <Real unit="Hz"/>
+    </ScalarVariable>
+    <!-- index 119 -->
+    <ScalarVariable name="integrator" valueReference="119" causality="parameter" variability="fixed" initial="exact" description="Integrator: 0 dormand_prince, 1 exponential, 2 auto">
+      <Integer min="0" max="2" start="0"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>

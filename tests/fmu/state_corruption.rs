@@ -236,9 +236,14 @@ fn semantic_changes_are_refused_with_a_reason() {
             "layout version 3",
         ),
         (
-            "version 5",
-            patch(OFF_VERSION, &5u32.to_le_bytes()),
-            "layout version 5",
+            "version 4",
+            patch(OFF_VERSION, &4u32.to_le_bytes()),
+            "layout version 4",
+        ),
+        (
+            "version 6",
+            patch(OFF_VERSION, &6u32.to_le_bytes()),
+            "layout version 6",
         ),
         (
             "version max",

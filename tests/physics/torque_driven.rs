@@ -272,3 +272,22 @@ fn a_slow_run_up_jumps_where_the_continuation_sweep_does_and_shows_the_hysteresi
         "run-down end {down} rpm vs the sweep's {sweep_down} rpm"
     );
 }
+
+#[test]
+fn the_exponential_integrator_leaves_the_torque_driven_mode_to_dormand_prince() {
+    // Its propagators assume a mesh phase that runs in time; torque-driven, the zone ends
+    // are events of the state. A model it would take speed-driven is declined.
+    let mut p = torque_driven(linear_params());
+    p.solver.integrator = gearpair_core::IntegratorChoice::Exponential;
+    let sim = Simulator::new(p.clone()).unwrap();
+    assert_eq!(
+        sim.integrator_in_use(),
+        gearpair_core::IntegratorChoice::DormandPrince
+    );
+    p.design.drive_mode = DriveMode::Speed;
+    let sim = Simulator::new(p).unwrap();
+    assert_eq!(
+        sim.integrator_in_use(),
+        gearpair_core::IntegratorChoice::Exponential
+    );
+}

@@ -328,6 +328,8 @@ const ORDER: &[&str] = &[
     "natural_frequency_3",
     "natural_frequency_4",
     "natural_frequency_5",
+    // the integrator choice
+    "integrator",
 ];
 
 fn binding(name: &str) -> Binding {
@@ -445,9 +447,10 @@ pub(crate) const MODEL_IDENTIFIER: &str = "SpurGearPair";
 /// the layer's, see `fmi_layer`'s state module). Version 1 had no interface fingerprint;
 /// version 3 encodes the parameters in the order of the core's table (by role), the pinion
 /// speed in rad/s; version 4 adds `drive_mode` and the core's segment carries the reference
-/// angle and the zone start (core state version 2).
+/// angle and the zone start (core state version 2); version 5 adds `integrator` (core state
+/// version 3).
 pub const STATE_FILE_MAGIC: &[u8; 8] = b"SGPFMU2S";
-pub const STATE_LAYOUT_VERSION: u32 = 4;
+pub const STATE_LAYOUT_VERSION: u32 = 5;
 
 #[cfg(test)]
 mod tests {
