@@ -291,3 +291,42 @@ fn the_exponential_integrator_leaves_the_torque_driven_mode_to_dormand_prince() 
         gearpair_core::IntegratorChoice::Exponential
     );
 }
+
+#[test]
+fn the_shaft_accelerations_are_the_rates_of_the_shaft_speeds() {
+    // Central differences of pinion_shaft_speed and gear_shaft_speed over ±0.1 µs against
+    // the reported accelerations, in both modes (smooth within a contact mode and zone).
+    // The difference quotient is off by h² a''/6: a few 0.01 rad/s² here, where the
+    // acceleration swings by ~1000 rad/s² over a few µs.
+    for mode in [DriveMode::Speed, DriveMode::Torque] {
+        let mut p = Params::default();
+        p.design.drive_mode = mode;
+        p.solver.rel_tol = 1e-12;
+        p.solver.abs_tol = 1e-18;
+        let mut sim = Simulator::new(p).unwrap();
+        let (t, h) = (3.1e-3, 1e-7);
+        sim.advance_to(t - h).unwrap();
+        let before = sim.outputs();
+        sim.advance_to(t).unwrap();
+        let at = sim.outputs();
+        sim.advance_to(t + h).unwrap();
+        let after = sim.outputs();
+        for (name, rate, reported) in [
+            (
+                "pinion",
+                (after.pinion_shaft_speed - before.pinion_shaft_speed) / (2.0 * h),
+                at.pinion_shaft_acceleration,
+            ),
+            (
+                "gear",
+                (after.gear_shaft_speed - before.gear_shaft_speed) / (2.0 * h),
+                at.gear_shaft_acceleration,
+            ),
+        ] {
+            assert!(
+                (rate - reported).abs() < 0.1 + 1e-4 * reported.abs(),
+                "{mode:?} {name}: d/dt {rate} vs {reported}"
+            );
+        }
+    }
+}

@@ -552,6 +552,15 @@ impl Model {
         (d, kin)
     }
 
+    /// Angular accelerations (θ̈_p, θ̈_g) under the generalised mesh forces `q`: the
+    /// right-hand side's, for the outputs (without evaluating the rest of it).
+    pub(crate) fn shaft_accelerations(&self, q: &[f64; 6], seg: &Segment) -> (f64, f64) {
+        (
+            (q[2] + seg.drive_torque) * self.inv_mass[2],
+            (q[5] - seg.load_torque) * self.inv_mass[5],
+        )
+    }
+
     /// Static equilibrium of the loaded pair under the mean stiffness, mesh phase 0: the
     /// mesh force balances the drive torque (F = T_p / r_bp), the bearings carry its
     /// components, the gear's vibratory rotation is zero by convention; the torsional

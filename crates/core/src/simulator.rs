@@ -725,7 +725,7 @@ impl Simulator {
         let ratio = m.geom.z_p / m.geom.z_g;
         let [angle_p, angle_g, total_p, total_g] = m.shaft_motion(t, y, &s.seg);
         let mesh_torques = m.generalized_forces(&kin, mesh_force);
-        let rates = m.rhs(t, y, &s.seg, s.contact);
+        let (accel_p, accel_g) = m.shaft_accelerations(&mesh_torques, &s.seg);
         // Rotations as `state` gives them: vibratory when speed-driven, total when
         // torque-driven.
         let (theta_p, theta_g, omega_p, omega_g) = if m.torque_driven {
@@ -772,8 +772,8 @@ impl Simulator {
             },
             pinion_shaft_angle: angle_p,
             gear_shaft_angle: angle_g,
-            pinion_shaft_acceleration: rates[8],
-            gear_shaft_acceleration: rates[11],
+            pinion_shaft_acceleration: accel_p,
+            gear_shaft_acceleration: accel_g,
             pinion_mesh_torque: mesh_torques[2],
             gear_mesh_torque: mesh_torques[5],
             torque_reaction: mesh_force * m.geom.r_bp,
