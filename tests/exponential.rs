@@ -424,8 +424,39 @@ fn auto_uses_dormand_prince_while_the_inputs_keep_changing() {
             );
         }
     }
-    // Held for 50 mesh periods (≥ 40), the next change goes back to the exponential one.
-    t += 50.0 * sim.mesh_period();
+    // Held for 30 mesh periods (< 40): still Dormand–Prince; for 42, back to the
+    // exponential one at a zone start, without an input change.
+    let period = sim.mesh_period();
+    sim.advance_to(t + 30.0 * period).unwrap();
+    assert_eq!(sim.integrator_in_use(), IntegratorChoice::DormandPrince);
+    sim.advance_to(t + 42.0 * period).unwrap();
+    assert_eq!(sim.integrator_in_use(), IntegratorChoice::Exponential);
+    // The hand-back happens at the same zone start however the run is chunked.
+    let mut chunked = simulator(p.clone());
+    let mut one = simulator(p.clone());
+    let mut tc = 0.0;
+    for i in 0..100 {
+        tc += 1e-4;
+        for s in [&mut chunked, &mut one] {
+            s.set_inputs(
+                p.operating_point.pinion_speed * (1.0 + 1e-3 * i as f64),
+                10.0,
+                15.18,
+            )
+            .unwrap();
+            s.advance_to(tc).unwrap();
+        }
+    }
+    let t_hold = tc + 45.0 * period;
+    one.advance_to(t_hold).unwrap();
+    for j in 1..=450 {
+        chunked.advance_to(tc + j as f64 * 0.1 * period).unwrap();
+    }
+    chunked.advance_to(t_hold).unwrap();
+    assert_eq!(bits(&chunked), bits(&one));
+    assert_eq!(one.integrator_in_use(), IntegratorChoice::Exponential);
+    // A change after a long hold keeps the exponential one.
+    t += 50.0 * period;
     sim.advance_to(t).unwrap();
     sim.set_inputs(p.operating_point.pinion_speed, 10.0, 15.18)
         .unwrap();

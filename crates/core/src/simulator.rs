@@ -610,6 +610,7 @@ impl Simulator {
     /// Integrates to `t` (> the output time) without a work limit.
     fn integrate_to(&mut self, t: f64) -> Result<(), SimError> {
         while self.integ.t < t {
+            self.auto_return_to_exponential();
             let stepped = match self.exponential.as_mut() {
                 Some(exp) if self.use_exponential => {
                     exp.step(&mut self.integ, &self.model, &self.opts)
@@ -650,6 +651,24 @@ impl Simulator {
         };
         self.t_out = t;
         Ok(())
+    }
+
+    /// Under `auto`, back from Dormand–Prince to the exponential integrator once the inputs
+    /// have been held for `AUTO_MIN_PERIODS` mesh periods, at the first zone start after
+    /// that: a step boundary of both integrators, where nothing of Dormand–Prince's step
+    /// (its dense output) is needed any more. Called before each step, so the decision
+    /// depends on the integration alone, never on where output is asked for.
+    fn auto_return_to_exponential(&mut self) {
+        if self.use_exponential
+            || self.exponential.is_none()
+            || self.model.params.solver.integrator != IntegratorChoice::Auto
+        {
+            return;
+        }
+        let held = (self.integ.t - self.last_input_change) / self.mesh_period();
+        if self.integ.t == self.integ.seg.t0 && held >= AUTO_MIN_PERIODS {
+            self.use_exponential = true;
+        }
     }
 
     /// The full state vector at the output time (see `model` for the layout).

@@ -55,7 +55,7 @@ choice! {
         Exponential = 1, "exponential",
             "exact exponential propagation zone by zone where the equations are linear between switches (fixed backlash with constant or rectangular stiffness, adaptive steps); Dormand–Prince otherwise";
         Auto = 2, "auto",
-            "exponential where it applies, except after inputs that changed twice within 40 mesh periods (until they are held that long); Dormand–Prince otherwise";
+            "exponential where it applies, except from an input change that follows the previous one within 40 mesh periods until the inputs have been held for 40 periods; Dormand–Prince otherwise";
     }
 }
 
