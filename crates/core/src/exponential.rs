@@ -19,9 +19,10 @@
 //! - steps of up to 16 samples h (the zone's step cap, ≤ 0.45 of its shortest natural
 //!   period) that land exactly on the zone end (h divides the zone), their propagators
 //!   e^{k h M} (k ≤ 16) by products of the rung e^{hM};
-//! - the switch functions δ ∓ b_t and their rates at every sample from precomputed rows
-//!   (16 multiply-adds each), with the same Hermite dip check between samples as
-//!   Dormand–Prince's between its step ends (samples no further apart than its steps);
+//! - the switch functions δ ∓ b_t and their rates at every half sample from precomputed
+//!   rows (16 multiply-adds each), with the same Hermite dip check between them as
+//!   Dormand–Prince's between its step ends (at most half the cap apart: about its steps at
+//!   the default tolerances; whole samples missed grazing separations, docs/model.md §8a);
 //! - the state at any time, for the dense output and for locating a switch, from the
 //!   sample before it by the rungs of the binary expansion of the rest and a Taylor series
 //!   of M for what is left below h_f (‖h_f M‖ ≤ 1/16: at most a dozen terms to rounding),
