@@ -9,6 +9,7 @@
 pub mod derived;
 mod exponential;
 pub mod geometry;
+pub mod jacobian;
 pub mod modal;
 pub mod model;
 pub mod outputs;

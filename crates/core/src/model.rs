@@ -15,6 +15,7 @@
 use crate::geometry::{Geometry, disc};
 use crate::params::{BacklashModel, DriveMode, ParamError, Params};
 use crate::stiffness::MeshStiffness;
+use num_dual::DualNum;
 use serde::Serialize;
 use std::f64::consts::PI;
 
@@ -128,18 +129,20 @@ pub(crate) struct MeshKinematics {
     /// Operating centre distance a(t).
     pub(crate) center_distance: f64,
     pub(crate) stiffness: f64,
+    /// The phase the stiffness was evaluated at: φ held inside the current zone.
+    pub(crate) stiffness_phase: f64,
     /// Static transmission error e(t).
     pub(crate) ste: f64,
     pub(crate) phase: f64,
     // Pieces reused for the generalised forces.
-    sin_psi: f64,
-    cos_psi: f64,
+    pub(crate) sin_psi: f64,
+    pub(crate) cos_psi: f64,
     /// ∂a/∂x_g = −∂a/∂x_p and ∂a/∂y_g = −∂a/∂y_p (consistent model only).
-    da_dx: f64,
-    da_dy: f64,
-    sin_alpha: f64,
+    pub(crate) da_dx: f64,
+    pub(crate) da_dy: f64,
+    pub(crate) sin_alpha: f64,
     /// ∂δ/∂θ_p: r_bp, less de/dθ_p when torque-driven (the phase follows θ_p).
-    lever_p: f64,
+    pub(crate) lever_p: f64,
 }
 
 /// Derived model constants: everything the right-hand side needs, computed once.
@@ -159,8 +162,8 @@ pub struct Model {
     pub bearing_c: [f64; 4],
     /// Mesh damping c_m = 2 ξ_m √(k̄ m_e).
     pub mesh_damping: f64,
-    sin_alpha0: f64,
-    cos_alpha0: f64,
+    pub(crate) sin_alpha0: f64,
+    pub(crate) cos_alpha0: f64,
     /// ℓ0² = a0² − L0² and ℓ0: the line of action between the base-circle tangents at the
     /// nominal centre distance, computed exactly as the hot path computes ℓ at a = a0, so
     /// that α − α0 and b_t − b0 are exactly 0 there.
@@ -170,7 +173,7 @@ pub struct Model {
     dalpha_coef: [f64; DALPHA_TERMS],
     /// 1 / mass or inertia of (x_p, y_p, θ_p, x_g, y_g, θ_g): the right-hand side
     /// multiplies (divisions sit on its critical path).
-    inv_mass: [f64; 6],
+    pub(crate) inv_mass: [f64; 6],
     /// Torque-driven (`DriveMode::Torque`): the mesh phase follows the pinion angle.
     pub(crate) torque_driven: bool,
     /// z_p / 2π: mesh periods per radian of pinion rotation.
@@ -271,6 +274,34 @@ impl Model {
     }
 
     /// Balanced load torque (N·m): T_p r_bg / r_bp.
+    /// The segment that starts at time `t0` at mesh phase `phase0` ∈ [0, 1), with the
+    /// reference rotation at angle `angle0` turning at `speed` (rad/s), and the torques held:
+    /// what [`Model::rhs`] and [`Model::jacobian`] need to be evaluated outside the
+    /// `Simulator` (Model Exchange, shooting). The stiffness zone is the one containing
+    /// `phase0`.
+    pub fn segment(
+        &self,
+        t0: f64,
+        phase0: f64,
+        angle0: f64,
+        speed: f64,
+        drive_torque: f64,
+        load_torque: f64,
+    ) -> Segment {
+        let (zone_start, zone_end) = crate::solver::zone_bounds(self, phase0);
+        Segment {
+            t0,
+            phase0,
+            zone_start,
+            zone_end,
+            angle0,
+            mesh_freq: self.geom.z_p * speed / (2.0 * PI),
+            speed,
+            drive_torque,
+            load_torque,
+        }
+    }
+
     pub(crate) fn balanced_load_torque(&self, drive_torque: f64) -> f64 {
         drive_torque * self.geom.r_bg / self.geom.r_bp
     }
@@ -356,6 +387,7 @@ impl Model {
                     alpha: g.alpha0,
                     center_distance: g.a0,
                     stiffness,
+                    stiffness_phase: k_phase,
                     ste,
                     phase,
                     sin_psi: sp,
@@ -367,91 +399,52 @@ impl Model {
                 }
             }
             BacklashModel::TimeVarying | BacklashModel::TimeVaryingConsistent => {
-                // Centre line from pinion to gear: X along x, Y along y.
-                let big_x = g.a0 - dx;
-                let big_y = -dy;
-                // Everything below follows from a² and the length of the line of action
-                // between the base-circle tangents, ℓ = √(a² − L0²) = a sin α, so that the
-                // chain from the state to the force has one square root and no inverse
-                // trigonometric call (the right-hand side is latency-bound: each stage of
-                // a step waits for the previous one; libm's acos alone was a quarter of
-                // the run time).
-                let a2 = big_x * big_x + big_y * big_y;
-                let inv_a2 = 1.0 / a2;
-                // a² − a0² without cancellation; ℓ² = (a0² − L0²) + (a² − a0²). ℓ = 0
-                // (clamped) if a < L0 would put the base circles through each other.
-                let da2 = dx * (dx - 2.0 * g.a0) + dy * dy;
-                let los = (self.los0_squared + da2).max(0.0).sqrt();
-                let a = a2.sqrt();
-                let sin_alpha = los / a;
-                // α = atan(ℓ / L0); α − α0 from its series in ℓ − ℓ0 (see `dalpha_series`).
-                let dlos = los - self.los0;
-                let dalpha = self.pressure_angle_change(dlos);
-                let alpha = g.alpha0 + dalpha;
-                // b_t − b0 = L0 (inv α − inv α0) = (ℓ − ℓ0) − L0 (α − α0), as L0 tan α = ℓ.
-                let tv_backlash = self.params.design.backlash_nominal + (dlos - g.l0 * dalpha);
+                let c = self.centre_geometry(dx, dy);
                 // The rates are gradients (from the positions) dotted with the velocities:
                 // the velocities, which each stage waits on, then reach the force through
                 // one multiply-add per component instead of a chain of products.
-                // ḃ_t = sin α ȧ = ℓ (X Ẋ + Y Ẏ)/a² (= L0 tan²α α̇), Ẋ = −dẋ, Ẏ = −dẏ.
-                // b_t cannot be negative: clamp (and freeze its rate) if a huge approach
-                // of the centres would close the backlash entirely.
-                let (backlash, backlash_grad) = if tv_backlash > 0.0 {
-                    let los_inv_a2 = los * inv_a2;
-                    (tv_backlash, (-los_inv_a2 * big_x, -los_inv_a2 * big_y))
-                } else {
-                    (0.0, (0.0, 0.0))
-                };
-                let backlash_rate = dvx * backlash_grad.0 + dvy * backlash_grad.1;
+                let backlash_rate = dvx * c.backlash_grad.0 + dvy * c.backlash_grad.1;
                 if self.params.design.backlash_model == BacklashModel::TimeVarying {
-                    // ψ = α − β without trigonometric calls: with cos α = L0/a,
-                    // sin α = ℓ/a, cos β = X/a, sin β = Y/a.
-                    let sp = (los * big_x - g.l0 * big_y) * inv_a2;
-                    let cp = (g.l0 * big_x + los * big_y) * inv_a2;
-                    // ψ̇ = α̇ − β̇ with α̇ = L0 (X Ẋ + Y Ẏ)/(a² ℓ), β̇ = (X Ẏ − Y Ẋ)/a²,
-                    // as ψ̇ = ψ_x dẋ + ψ_y dẏ; then δ̇ = δ_x dẋ + δ_y dẏ + τ̇ − ė with
-                    // δ_x = sin ψ + ψ_x u, δ_y = cos ψ + ψ_y u, u = dx cos ψ − dy sin ψ.
-                    let l0_over_los = if los > 0.0 { g.l0 / los } else { 0.0 };
-                    let psi_x = -(l0_over_los * big_x + big_y) * inv_a2;
-                    let psi_y = (big_x - l0_over_los * big_y) * inv_a2;
-                    let lever = dx * cp - dy * sp;
-                    let (delta_x, delta_y) = (sp + psi_x * lever, cp + psi_y * lever);
+                    let (sp, cp) = (c.sin_psi, c.cos_psi);
                     MeshKinematics {
                         delta: dx * sp + dy * cp + torsion - ste,
-                        delta_rate: (dvx * delta_x + dvy * delta_y) + (torsion_rate - ste_rate),
-                        backlash,
+                        delta_rate: (dvx * c.delta_grad.0 + dvy * c.delta_grad.1)
+                            + (torsion_rate - ste_rate),
+                        backlash: c.backlash,
                         backlash_rate,
-                        alpha,
-                        center_distance: a,
+                        alpha: c.alpha,
+                        center_distance: c.center_distance,
                         stiffness,
+                        stiffness_phase: k_phase,
                         ste,
                         phase,
                         sin_psi: sp,
                         cos_psi: cp,
                         da_dx: 0.0,
                         da_dy: 0.0,
-                        sin_alpha,
+                        sin_alpha: c.sin_alpha,
                         lever_p,
                     }
                 } else {
                     // Consistent variant: δ projects only y and θ (ψ = α0); the radial
                     // effect enters through b_t(a) alone.
-                    let cp = self.cos_alpha0;
+                    let cp = c.cos_psi;
                     MeshKinematics {
                         delta: dy * cp + torsion - ste,
                         delta_rate: dvy * cp + torsion_rate - ste_rate,
-                        backlash,
+                        backlash: c.backlash,
                         backlash_rate,
-                        alpha,
-                        center_distance: a,
+                        alpha: c.alpha,
+                        center_distance: c.center_distance,
                         stiffness,
+                        stiffness_phase: k_phase,
                         ste,
                         phase,
                         sin_psi: 0.0,
                         cos_psi: cp,
-                        da_dx: big_x / a,
-                        da_dy: big_y / a,
-                        sin_alpha,
+                        da_dx: c.da.0,
+                        da_dy: c.da.1,
+                        sin_alpha: c.sin_alpha,
                         lever_p,
                     }
                 }
@@ -751,22 +744,136 @@ fn dalpha_series(l0: f64, los0: f64) -> [f64; DALPHA_TERMS] {
     c
 }
 
+/// The part of the time-varying backlash geometry that depends on the relative displacement
+/// (dx, dy) of the pinion's centre from the gear's alone: the centre distance, the pressure
+/// angle, the backlash and the line of action, with the gradients the rates are made of.
+/// Generic over the number type: the right-hand side evaluates it with `f64`, the analytic
+/// Jacobian (`jacobian.rs`) with dual numbers, so both differentiate the very same lines.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CentreGeometry<T> {
+    /// a(t).
+    pub(crate) center_distance: T,
+    /// sin α = ℓ / a.
+    pub(crate) sin_alpha: T,
+    /// α(t).
+    pub(crate) alpha: T,
+    /// b_t (clamped at 0) and ∂b_t/∂(dx, dy) (0 where clamped).
+    pub(crate) backlash: T,
+    pub(crate) backlash_grad: (T, T),
+    /// sin ψ, cos ψ of the line of action in δ (the consistent variant: 0, cos α0).
+    pub(crate) sin_psi: T,
+    pub(crate) cos_psi: T,
+    /// ∂(dx sin ψ + dy cos ψ)/∂(dx, dy): δ's gradient in the centres' displacement.
+    pub(crate) delta_grad: (T, T),
+    /// ∂a/∂(x_g, y_g) = −∂a/∂(x_p, y_p) (consistent variant; 0 otherwise).
+    pub(crate) da: (T, T),
+}
+
 impl Model {
-    /// α − α0 for a change dlos = ℓ − ℓ0 of the line of action (exactly 0 for dlos = 0).
-    #[inline]
-    fn pressure_angle_change(&self, dlos: f64) -> f64 {
+    /// The centre geometry at relative displacement (dx, dy) (time-varying backlash models).
+    // Operands of + and × are ordered so that the constants come last (f64 + T, not T + f64,
+    // exists only for T = f64); IEEE addition and multiplication commute, so the numbers are
+    // those of the formulas as written in docs/model.md.
+    #[inline(always)]
+    pub(crate) fn centre_geometry<T>(&self, dx: T, dy: T) -> CentreGeometry<T>
+    where
+        T: DualNum<Primitive = f64> + Copy,
+    {
         let g = &self.geom;
-        if dlos.abs() < DALPHA_SERIES_LIMIT * g.a0 {
+        // Centre line from pinion to gear: X along x, Y along y.
+        let big_x = T::from(g.a0) - dx;
+        let big_y = -dy;
+        // Everything below follows from a² and the length of the line of action between
+        // the base-circle tangents, ℓ = √(a² − L0²) = a sin α, so that the chain from the
+        // state to the force has one square root and no inverse trigonometric call (the
+        // right-hand side is latency-bound: each stage of a step waits for the previous
+        // one; libm's acos alone was a quarter of the run time).
+        let a2 = big_x * big_x + big_y * big_y;
+        let inv_a2 = T::from(1.0) / a2;
+        // a² − a0² without cancellation; ℓ² = (a0² − L0²) + (a² − a0²). ℓ = 0 (clamped) if
+        // a < L0 would put the base circles through each other.
+        let da2 = dx * (dx - 2.0 * g.a0) + dy * dy;
+        let los2 = da2 + self.los0_squared;
+        let los = if los2 > 0.0 {
+            los2.sqrt()
+        } else {
+            T::from(0.0)
+        };
+        let a = a2.sqrt();
+        let sin_alpha = los / a;
+        // α = atan(ℓ / L0); α − α0 from its series in ℓ − ℓ0 (see `dalpha_series`).
+        let dlos = los - self.los0;
+        let dalpha = self.pressure_angle_change(dlos);
+        let alpha = dalpha + g.alpha0;
+        // b_t − b0 = L0 (inv α − inv α0) = (ℓ − ℓ0) − L0 (α − α0), as L0 tan α = ℓ.
+        let tv_backlash = (dlos - dalpha * g.l0) + self.params.design.backlash_nominal;
+        // ∂b_t/∂(dx, dy) = −ℓ (X, Y)/a² (ḃ_t = sin α ȧ = L0 tan²α α̇). b_t cannot be
+        // negative: clamp (and freeze its rate) if a huge approach of the centres would
+        // close the backlash entirely.
+        let zero = T::from(0.0);
+        let (backlash, backlash_grad) = if tv_backlash > 0.0 {
+            let los_inv_a2 = los * inv_a2;
+            (tv_backlash, (-los_inv_a2 * big_x, -los_inv_a2 * big_y))
+        } else {
+            (zero, (zero, zero))
+        };
+        if self.params.design.backlash_model == BacklashModel::TimeVarying {
+            // ψ = α − β without trigonometric calls: with cos α = L0/a, sin α = ℓ/a,
+            // cos β = X/a, sin β = Y/a.
+            let sp = (los * big_x - big_y * g.l0) * inv_a2;
+            let cp = (big_x * g.l0 + los * big_y) * inv_a2;
+            // ψ_x, ψ_y = ∂ψ/∂(dx, dy) from α̇ = L0 (X Ẋ + Y Ẏ)/(a² ℓ), β̇ = (X Ẏ − Y Ẋ)/a²
+            // (Ẋ = −dẋ, Ẏ = −dẏ); then δ_x = sin ψ + ψ_x u, δ_y = cos ψ + ψ_y u with
+            // u = dx cos ψ − dy sin ψ.
+            let l0_over_los = if los > 0.0 { T::from(g.l0) / los } else { zero };
+            let psi_x = -(l0_over_los * big_x + big_y) * inv_a2;
+            let psi_y = (big_x - l0_over_los * big_y) * inv_a2;
+            let lever = dx * cp - dy * sp;
+            CentreGeometry {
+                center_distance: a,
+                sin_alpha,
+                alpha,
+                backlash,
+                backlash_grad,
+                sin_psi: sp,
+                cos_psi: cp,
+                delta_grad: (sp + psi_x * lever, cp + psi_y * lever),
+                da: (zero, zero),
+            }
+        } else {
+            let cp = T::from(self.cos_alpha0);
+            CentreGeometry {
+                center_distance: a,
+                sin_alpha,
+                alpha,
+                backlash,
+                backlash_grad,
+                sin_psi: zero,
+                cos_psi: cp,
+                delta_grad: (zero, cp),
+                da: (big_x / a, big_y / a),
+            }
+        }
+    }
+
+    /// α − α0 for a change dlos = ℓ − ℓ0 of the line of action (exactly 0 for dlos = 0).
+    #[inline(always)]
+    fn pressure_angle_change<T>(&self, dlos: T) -> T
+    where
+        T: DualNum<Primitive = f64> + Copy,
+    {
+        let g = &self.geom;
+        if dlos.re().abs() < DALPHA_SERIES_LIMIT * g.a0 {
             // Estrin's scheme: three multiply-add levels instead of six (latency).
             let c = &self.dalpha_coef;
             let d2 = dlos * dlos;
-            let p01 = c[0] + c[1] * dlos;
-            let p23 = c[2] + c[3] * dlos;
-            let p45 = c[4] + c[5] * dlos;
+            let p01 = dlos * c[1] + c[0];
+            let p23 = dlos * c[3] + c[2];
+            let p45 = dlos * c[5] + c[4];
             dlos * (p01 + d2 * (p23 + d2 * p45))
         } else {
             // tan(α − α0) = L0 d / (L0² + ℓ ℓ0), free of cancellation.
-            (g.l0 * dlos / (g.l0 * g.l0 + (self.los0 + dlos) * self.los0)).atan()
+            (dlos * g.l0 / ((dlos + self.los0) * self.los0 + g.l0 * g.l0)).atan()
         }
     }
 }

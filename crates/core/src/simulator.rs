@@ -6,7 +6,7 @@ pub use crate::model::Contact;
 use crate::model::{Model, N_CONTROLLED, N_STATE, Segment, State};
 pub use crate::outputs::Outputs;
 use crate::params::{Compact, InitialState, IntegratorChoice, ParamError, Params};
-use crate::solver::{Counters, Integrator, SolverOptions, StepError, zone_bounds};
+use crate::solver::{Counters, Integrator, SolverOptions, StepError};
 use serde::Serialize;
 use std::f64::consts::PI;
 
@@ -956,18 +956,14 @@ impl Simulator {
 /// The speed-driven segment from t0 at mesh phase phase0 with the given inputs, continuing
 /// the reference angle `angle0`.
 fn segment(model: &Model, t0: f64, phase0: f64, angle0: f64, inputs: &Inputs) -> Segment {
-    let (zone_start, zone_end) = zone_bounds(model, phase0);
-    Segment {
+    model.segment(
         t0,
         phase0,
-        zone_start,
-        zone_end,
         angle0,
-        mesh_freq: model.geom.z_p * inputs.speed / (2.0 * PI),
-        speed: inputs.speed,
-        drive_torque: inputs.drive_torque,
-        load_torque: inputs.load_torque,
-    }
+        inputs.speed,
+        inputs.drive_torque,
+        inputs.load_torque,
+    )
 }
 
 const STATE_MAGIC: u32 = u32::from_le_bytes(*b"SGPs");

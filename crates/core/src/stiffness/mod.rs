@@ -287,6 +287,28 @@ impl MeshStiffness {
         }
     }
 
+    /// dk_m/dφ at mesh phase φ (N/m per mesh period): the slope of the same curve as
+    /// [`MeshStiffness::at`] (0 for the piecewise-constant models; a jump is not a slope).
+    pub fn slope(&self, phase: f64) -> f64 {
+        match &self.curve {
+            Curve::Tabulated { coef, inv_h } => {
+                let p = wrap(phase);
+                let (x, zone) = if p < self.boundary {
+                    (p, 0)
+                } else {
+                    (p - self.boundary, 1)
+                };
+                let u = x * inv_h[zone];
+                let i = (u as usize).min(INTERVALS_PER_ZONE - 1);
+                let t = u - i as f64;
+                let c = &coef[zone * INTERVALS_PER_ZONE + i];
+                (c[1] + t * (2.0 * c[2] + t * 3.0 * c[3])) * inv_h[zone]
+            }
+            Curve::Rectangular { .. } | Curve::Constant(_) => 0.0,
+            Curve::Harmonic { mean, kappa } => -mean * kappa * 2.0 * PI * (2.0 * PI * phase).sin(),
+        }
+    }
+
     /// The stiffness zones of one mesh period as (start, end) phases: between consecutive
     /// switch phases (the last zone ends at 1), or the whole period for a smooth model.
     /// At most `MAX_ZONES`.
