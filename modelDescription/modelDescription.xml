@@ -4,7 +4,7 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="SpurGearPair"
-  guid="{3d9749bc-4401-841e-897a-80cfd40a7dcc}"
+  guid="{09c0c844-bf0c-81c2-8f95-001d7b1f2c02}"
   description="6-DOF bending-torsional spur gear pair with fixed or time-varying backlash, time-varying mesh stiffness and mesh damping"
   version="0.1.0"
   license="MIT OR Apache-2.0"
@@ -294,7 +294,7 @@
       <Real unit="N/m" displayUnit="N/um" start="100000000.0"/>
     </ScalarVariable>
     <!-- index 51 -->
-    <ScalarVariable name="bearing_damping_ratio" valueReference="51" causality="parameter" variability="fixed" initial="exact" description="Bearing damping ratio ζ_b: c = 2 ζ_b √(k m) per direction">
+    <ScalarVariable name="bearing_damping_ratio" valueReference="51" causality="parameter" variability="tunable" initial="exact" description="Bearing damping ratio ζ_b: c = 2 ζ_b √(k m) per direction">
       <Real start="0.02"/>
     </ScalarVariable>
     <!-- index 52 -->
@@ -322,7 +322,7 @@
       <Real unit="N/m" displayUnit="N/um" start="0.0"/>
     </ScalarVariable>
     <!-- index 58 -->
-    <ScalarVariable name="mesh_damping_ratio" valueReference="58" causality="parameter" variability="fixed" initial="exact" description="Mesh damping ratio ξ_m: c_m = 2 ξ_m √(k̄ m_e) (Table 1)">
+    <ScalarVariable name="mesh_damping_ratio" valueReference="58" causality="parameter" variability="tunable" initial="exact" description="Mesh damping ratio ξ_m: c_m = 2 ξ_m √(k̄ m_e) (Table 1)">
       <Real start="0.25"/>
     </ScalarVariable>
     <!-- index 59 -->
@@ -330,11 +330,11 @@
       <Integer min="0" max="2" start="0"/>
     </ScalarVariable>
     <!-- index 60 -->
-    <ScalarVariable name="backlash_nominal" valueReference="60" causality="parameter" variability="fixed" initial="exact" description="Half backlash b0 along the line of action, at most one module (Table 1)">
+    <ScalarVariable name="backlash_nominal" valueReference="60" causality="parameter" variability="tunable" initial="exact" description="Half backlash b0 along the line of action, at most one module (Table 1)">
       <Real unit="m" displayUnit="um" start="0.0001"/>
     </ScalarVariable>
     <!-- index 61 -->
-    <ScalarVariable name="transmission_error_amplitude" valueReference="61" causality="parameter" variability="fixed" initial="exact" description="Amplitude e_a of the static transmission error e(t) = e_a sin 2πφ (|e_a| at most one module)">
+    <ScalarVariable name="transmission_error_amplitude" valueReference="61" causality="parameter" variability="tunable" initial="exact" description="Amplitude e_a of the static transmission error e(t) = e_a sin 2πφ (|e_a| at most one module)">
       <Real unit="m" displayUnit="um" start="1e-5"/>
     </ScalarVariable>
     <!-- index 62 -->
@@ -506,23 +506,23 @@
       <Real unit="N/m"/>
     </ScalarVariable>
     <!-- index 104 -->
-    <ScalarVariable name="mesh_damping" valueReference="104" causality="calculatedParameter" variability="fixed" initial="calculated" description="c_m = 2 ξ_m √(k̄ m_e)">
+    <ScalarVariable name="mesh_damping" valueReference="104" causality="calculatedParameter" variability="tunable" initial="calculated" description="c_m = 2 ξ_m √(k̄ m_e)">
       <Real unit="N.s/m"/>
     </ScalarVariable>
     <!-- index 105 -->
-    <ScalarVariable name="bearing_damping_pinion_x" valueReference="105" causality="calculatedParameter" variability="fixed" initial="calculated" description="2 ζ_b √(k m_p)">
+    <ScalarVariable name="bearing_damping_pinion_x" valueReference="105" causality="calculatedParameter" variability="tunable" initial="calculated" description="2 ζ_b √(k m_p)">
       <Real unit="N.s/m"/>
     </ScalarVariable>
     <!-- index 106 -->
-    <ScalarVariable name="bearing_damping_pinion_y" valueReference="106" causality="calculatedParameter" variability="fixed" initial="calculated" description="2 ζ_b √(k m_p)">
+    <ScalarVariable name="bearing_damping_pinion_y" valueReference="106" causality="calculatedParameter" variability="tunable" initial="calculated" description="2 ζ_b √(k m_p)">
       <Real unit="N.s/m"/>
     </ScalarVariable>
     <!-- index 107 -->
-    <ScalarVariable name="bearing_damping_gear_x" valueReference="107" causality="calculatedParameter" variability="fixed" initial="calculated" description="2 ζ_b √(k m_g)">
+    <ScalarVariable name="bearing_damping_gear_x" valueReference="107" causality="calculatedParameter" variability="tunable" initial="calculated" description="2 ζ_b √(k m_g)">
       <Real unit="N.s/m"/>
     </ScalarVariable>
     <!-- index 108 -->
-    <ScalarVariable name="bearing_damping_gear_y" valueReference="108" causality="calculatedParameter" variability="fixed" initial="calculated" description="2 ζ_b √(k m_g)">
+    <ScalarVariable name="bearing_damping_gear_y" valueReference="108" causality="calculatedParameter" variability="tunable" initial="calculated" description="2 ζ_b √(k m_g)">
       <Real unit="N.s/m"/>
     </ScalarVariable>
     <!-- index 109 -->
@@ -538,7 +538,7 @@
       <Real unit="N"/>
     </ScalarVariable>
     <!-- index 112 -->
-    <ScalarVariable name="static_dte" valueReference="112" causality="calculatedParameter" variability="fixed" initial="calculated" description="δ = b0 + F/k̄ at equilibrium">
+    <ScalarVariable name="static_dte" valueReference="112" causality="calculatedParameter" variability="tunable" initial="calculated" description="δ = b0 + F/k̄ at equilibrium">
       <Real unit="m"/>
     </ScalarVariable>
     <!-- index 113 -->

@@ -554,7 +554,8 @@ fn get_any(fmu: &Fmu, v: &variables::Variable) -> Result<f64, fmi2Status> {
 fn outputs_time_and_fixed_parameters_cannot_be_set() {
     // The FMU has no variables of variability "constant": the independent variable
     // `time` and the outputs are what can never be set; parameters are fixed from
-    // fmi2ExitInitializationMode on.
+    // fmi2ExitInitializationMode on, but for the tunable ones.
+    let mut tunable = 0;
     let mut cases = 0;
     for &st in &[St::Instantiated, St::InitializationMode, St::StepComplete] {
         let fmu = fresh();
@@ -567,7 +568,11 @@ fn outputs_time_and_fixed_parameters_cannot_be_set() {
             let msgs = fmu.messages();
             let settable = match v.causality() {
                 Causality::Input => true,
-                Causality::Parameter => st != St::StepComplete,
+                Causality::Parameter => {
+                    let tuned = v.info().variability == fmi_layer::Variability::Tunable;
+                    tunable += usize::from(tuned && st == St::StepComplete);
+                    st != St::StepComplete || tuned
+                }
                 Causality::Output | Causality::Independent | Causality::CalculatedParameter => {
                     false
                 }
@@ -588,6 +593,10 @@ fn outputs_time_and_fixed_parameters_cannot_be_set() {
         }
         assert_eq!(phase_of(&fmu), st as u32);
     }
+    assert_eq!(
+        tunable, 4,
+        "the four tunable parameters are settable in step mode"
+    );
     eprintln!("settability: {cases} cases");
 }
 

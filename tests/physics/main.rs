@@ -878,4 +878,5 @@ fn the_automatic_step_cap_follows_the_damping_of_the_stiffest_mode() {
     assert_eq!((opts.max_step, opts.zone_max_step), (3e-5, [3e-5; 2]));
 }
 
+mod retune;
 mod torque_driven;

@@ -18,6 +18,9 @@ pub struct Derived {
     /// SI unit; `None` for dimensionless values.
     pub unit: Option<&'static Unit>,
     pub description: &'static str,
+    /// Depends on a tunable parameter ([`crate::Parameter::tunable`]), so may change
+    /// during a run (the FMU's `tunable` calculated parameters).
+    pub tunable: bool,
 }
 
 /// One derived quantity with its value, for `gearpair params` and the documentation.
@@ -34,11 +37,19 @@ pub struct Quantity {
 pub const NATURAL_FREQUENCIES: usize = 5;
 
 macro_rules! derived_table {
-    ($($name:literal, $unit:expr, $description:literal;)*) => {
+    ($($name:literal, $unit:expr, $description:literal $(, $tunable:ident)?;)*) => {
         /// Every derived quantity, in the order of [`derived_values`].
         pub static DERIVED: &[Derived] = &[
-            $(Derived { name: $name, unit: $unit, description: $description },)*
+            $(Derived {
+                name: $name,
+                unit: $unit,
+                description: $description,
+                tunable: false $(|| derived_table!(@$tunable))?,
+            },)*
         ];
+    };
+    (@tunable) => {
+        true
     };
 }
 
@@ -72,15 +83,15 @@ derived_table! {
     "mesh_stiffness_mean_used", N_PER_M, "k̄, mean over one mesh period, of the selected stiffness model";
     "mesh_stiffness_single_pair", N_PER_M, "mean stiffness of the single-contact zone [ε − 1, 1) of a mesh period";
     "mesh_stiffness_double_pair", N_PER_M, "mean stiffness of the double-contact zone [0, ε − 1) of a mesh period";
-    "mesh_damping", N_S_PER_M, "c_m = 2 ξ_m √(k̄ m_e)";
-    "bearing_damping_pinion_x", N_S_PER_M, "2 ζ_b √(k m_p)";
-    "bearing_damping_pinion_y", N_S_PER_M, "2 ζ_b √(k m_p)";
-    "bearing_damping_gear_x", N_S_PER_M, "2 ζ_b √(k m_g)";
-    "bearing_damping_gear_y", N_S_PER_M, "2 ζ_b √(k m_g)";
+    "mesh_damping", N_S_PER_M, "c_m = 2 ξ_m √(k̄ m_e)", tunable;
+    "bearing_damping_pinion_x", N_S_PER_M, "2 ζ_b √(k m_p)", tunable;
+    "bearing_damping_pinion_y", N_S_PER_M, "2 ζ_b √(k m_p)", tunable;
+    "bearing_damping_gear_x", N_S_PER_M, "2 ζ_b √(k m_g)", tunable;
+    "bearing_damping_gear_y", N_S_PER_M, "2 ζ_b √(k m_g)", tunable;
     "load_torque_balanced", N_M, "T_p r_bg / r_bp: the load torque that balances drive_torque";
     "load_torque_used", N_M, "load torque on the gear at the start (load_torque, or the balanced one)";
     "static_mesh_force", N, "T_p / r_bp";
-    "static_dte", M, "δ = b0 + F/k̄ at equilibrium";
+    "static_dte", M, "δ = b0 + F/k̄ at equilibrium", tunable;
     "mesh_frequency", HZ, "z_p Ω_p / 2π at pinion_speed";
     "natural_frequency_1", HZ, "lowest natural frequency: linearised, teeth in contact, mean stiffness, undamped (the backlash model's own equations about the static equilibrium)";
     "natural_frequency_2", HZ, "second natural frequency (as natural_frequency_1; 0 if the model has fewer modes)";

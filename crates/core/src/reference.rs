@@ -60,6 +60,12 @@ pub fn markdown() -> String {
                     .collect();
                 description.push_str(&format!(". Former name: {}", former.join(", ")));
             }
+            if p.tunable {
+                description.push_str(
+                    ". **Tunable**: may change during a run (`Simulator::retune`, FMU \
+                     variability `tunable`)",
+                );
+            }
             s.push_str(&format!(
                 "| `{}` | {} | {} | {} | {} |\n",
                 p.name,

@@ -503,21 +503,9 @@ impl Simulator {
             return Ok(());
         }
         self.inputs = new;
-        let snap = &self.at_out;
-        let mut y = snap.y;
-        let seg = if self.model.torque_driven {
-            let mut with_torques = snap.seg;
-            with_torques.drive_torque = new.drive_torque;
-            with_torques.load_torque = new.load_torque;
-            self.model.rebase(self.t_out, &mut y, &with_torques, None)
-        } else {
-            let mut phase = snap.seg.phase(self.t_out);
-            phase -= phase.floor();
-            let angle0 = snap.seg.angle0 + snap.seg.speed * (self.t_out - snap.seg.t0);
-            segment(&self.model, self.t_out, phase, angle0, &new)
-        };
-        let counters = snap.counters;
-        let contact = snap.contact;
+        let (y, seg) = self.restart_point(&self.model, &new);
+        let counters = self.at_out.counters;
+        let contact = self.at_out.contact;
         self.at_out.y = y;
         self.integ.restart(&self.model, self.t_out, y, contact, seg);
         self.integ.counters.contact_losses = counters.contact_losses;
@@ -533,6 +521,73 @@ impl Simulator {
             self.use_exponential = periods >= AUTO_MIN_PERIODS;
         }
         self.last_input_change = self.t_out;
+        Ok(())
+    }
+
+    /// The state and segment from which the integration restarts at the current time under
+    /// `model` and `inputs`: the mesh phase and the reference rotation continue.
+    fn restart_point(&self, model: &Model, inputs: &Inputs) -> (State, Segment) {
+        let snap = &self.at_out;
+        let mut y = snap.y;
+        let seg = if model.torque_driven {
+            let mut with_torques = snap.seg;
+            with_torques.drive_torque = inputs.drive_torque;
+            with_torques.load_torque = inputs.load_torque;
+            model.rebase(self.t_out, &mut y, &with_torques, None)
+        } else {
+            let mut phase = snap.seg.phase(self.t_out);
+            phase -= phase.floor();
+            let angle0 = snap.seg.angle0 + snap.seg.speed * (self.t_out - snap.seg.t0);
+            segment(model, self.t_out, phase, angle0, inputs)
+        };
+        (y, seg)
+    }
+
+    /// Changes the tunable parameters ([`crate::Parameter::tunable`]: the damping ratios,
+    /// the transmission error's amplitude, the nominal backlash) from the current time on.
+    /// The state, the mesh phase, the inputs, the counters and the work limit carry over;
+    /// everything derived from the parameters (damping coefficients, step caps, the
+    /// exponential integrator's propagators) is derived anew, as by [`Simulator::new`]. The
+    /// contact mode is the state's under the new parameters: a new backlash can open or
+    /// close the mesh at once. `params` must equal the parameters in force in every other
+    /// parameter ([`ParamError::Fixed`] names the first that differs) and be valid; on error
+    /// nothing changes.
+    pub fn retune(&mut self, params: Params) -> Result<(), ParamError> {
+        if let Some(p) = crate::params::PARAMETERS
+            .iter()
+            .find(|p| !p.tunable && (p.get)(&params) != (p.get)(self.params()))
+        {
+            return Err(ParamError::Fixed { field: p.name });
+        }
+        if &params == self.params() {
+            return Ok(());
+        }
+        let mut fresh = Simulator::new(params)?;
+        let (y, seg) = self.restart_point(&fresh.model, &self.inputs);
+        let kin = fresh.model.kinematics(self.t_out, &y, &seg);
+        let contact = Contact::classify(kin.delta, kin.backlash);
+        // As after an input change: the work counters are the integrator's (it may have
+        // stepped past the output time), the contact counters those at the output time.
+        let counters = self.at_out.counters;
+        fresh.integ.counters = self.integ.counters;
+        fresh
+            .integ
+            .restart(&fresh.model, self.t_out, y, contact, seg);
+        fresh.integ.counters.contact_losses = counters.contact_losses;
+        fresh.integ.counters.back_flank_impacts = counters.back_flank_impacts;
+        fresh.integ.counters.drive_flank_impacts = counters.drive_flank_impacts;
+        fresh.t_out = self.t_out;
+        fresh.at_out = Snapshot {
+            y,
+            contact,
+            seg,
+            counters,
+        };
+        fresh.inputs = self.inputs;
+        fresh.max_steps_per_call = self.max_steps_per_call;
+        fresh.use_exponential = fresh.exponential.is_some() && self.use_exponential;
+        fresh.last_input_change = self.last_input_change;
+        *self = fresh;
         Ok(())
     }
 

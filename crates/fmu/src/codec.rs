@@ -70,9 +70,13 @@ pub(crate) fn differences(a: &Params, b: &Params) -> Vec<&'static str> {
         .collect()
 }
 
-/// The first parameter in which `a` and `b` differ.
-pub(crate) fn first_difference(a: &Params, b: &Params) -> Option<&'static str> {
-    differences(a, b).first().copied()
+/// The first fixed (not tunable) parameter in which `a` and `b` differ.
+pub(crate) fn first_fixed_difference(a: &Params, b: &Params) -> Option<&'static str> {
+    PARAMETERS
+        .iter()
+        .filter(|row| !row.tunable)
+        .find(|row| !same((row.get)(a), (row.get)(b)))
+        .map(|row| row.name)
 }
 
 #[cfg(test)]
@@ -108,14 +112,19 @@ mod tests {
     }
 
     #[test]
-    fn first_difference_names_the_parameter() {
+    fn first_fixed_difference_names_the_parameter() {
         let a = Params::default();
-        assert_eq!(first_difference(&a, &a.clone()), None);
+        assert_eq!(first_fixed_difference(&a, &a.clone()), None);
         let mut b = Params::default();
-        b.design.backlash_nominal = 2e-5;
+        b.design.backlash_nominal = 2e-5; // tunable: not a difference of the fixed ones
+        assert_eq!(first_fixed_difference(&a, &b), None);
         b.design.module = 3e-3;
-        assert_eq!(first_difference(&a, &b), Some("module"));
-        assert_eq!(differences(&a, &b), ["module", "backlash_nominal"]);
+        b.design.teeth_gear = 40;
+        assert_eq!(first_fixed_difference(&a, &b), Some("teeth_gear"));
+        assert_eq!(
+            differences(&a, &b),
+            ["teeth_gear", "module", "backlash_nominal"]
+        );
     }
 
     #[test]

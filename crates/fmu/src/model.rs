@@ -123,6 +123,17 @@ fn set_param(
     })
 }
 
+/// The simulator's parameters `running` with the tunable ones taken from `set` (the
+/// instance's parameters after a set call; the simulator's also hold the initial inputs).
+fn retuned(running: &Params, set: &Params) -> Params {
+    let mut p = running.clone();
+    for row in gearpair_core::PARAMETERS.iter().filter(|r| r.tunable) {
+        // Same row, same type: storing its own value cannot fail.
+        let _ = (row.set)(&mut p, (row.get)(set));
+    }
+    p
+}
+
 /// The row of a value reference the layer has already checked.
 fn row(vr: u32) -> Result<&'static variables::Variable, Failure> {
     variables::by_vr(vr)
@@ -208,15 +219,34 @@ impl GearPair {
         func: &str,
         cx: &Context,
     ) -> Result<(), Failure> {
-        if let Some(new) = inputs
-            && !cx.before_init()
-        {
+        if !cx.before_init() && (params.is_some() || inputs.is_some()) {
             let sim = self
                 .sim
                 .as_mut()
                 .ok_or_else(|| Failure::rejected(format!("{func}: no simulator")))?;
-            sim.set_inputs(new[0], new[1], new[2])
-                .map_err(|e| Failure::rejected(format!("{func}: {}", describe_input_error(&e))))?;
+            let set_inputs = |sim: &mut Simulator, new: [f64; 3]| {
+                sim.set_inputs(new[0], new[1], new[2])
+                    .map_err(|e| Failure::rejected(format!("{func}: {}", describe_input_error(&e))))
+            };
+            match &params {
+                // Tunable parameters (the layer refuses fixed ones after initialisation):
+                // on a copy, so that a refused input of the same call changes nothing.
+                Some(new_params) => {
+                    let mut tuned = sim.clone();
+                    tuned
+                        .retune(retuned(tuned.params(), new_params))
+                        .map_err(|e| Failure::rejected(format!("{func}: {e}")))?;
+                    if let Some(new) = inputs {
+                        set_inputs(&mut tuned, new)?;
+                    }
+                    *sim = tuned;
+                }
+                None => {
+                    if let Some(new) = inputs {
+                        set_inputs(sim, new)?;
+                    }
+                }
+            }
             self.outputs = None;
         }
         let changed = params.is_some() || inputs.is_some();
@@ -480,11 +510,12 @@ impl fmi_layer::Model for GearPair {
         check_consistency(cx, restored)?;
         // Once the instance is initialised its parameters are fixed: a state with others
         // would silently turn it into another gear pair, so it is refused.
-        if params_fixed && restored.params != self.params {
-            let what = codec::first_difference(&self.params, &restored.params)
-                .map_or(String::new(), |f| format!(" (`{f}` differs)"));
+        // Tunable parameters are part of the state and come back with it.
+        if params_fixed
+            && let Some(f) = codec::first_fixed_difference(&self.params, &restored.params)
+        {
             return Err(format!(
-                "serialised state was made with other parameters{what}; this instance's parameters are fixed since fmi2ExitInitializationMode: call fmi2Reset first, or deserialise into an instance with the same parameters"
+                "serialised state was made with other parameters (`{f}` differs); this instance's fixed parameters are fixed since fmi2ExitInitializationMode: call fmi2Reset first, or deserialise into an instance with the same parameters"
             ));
         }
         Ok(())

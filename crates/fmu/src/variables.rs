@@ -90,6 +90,12 @@ impl Variable {
 
     pub(crate) fn variability(&self) -> Variability {
         match self.binding {
+            // Tunable where a change during a run is physical (`Parameter::tunable`), and
+            // the calculated parameters that follow those.
+            Binding::Param(p) if p.tunable => Variability::Tunable,
+            Binding::Derived(i) if gearpair_core::derived::DERIVED[i].tunable => {
+                Variability::Tunable
+            }
             Binding::Param(_) | Binding::Derived(_) => Variability::Fixed,
             Binding::Output(o) if o.kind != OutputKind::Real => Variability::Discrete,
             Binding::Input(_) | Binding::Output(_) => Variability::Continuous,

@@ -176,7 +176,7 @@ parameters! {
         },
         bearing_damping_ratio: f64 = 0.02 => {
             "Bearing damping ratio ζ_b: c = 2 ζ_b √(k m) per direction",
-            unit: NONE, display: None, limits: Limits::Closed(0.0, 10.0), aliases: [],
+            unit: NONE, display: None, limits: Limits::Closed(0.0, 10.0), aliases: [], tunable: true,
         },
         bearings_locked: bool = false => {
             "Lock the four bearing degrees of freedom (torsional-only model, fixed centre distance)",
@@ -204,7 +204,7 @@ parameters! {
         },
         mesh_damping_ratio: f64 = 0.25 => {
             "Mesh damping ratio ξ_m: c_m = 2 ξ_m √(k̄ m_e) (Table 1)",
-            unit: NONE, display: None, limits: Limits::Closed(0.0, 10.0), aliases: [],
+            unit: NONE, display: None, limits: Limits::Closed(0.0, 10.0), aliases: [], tunable: true,
         },
         backlash_model: BacklashModel = BacklashModel::Fixed => {
             "Backlash model",
@@ -213,11 +213,11 @@ parameters! {
         backlash_nominal: f64 = 1e-4 => {
             "Half backlash b0 along the line of action, at most one module (Table 1)",
             unit: M, display: Some("um"), limits: Limits::NonNegative,
-            aliases: [Alias { name: "backlash", unit: None }],
+            aliases: [Alias { name: "backlash", unit: None }], tunable: true,
         },
         transmission_error_amplitude: f64 = 10e-6 => {
             "Amplitude e_a of the static transmission error e(t) = e_a sin 2πφ (|e_a| at most one module)",
-            unit: M, display: Some("um"), limits: Limits::Finite, aliases: [],
+            unit: M, display: Some("um"), limits: Limits::Finite, aliases: [], tunable: true,
         },
         drive_mode: DriveMode = DriveMode::Speed => {
             "What drives the rotation: the pinion speed (paper) or the shaft torques",
@@ -372,8 +372,23 @@ pub enum ParamError {
     },
     #[error("parameters are inconsistent: {0}")]
     Inconsistent(String),
+    #[error(
+        "parameter `{field}` is fixed for a run: after the start only the tunable parameters ({}) can change",
+        tunable_names()
+    )]
+    Fixed { field: &'static str },
     #[error("cannot read parameter file {path}: {message}")]
     File { path: String, message: String },
+}
+
+/// The tunable parameters' names, for messages.
+fn tunable_names() -> String {
+    PARAMETERS
+        .iter()
+        .filter(|p| p.tunable)
+        .map(|p| p.name)
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// A value with its unit, as messages print it: `-1 m`, and in the display unit too where

@@ -192,6 +192,12 @@ pub struct Parameter {
     pub description: &'static str,
     pub limits: Limits,
     pub aliases: &'static [Alias],
+    /// May change during a run (the FMU's `tunable` variability, [`crate::Simulator::retune`]):
+    /// a property of the physics, not of the interface — damping, the transmission error's
+    /// amplitude and the nominal backlash can change in service (temperature, wear) without
+    /// changing what the model is; every other parameter defines the pair or the run and is
+    /// fixed once it starts (`docs/parameters.md` gives the reason for each tunable one).
+    pub tunable: bool,
     pub get: fn(&Params) -> Value,
     /// Stores `v`; refuses (with the reason, `p` unchanged) a value the field's type cannot
     /// hold. Limits are checked by `Params::validate`, not here.
@@ -441,7 +447,8 @@ macro_rules! parameters {
                         unit: $unit:expr,
                         display: $display:expr,
                         limits: $limits:expr,
-                        aliases: [$($alias:expr),* $(,)?] $(,)?
+                        aliases: [$($alias:expr),* $(,)?]
+                        $(, tunable: $tunable:expr)? $(,)?
                     }
                 ),+ $(,)?
             }
@@ -473,6 +480,7 @@ macro_rules! parameters {
                     description: $desc,
                     limits: $limits,
                     aliases: &[$($alias),*],
+                    tunable: false $(|| $tunable)?,
                     get: |p: &Params| $crate::params::ParamType::to_value(&p.$gfield.$field),
                     set: |p: &mut Params, v| {
                         p.$gfield.$field = $crate::params::ParamType::from_value(v)?;
