@@ -41,16 +41,14 @@ GLIBC_FLOOR = (2, 17)
 # How closely a foreign binary's run must follow the linux64 one, as (steps, relative
 # tolerance) pairs: over the first `steps` steps, and (None) over the whole run.
 #
-# linux-aarch64 links glibc's libm, whose functions give the same bits on both
-# architectures: the runs agree to 1e-12 throughout. win64 links msvcrt's libm, whose sin,
-# cos, exp … differ from glibc's in the last bit (mesh_stiffness differs by 7e-16 relative at
-# the second step): the integrator's adaptive step-size control, which those bits steer,
-# turns that into 4e-10 (default run) and 2e-8 (contact-loss run) relative after 1000 steps.
-# Both are solutions of the same equations within the integrator's tolerance (rel_tol 1e-6),
-# so win64 must agree to 1e-12 over the first 10 steps and to rel_tol over the run.
+# Exactly: the models take their elementary functions (sin, cos, pow, …) from the `libm`
+# crate, not from the platform's C library, and IEEE 754 fixes everything else, so every
+# binary computes the same bits. (With msvcrt's libm the win64 runs drifted from linux64 by
+# 4e-10 (default run) and 2e-8 (contact-loss run) relative over 1000 steps: last-bit
+# differences of sin and cos that the adaptive step-size control amplified.)
 TOLERANCES = {
-    "linux-aarch64": [(None, 1e-12)],
-    "win64": [(10, 1e-12), (None, 1e-6)],
+    "linux-aarch64": [(None, 0.0)],
+    "win64": [(None, 0.0)],
 }
 RPM = math.pi / 30
 

@@ -299,7 +299,7 @@ impl Propagator {
         // Rungs: e^{M h 2^-J} by Padé scaling and squaring, squared up to e^{M h}, with
         // ‖h 2^-J L̃‖ ≤ 1/16 (Frobenius norm, an upper bound of the 2-norm).
         let size = (h * l.norm()).max(1e-300);
-        let levels = ((LEVEL_BOUND_INV * size).log2().ceil().max(3.0) as usize).min(60);
+        let levels = (libm::log2(LEVEL_BOUND_INV * size).ceil().max(3.0) as usize).min(60);
         let finest = h / 2f64.powi(levels as i32);
         debug_assert!(finest * l.norm() <= 1.0 / LEVEL_BOUND_INV + 1e-12);
         let mut big = Big::zeros();

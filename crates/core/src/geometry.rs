@@ -11,7 +11,7 @@ use std::f64::consts::PI;
 
 /// inv(x) = tan x − x (paper eq. 3).
 pub(crate) fn involute(x: f64) -> f64 {
-    x.tan() - x
+    libm::tan(x) - x
 }
 
 /// Derived geometry, all SI.
@@ -61,15 +61,15 @@ impl Geometry {
         let alpha0 = p.design.pressure_angle_nominal;
         let r_p = m * z_p / 2.0;
         let r_g = m * z_g / 2.0;
-        let r_bp = r_p * alpha0.cos();
-        let r_bg = r_g * alpha0.cos();
+        let r_bp = r_p * libm::cos(alpha0);
+        let r_bg = r_g * libm::cos(alpha0);
         let r_ap = r_p + m;
         let r_ag = r_g + m;
         let a0 = r_p + r_g;
-        let base_pitch = PI * m * alpha0.cos();
+        let base_pitch = PI * m * libm::cos(alpha0);
         let approach_p = (r_ap * r_ap - r_bp * r_bp).sqrt();
         let approach_g = (r_ag * r_ag - r_bg * r_bg).sqrt();
-        let loa_length = approach_p + approach_g - a0 * alpha0.sin();
+        let loa_length = approach_p + approach_g - a0 * libm::sin(alpha0);
         let contact_ratio = loa_length / base_pitch;
         if !(contact_ratio > 1.0 && contact_ratio < 2.0) {
             return Err(ParamError::Inconsistent(format!(
@@ -78,7 +78,7 @@ impl Geometry {
             )));
         }
         // Undercut check: the active profile must stay above the base circle.
-        let loa_start = a0 * alpha0.sin() - approach_g;
+        let loa_start = a0 * libm::sin(alpha0) - approach_g;
         if loa_start <= 0.0 {
             return Err(ParamError::Inconsistent(format!(
                 "the pinion with {} teeth is undercut at α0 = {}° (contact starts below its base circle)",

@@ -192,7 +192,7 @@ impl Model {
             phase.grad[2] = self.phase_per_angle;
             rate.grad[8] = self.phase_per_angle;
         }
-        let (s2, c2) = (2.0 * PI * kin.phase).sin_cos();
+        let (s2, c2) = libm::sincos(2.0 * PI * kin.phase);
         let e_a = self.params.design.transmission_error_amplitude;
         // e = e_a sin 2πφ, ė = 2π e_a φ̇ cos 2πφ.
         let ste = Diff {

@@ -5,6 +5,14 @@
 //! parameter file: the analyses (`gearpair-analysis`), the CLI (`gearpair`) and the FMU
 //! (`gearpair-fmu`) are built on its [`Simulator`]. `docs/model.md` states every equation
 //! exactly as implemented here.
+//!
+//! Elementary functions (sin, cos, tan, their inverses, pow, hypot, log2) come from the
+//! `libm` crate, a pure-Rust port of musl's, not from the platform's C library: glibc,
+//! msvcrt and the others differ in the last bit for some arguments, and an adaptive
+//! integrator turns a last-bit difference into a different step sequence. With one
+//! implementation everywhere, the FMU's Linux, Windows and aarch64 binaries give the same
+//! bits (`tests/python/test_platforms.py`). `f64::sqrt` is exactly rounded by IEEE 754, so
+//! it stays.
 
 pub mod derived;
 mod exponential;

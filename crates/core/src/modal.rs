@@ -133,7 +133,7 @@ pub fn linearise(model: &Model) -> Linearisation {
 /// ∂δ/∂q at the nominal geometry (ψ = α0).
 fn mesh_gradient(model: &Model) -> [f64; 6] {
     let g = &model.geom;
-    let (s, c) = g.alpha0.sin_cos();
+    let (s, c) = libm::sincos(g.alpha0);
     [s, c, g.r_bp, -s, -c, -g.r_bg]
 }
 

@@ -188,9 +188,9 @@ impl MeshKinematics {
     pub(crate) fn psi(&self) -> f64 {
         if self.da_dx != 0.0 || self.da_dy != 0.0 {
             // Consistent variant: δ projects y with cos α0 and no x; report α0.
-            self.cos_psi.acos()
+            libm::acos(self.cos_psi)
         } else {
-            self.sin_psi.atan2(self.cos_psi)
+            libm::atan2(self.sin_psi, self.cos_psi)
         }
     }
 }
@@ -247,8 +247,8 @@ impl Model {
             bearing_k,
             bearing_c,
             mesh_damping,
-            sin_alpha0: alpha0.sin(),
-            cos_alpha0: alpha0.cos(),
+            sin_alpha0: libm::sin(alpha0),
+            cos_alpha0: libm::cos(alpha0),
             los0_squared,
             los0,
             dalpha_coef: dalpha_series(geom.l0, los0),
@@ -317,7 +317,7 @@ impl Model {
     /// (sin, cos) of the static transmission error's angle 2π φ(t).
     #[inline(always)]
     pub(crate) fn ste_sin_cos(&self, t: f64, seg: &Segment) -> (f64, f64) {
-        (2.0 * PI * seg.phase(t)).sin_cos()
+        libm::sincos(2.0 * PI * seg.phase(t))
     }
 
     /// Mesh kinematics δ, δ̇, b_t, ḃ_t, ψ, α, a, k_m, e at time t and state y.
@@ -348,7 +348,7 @@ impl Model {
             let k_phase = phase
                 .max(seg.zone_start + INSIDE)
                 .min(seg.zone_end - INSIDE);
-            let (s2, c2) = (2.0 * PI * phase).sin_cos();
+            let (s2, c2) = libm::sincos(2.0 * PI * phase);
             // ∂δ/∂θ_p = r_bp − de/dθ_p: the transmission error moves with the pinion.
             let e_a = self.params.design.transmission_error_amplitude;
             let lever_p = g.r_bp - e_a * g.z_p * c2;
@@ -600,7 +600,7 @@ impl Model {
             * 2.0
             * PI
             * seg.mesh_freq
-            * (2.0 * PI * seg.phase0).cos();
+            * libm::cos(2.0 * PI * seg.phase0);
         y[8] = ste_rate * self.mass_equivalent * g.r_bp / self.inertia_p;
         y[11] = -ste_rate * self.mass_equivalent * g.r_bg / self.inertia_g;
         y

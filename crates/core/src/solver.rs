@@ -264,7 +264,7 @@ impl SteRotation {
     fn new(advance: f64) -> SteRotation {
         SteRotation {
             advance,
-            by_stage: [C2, C3, C4, C5].map(|c| (c * advance).sin_cos()),
+            by_stage: [C2, C3, C4, C5].map(|c| libm::sincos(c * advance)),
         }
     }
 
@@ -347,7 +347,8 @@ const PI_ALPHA: f32 = 0.2 - 0.75 * PI_BETA;
 fn pi_step_factor(err_squared: f64, err_old: f64) -> f64 {
     // In single precision: the factor is a heuristic, and the two double-precision pows
     // were 5 % of the run time.
-    let factor = 0.9 * (err_squared as f32).powf(-0.5 * PI_ALPHA) * (err_old as f32).powf(PI_BETA);
+    let factor =
+        0.9 * libm::powf(err_squared as f32, -0.5 * PI_ALPHA) * libm::powf(err_old as f32, PI_BETA);
     f64::from(factor).clamp(0.2, 10.0)
 }
 
@@ -658,7 +659,7 @@ impl Integrator {
             if !fixed && en2 > 1.0 {
                 // Rejected: shrink (no growth right after a rejection).
                 self.counters.rejected += 1;
-                h *= (0.9 * en2.powf(-0.1)).clamp(0.2, 1.0); // 0.9 err^(−1/5)
+                h *= (0.9 * libm::pow(en2, -0.1)).clamp(0.2, 1.0); // 0.9 err^(−1/5)
                 continue;
             }
             // Accepted: PI controller of Hairer's DOPRI5 (β = 0.04).

@@ -129,7 +129,7 @@ pub(crate) fn integrate(
             continue;
         }
         if e > 1.0 {
-            dt *= (0.9 * e.powf(-0.2)).max(0.2);
+            dt *= (0.9 * libm::pow(e, -0.2)).max(0.2);
             continue;
         }
         if sigma * next[1] <= 0.0 {
@@ -147,7 +147,7 @@ pub(crate) fn integrate(
         dt *= if e == 0.0 {
             5.0
         } else {
-            (0.9 * e.powf(-0.2)).clamp(0.2, 5.0)
+            (0.9 * libm::pow(e, -0.2)).clamp(0.2, 5.0)
         };
     }
     Err(format!(

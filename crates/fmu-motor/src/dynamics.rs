@@ -230,7 +230,7 @@ pub(crate) fn advance(p: &Params, s: &State, u: &Inputs, h: f64) -> State {
 
 /// (1 − e^(−x)) / x, continued by 1 at x = 0 (accurate for every x ≥ 0 through `exp_m1`).
 fn phi1(x: f64) -> f64 {
-    if x == 0.0 { 1.0 } else { -(-x).exp_m1() / x }
+    if x == 0.0 { 1.0 } else { -libm::expm1(-x) / x }
 }
 
 /// (x − 1 + e^(−x)) / x², continued by 1/2 at x = 0. Below x = 0.1 the formula loses up
@@ -370,7 +370,7 @@ fn advance_dc(p: &Params, s: &State, u: &Inputs, h: f64) -> State {
     // overflow beyond a norm of ~1e30 and then make its squaring loop practically endless:
     // beyond EXP_NORM_LIMIT the step is halved k times here and the result squared back.
     let k = if norm > EXP_NORM_LIMIT {
-        (norm / EXP_NORM_LIMIT).log2().ceil() as i32
+        libm::log2(norm / EXP_NORM_LIMIT).ceil() as i32
     } else {
         0
     };

@@ -44,7 +44,7 @@ pub fn iso6336_mesh_stiffness(
     }
     let load_factor = match line_load {
         None => 1.0,
-        Some(w) if w.is_finite() && w > 0.0 => (w / 100.0).min(1.0).powf(0.25),
+        Some(w) if w.is_finite() && w > 0.0 => libm::pow((w / 100.0).min(1.0), 0.25),
         Some(w) => {
             return Err(ParamError::Inconsistent(format!(
                 "ISO 6336 line load F_t K_A / b = {} N/mm must be finite and > 0",

@@ -204,7 +204,7 @@ impl MeshStiffness {
                 let mean = mean_or_pe(params, summary.as_ref());
                 let kappa = params.design.mesh_stiffness_harmonic_ratio;
                 // ∫₀^β cos 2πφ dφ = sin(2πβ)/(2π) = −∫_β^1 cos 2πφ dφ.
-                let s = (2.0 * PI * boundary).sin() / (2.0 * PI);
+                let s = libm::sin(2.0 * PI * boundary) / (2.0 * PI);
                 MeshStiffness {
                     model,
                     boundary,
@@ -282,7 +282,7 @@ impl MeshStiffness {
                     *single
                 }
             }
-            Curve::Harmonic { mean, kappa } => mean * (1.0 + kappa * (2.0 * PI * phase).cos()),
+            Curve::Harmonic { mean, kappa } => mean * (1.0 + kappa * libm::cos(2.0 * PI * phase)),
             Curve::Constant(k) => *k,
         }
     }
@@ -305,7 +305,9 @@ impl MeshStiffness {
                 (c[1] + t * (2.0 * c[2] + t * 3.0 * c[3])) * inv_h[zone]
             }
             Curve::Rectangular { .. } | Curve::Constant(_) => 0.0,
-            Curve::Harmonic { mean, kappa } => -mean * kappa * 2.0 * PI * (2.0 * PI * phase).sin(),
+            Curve::Harmonic { mean, kappa } => {
+                -mean * kappa * 2.0 * PI * libm::sin(2.0 * PI * phase)
+            }
         }
     }
 

@@ -197,16 +197,16 @@ impl ToothProfile {
             // Root segment between root and base circle: a straight-sided block of the
             // base-circle half thickness h_b = r_b sin α₂ (Wan et al. 2014, Ma et al. 2015),
             // clamped where its sides meet the root circle.
-            let h_b = r_b * alpha2.sin();
+            let h_b = r_b * libm::sin(alpha2);
             let x_f = (r_f * r_f - h_b * h_b).sqrt();
-            (-alpha2, h_b, x_f, r_b * alpha2.cos())
+            (-alpha2, h_b, x_f, r_b * libm::cos(alpha2))
         } else {
             // The involute reaches down to the root circle: start where its radius is r_f,
             // i.e. α + α₂ = tan α_rf with cos α_rf = r_b / r_f.
-            let alpha_rf = (r_b / r_f).acos();
-            let start = alpha_rf.tan() - alpha2;
-            let h = r_b * ((start + alpha2) * start.cos() - start.sin());
-            let x = r_b * ((start + alpha2) * start.sin() + start.cos());
+            let alpha_rf = libm::acos(r_b / r_f);
+            let start = libm::tan(alpha_rf) - alpha2;
+            let h = r_b * ((start + alpha2) * libm::cos(start) - libm::sin(start));
+            let x = r_b * ((start + alpha2) * libm::sin(start) + libm::cos(start));
             (start, h, x, x)
         };
         if !positive(root_half_thickness) {
@@ -220,7 +220,7 @@ impl ToothProfile {
                  (Sainsot fillet-foundation term); give a bore > 0 or explicit mesh stiffness values"
             )));
         }
-        let theta_f = (root_half_thickness / r_f).asin();
+        let theta_f = libm::asin(root_half_thickness / r_f);
         let foundation = FoundationCoefficients::new(r_f / r_bore, theta_f);
         Ok(ToothProfile {
             base_radius: r_b,
@@ -246,14 +246,14 @@ impl ToothProfile {
     /// Half thickness h(α) of the involute section.
     pub(crate) fn half_thickness(&self, alpha: f64) -> f64 {
         let a2 = self.half_base_angle;
-        self.base_radius * ((alpha + a2) * alpha.cos() - alpha.sin())
+        self.base_radius * ((alpha + a2) * libm::cos(alpha) - libm::sin(alpha))
     }
 
     /// Distance x(α) of the involute section from the gear centre.
     #[cfg(test)]
     pub(crate) fn section(&self, alpha: f64) -> f64 {
         let a2 = self.half_base_angle;
-        self.base_radius * ((alpha + a2) * alpha.sin() + alpha.cos())
+        self.base_radius * ((alpha + a2) * libm::sin(alpha) + libm::cos(alpha))
     }
 
     /// The geometric integrals of the beam terms for load angle α₁, split into the involute
@@ -261,7 +261,7 @@ impl ToothProfile {
     fn beam_integrals(&self, alpha1: f64, quad: &GaussLegendre) -> BeamIntegrals {
         let r_b = self.base_radius;
         let a2 = self.half_base_angle;
-        let cos1 = alpha1.cos();
+        let cos1 = libm::cos(alpha1);
         // Bending moment per unit force at a section x: the perpendicular distance from the
         // section centre (x, 0) to the line of action, r_b − x cos α₁ (this already contains
         // the F sin α₁ · h_c counter-moment of the radial component).
@@ -274,7 +274,7 @@ impl ToothProfile {
             // One pass over the nodes for both integrals (same abscissae).
             for (t, w) in quad.pairs() {
                 let alpha = mid + half * t;
-                let (s, c) = alpha.sin_cos();
+                let (s, c) = libm::sincos(alpha);
                 let u = alpha + a2;
                 let h = r_b * (u * c - s);
                 let x = r_b * (u * s + c);
@@ -309,7 +309,7 @@ impl ToothProfile {
         let g = material.shear_modulus();
         let b = face_width;
         let r_b = self.base_radius;
-        let (sin1, cos1) = alpha1.sin_cos();
+        let (sin1, cos1) = libm::sincos(alpha1);
         let ints = self.beam_integrals(alpha1, quad);
         let bending = ints.moment_involute + ints.moment_root;
         let inv_area = ints.area_involute + ints.area_root;
@@ -394,7 +394,7 @@ impl ToothPair {
             gear,
             material,
             face_width: geom.face_width,
-            tangent_distance: geom.a0 * geom.alpha0.sin(),
+            tangent_distance: geom.a0 * libm::sin(geom.alpha0),
             start: geom.contact_position(0.0),
             end: geom.contact_position(geom.contact_ratio),
             quad: GaussLegendre::new(points),

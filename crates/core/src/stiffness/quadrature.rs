@@ -23,7 +23,7 @@ impl GaussLegendre {
         // Roots are symmetric: compute the upper half and mirror.
         for i in 0..n.div_ceil(2) {
             // Tricomi's initial guess is within the basin of the i-th root.
-            let mut x = (PI * (i as f64 + 0.75) / (nf + 0.5)).cos();
+            let mut x = libm::cos(PI * (i as f64 + 0.75) / (nf + 0.5));
             let mut dp = 1.0;
             for _ in 0..100 {
                 let (p, d) = legendre_and_derivative(n, x);
