@@ -1,6 +1,6 @@
 """The golden set (tests/golden): every case re-run against the packaged FMU and the CLI and
-compared bit for bit with the outputs recorded before the "Architecture 2" refactor (commit
-129167f), after the rename map tests/golden/renames.json. A difference that is meant goes
+compared bit for bit with the recorded outputs (commit 37a8779; see tests/golden/README.md),
+after the rename map tests/golden/renames.json. A difference that is meant goes
 into renames.json's "intentional" (or the set is re-recorded): see tests/golden/README.md."""
 
 from __future__ import annotations
