@@ -262,17 +262,7 @@ impl MeshStiffness {
     pub fn at(&self, phase: f64) -> f64 {
         match &self.curve {
             Curve::Tabulated { coef, inv_h } => {
-                let p = wrap(phase);
-                let (x, zone) = if p < self.boundary {
-                    (p, 0)
-                } else {
-                    (p - self.boundary, 1)
-                };
-                let u = x * inv_h[zone];
-                // `as usize` saturates (NaN → 0), and the min keeps u = N on the last piece.
-                let i = (u as usize).min(INTERVALS_PER_ZONE - 1);
-                let t = u - i as f64;
-                let c = &coef[zone * INTERVALS_PER_ZONE + i];
+                let (c, t, _) = self.piece(coef, inv_h, phase);
                 c[0] + t * (c[1] + t * (c[2] + t * c[3]))
             }
             Curve::Rectangular { double, single } => {
@@ -287,22 +277,38 @@ impl MeshStiffness {
         }
     }
 
+    /// The tabulated curve's cubic piece at phase φ (wrapped), the local coordinate t ∈ [0, 1]
+    /// on it and the piece's intervals per unit phase.
+    #[inline]
+    fn piece<'a>(
+        &self,
+        coef: &'a [[f64; 4]],
+        inv_h: &[f64; 2],
+        phase: f64,
+    ) -> (&'a [f64; 4], f64, f64) {
+        let p = wrap(phase);
+        let (x, zone) = if p < self.boundary {
+            (p, 0)
+        } else {
+            (p - self.boundary, 1)
+        };
+        let u = x * inv_h[zone];
+        // `as usize` saturates (NaN → 0), and the min keeps u = N on the last piece.
+        let i = (u as usize).min(INTERVALS_PER_ZONE - 1);
+        (
+            &coef[zone * INTERVALS_PER_ZONE + i],
+            u - i as f64,
+            inv_h[zone],
+        )
+    }
+
     /// dk_m/dφ at mesh phase φ (N/m per mesh period): the slope of the same curve as
     /// [`MeshStiffness::at`] (0 for the piecewise-constant models; a jump is not a slope).
     pub fn slope(&self, phase: f64) -> f64 {
         match &self.curve {
             Curve::Tabulated { coef, inv_h } => {
-                let p = wrap(phase);
-                let (x, zone) = if p < self.boundary {
-                    (p, 0)
-                } else {
-                    (p - self.boundary, 1)
-                };
-                let u = x * inv_h[zone];
-                let i = (u as usize).min(INTERVALS_PER_ZONE - 1);
-                let t = u - i as f64;
-                let c = &coef[zone * INTERVALS_PER_ZONE + i];
-                (c[1] + t * (2.0 * c[2] + t * 3.0 * c[3])) * inv_h[zone]
+                let (c, t, per_phase) = self.piece(coef, inv_h, phase);
+                (c[1] + t * (2.0 * c[2] + t * 3.0 * c[3])) * per_phase
             }
             Curve::Rectangular { .. } | Curve::Constant(_) => 0.0,
             Curve::Harmonic { mean, kappa } => {
