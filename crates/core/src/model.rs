@@ -716,6 +716,13 @@ impl Model {
         bearings + 0.5 * kin.stiffness * f * f
     }
 
+    /// The two contact-switch functions (δ − b_t, δ + b_t) at (t, y): the drive flank
+    /// touches where the first is positive, the back flank where the second is negative
+    /// (see [`Contact::classify`]).
+    pub fn contact_switch_values(&self, t: f64, y: &State, seg: &Segment) -> (f64, f64) {
+        Self::switch_functions(&self.kinematics(t, y, seg))
+    }
+
     /// Event function whose sign change ends the contact mode `contact`, and the mode
     /// entered. In separation there are two: towards the drive and the back flank.
     #[inline]

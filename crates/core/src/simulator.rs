@@ -726,87 +726,16 @@ impl Simulator {
 
     /// Everything the model reports at the output time.
     pub fn outputs(&self) -> Outputs {
-        let m = &*self.model;
         let s = &self.at_out;
-        let y = &s.y;
-        let t = self.t_out;
-        let kin = m.kinematics(t, y, &s.seg);
-        let (mesh_force, _) = m.mesh_force(&kin, s.contact);
-        let locked = m.params.design.bearings_locked;
-        let bearing = |j: usize, i: usize| {
-            if locked {
-                0.0
-            } else {
-                m.bearing_k[j] * y[i] + m.bearing_c[j] * y[6 + i]
-            }
-        };
-        let (fpx, fpy, fgx, fgy) = (bearing(0, 0), bearing(1, 1), bearing(2, 3), bearing(3, 4));
-        let ratio = m.geom.z_p / m.geom.z_g;
-        let [angle_p, angle_g, total_p, total_g] = m.shaft_motion(t, y, &s.seg);
-        let mesh_torques = m.generalized_forces(&kin, mesh_force);
-        let (accel_p, accel_g) = m.shaft_accelerations(&mesh_torques, &s.seg);
-        // Rotations as `state` gives them: vibratory when speed-driven, total when
-        // torque-driven.
-        let (theta_p, theta_g, omega_p, omega_g) = if m.torque_driven {
-            (angle_p, angle_g, total_p, total_g)
-        } else {
-            (y[2], y[5], y[8], y[11])
-        };
-        Outputs {
-            time: t,
-            mesh_force,
-            dte: kin.delta,
-            dte_rate: kin.delta_rate,
-            x_p: y[0],
-            y_p: y[1],
-            theta_p,
-            x_g: y[3],
-            y_g: y[4],
-            theta_g,
-            vx_p: y[6],
-            vy_p: y[7],
-            omega_p,
-            vx_g: y[9],
-            vy_g: y[10],
-            omega_g,
-            backlash: kin.backlash,
-            backlash_rate: kin.backlash_rate,
-            pressure_angle: kin.alpha,
-            line_of_action_angle: kin.psi(),
-            center_distance: kin.center_distance,
-            mesh_stiffness: kin.stiffness,
-            mesh_phase: kin.phase - kin.phase.floor(),
-            contact: s.contact,
-            contact_losses: s.counters.contact_losses,
-            back_flank_impacts: s.counters.back_flank_impacts,
-            pinion_shaft_speed: if m.torque_driven {
-                total_p
-            } else {
-                self.inputs.speed + y[8]
-            },
-            gear_shaft_speed: if m.torque_driven {
-                total_g
-            } else {
-                self.inputs.speed * ratio + y[11]
-            },
-            pinion_shaft_angle: angle_p,
-            gear_shaft_angle: angle_g,
-            pinion_shaft_acceleration: accel_p,
-            gear_shaft_acceleration: accel_g,
-            pinion_mesh_torque: mesh_torques[2],
-            gear_mesh_torque: mesh_torques[5],
-            torque_reaction: mesh_force * m.geom.r_bp,
-            bearing_force_px: fpx,
-            bearing_force_py: fpy,
-            bearing_force_gx: fgx,
-            bearing_force_gy: fgy,
-            bearing_force_p: fpx.hypot(fpy),
-            bearing_force_g: fgx.hypot(fgy),
-            energy_kinetic: m.kinetic_energy(y, &s.seg),
-            energy_elastic: m.elastic_energy(y, &kin, s.contact),
-            work_torques: y[12],
-            energy_dissipated: y[13],
-        }
+        self.model
+            .outputs_at(self.t_out, &s.y, &s.seg, s.contact, &s.counters)
+    }
+
+    /// The right-hand side dy/dt at the output time (the state derivatives a Model
+    /// Exchange host would see there).
+    pub fn derivatives(&self) -> State {
+        let s = &self.at_out;
+        self.model.rhs(self.t_out, &s.y, &s.seg, s.contact)
     }
 
     /// Serialises the complete dynamic state (not the parameters): a versioned byte layout
@@ -955,7 +884,104 @@ impl Simulator {
 
 /// The speed-driven segment from t0 at mesh phase phase0 with the given inputs, continuing
 /// the reference angle `angle0`.
-fn segment(model: &Model, t0: f64, phase0: f64, angle0: f64, inputs: &Inputs) -> Segment {
+impl Model {
+    /// Everything the model reports at time t in state y (layout as in `model`, the
+    /// rotations about the segment's reference), contact mode `contact` and with the
+    /// switch counts of `counters`: [`Simulator::outputs`] at its output time, and a Model
+    /// Exchange adapter at the host's state.
+    pub fn outputs_at(
+        &self,
+        t: f64,
+        y: &State,
+        seg: &Segment,
+        contact: Contact,
+        counters: &Counters,
+    ) -> Outputs {
+        let m = self;
+        let kin = m.kinematics(t, y, seg);
+        let (mesh_force, _) = m.mesh_force(&kin, contact);
+        let locked = m.params.design.bearings_locked;
+        let bearing = |j: usize, i: usize| {
+            if locked {
+                0.0
+            } else {
+                m.bearing_k[j] * y[i] + m.bearing_c[j] * y[6 + i]
+            }
+        };
+        let (fpx, fpy, fgx, fgy) = (bearing(0, 0), bearing(1, 1), bearing(2, 3), bearing(3, 4));
+        let ratio = m.geom.z_p / m.geom.z_g;
+        let [angle_p, angle_g, total_p, total_g] = m.shaft_motion(t, y, seg);
+        let mesh_torques = m.generalized_forces(&kin, mesh_force);
+        let (accel_p, accel_g) = m.shaft_accelerations(&mesh_torques, seg);
+        // Rotations as `state` gives them: vibratory when speed-driven, total when
+        // torque-driven.
+        let (theta_p, theta_g, omega_p, omega_g) = if m.torque_driven {
+            (angle_p, angle_g, total_p, total_g)
+        } else {
+            (y[2], y[5], y[8], y[11])
+        };
+        Outputs {
+            time: t,
+            mesh_force,
+            dte: kin.delta,
+            dte_rate: kin.delta_rate,
+            x_p: y[0],
+            y_p: y[1],
+            theta_p,
+            x_g: y[3],
+            y_g: y[4],
+            theta_g,
+            vx_p: y[6],
+            vy_p: y[7],
+            omega_p,
+            vx_g: y[9],
+            vy_g: y[10],
+            omega_g,
+            backlash: kin.backlash,
+            backlash_rate: kin.backlash_rate,
+            pressure_angle: kin.alpha,
+            line_of_action_angle: kin.psi(),
+            center_distance: kin.center_distance,
+            mesh_stiffness: kin.stiffness,
+            mesh_phase: kin.phase - kin.phase.floor(),
+            contact,
+            contact_losses: counters.contact_losses,
+            back_flank_impacts: counters.back_flank_impacts,
+            pinion_shaft_speed: if m.torque_driven {
+                total_p
+            } else {
+                seg.speed + y[8]
+            },
+            gear_shaft_speed: if m.torque_driven {
+                total_g
+            } else {
+                seg.speed * ratio + y[11]
+            },
+            pinion_shaft_angle: angle_p,
+            gear_shaft_angle: angle_g,
+            pinion_shaft_acceleration: accel_p,
+            gear_shaft_acceleration: accel_g,
+            pinion_mesh_torque: mesh_torques[2],
+            gear_mesh_torque: mesh_torques[5],
+            torque_reaction: mesh_force * m.geom.r_bp,
+            bearing_force_px: fpx,
+            bearing_force_py: fpy,
+            bearing_force_gx: fgx,
+            bearing_force_gy: fgy,
+            bearing_force_p: fpx.hypot(fpy),
+            bearing_force_g: fgx.hypot(fgy),
+            energy_kinetic: m.kinetic_energy(y, seg),
+            energy_elastic: m.elastic_energy(y, &kin, contact),
+            work_torques: y[12],
+            energy_dissipated: y[13],
+        }
+    }
+}
+
+/// The speed-driven segment that starts at t0 with mesh phase `phase0` ∈ [0, 1) in its
+/// stiffness zone, reference angle `angle0` and the inputs in force (the torque-driven mode
+/// moves the reference with `Model::rebase` from there).
+pub fn segment(model: &Model, t0: f64, phase0: f64, angle0: f64, inputs: &Inputs) -> Segment {
     let (zone_start, zone_end) = zone_bounds(model, phase0);
     Segment {
         t0,

@@ -165,6 +165,19 @@ pub struct Counters {
     pub drive_flank_impacts: u64,
 }
 
+impl Counters {
+    /// Counts a contact switch from mode `from` to `to` (the integrator's and a Model
+    /// Exchange adapter's event mode count alike).
+    pub fn count_switch(&mut self, from: Contact, to: Contact) {
+        match (from, to) {
+            (Contact::Drive, Contact::Separated) => self.contact_losses += 1,
+            (_, Contact::Back) => self.back_flank_impacts += 1,
+            (Contact::Separated, Contact::Drive) => self.drive_flank_impacts += 1,
+            _ => {}
+        }
+    }
+}
+
 /// The continuous extension of the last accepted step, valid on [t0, t_end].
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Dense {
@@ -376,7 +389,7 @@ pub(crate) fn zone_end_after(model: &Model, phase: f64) -> f64 {
 }
 
 /// The stiffness zone [start, end) that contains `phase` ∈ [0, 1).
-pub(crate) fn zone_bounds(model: &Model, phase: f64) -> (f64, f64) {
+pub fn zone_bounds(model: &Model, phase: f64) -> (f64, f64) {
     let start = model
         .stiffness
         .switch_phases()
@@ -747,12 +760,7 @@ impl Integrator {
         if let Some(log) = self.switch_log.as_mut() {
             log.push(event);
         }
-        match (from, to) {
-            (Contact::Drive, Contact::Separated) => self.counters.contact_losses += 1,
-            (_, Contact::Back) => self.counters.back_flank_impacts += 1,
-            (Contact::Separated, Contact::Drive) => self.counters.drive_flank_impacts += 1,
-            _ => {}
-        }
+        self.counters.count_switch(from, to);
         self.contact = to;
         self.step_start = None;
         self.k1 = model.rhs(self.t, &self.y, &self.seg, self.contact);

@@ -30,6 +30,9 @@ pub enum Causality {
     Parameter,
     /// Computed by the model from the parameters; readable, never set.
     CalculatedParameter,
+    /// Neither input nor output: the state derivatives that are not outputs (Model
+    /// Exchange); readable, never set.
+    Local,
 }
 
 impl Causality {
@@ -40,6 +43,7 @@ impl Causality {
             Causality::Output => "output",
             Causality::Parameter => "parameter",
             Causality::CalculatedParameter => "calculatedParameter",
+            Causality::Local => "local",
         }
     }
 }
@@ -112,7 +116,9 @@ impl VarInfo {
     pub fn initial(&self) -> Option<Initial> {
         match self.causality {
             Causality::Independent | Causality::Input => None,
-            Causality::Output | Causality::CalculatedParameter => Some(Initial::Calculated),
+            Causality::Output | Causality::CalculatedParameter | Causality::Local => {
+                Some(Initial::Calculated)
+            }
             Causality::Parameter => Some(Initial::Exact),
         }
     }
@@ -164,6 +170,33 @@ pub const AUTHOR: &str = "SpurGearPair contributors";
 /// version, and a test fails when the version moves without it.
 pub const VERSION_DATE: (&str, &str) = ("0.1.0", "2026-12-17T00:00:00Z");
 
+/// One continuous state of a Model Exchange interface: the variable that holds it, the
+/// variable that holds its derivative, and what the derivative depends on.
+#[derive(Debug, Clone)]
+pub struct ContinuousState {
+    /// Value reference of the state variable.
+    pub state: u32,
+    /// Value reference of its derivative (a `continuous` Real, output or local).
+    pub derivative: u32,
+    /// Value references of the states and inputs the derivative depends on (written as the
+    /// `dependencies` of `ModelStructure/Derivatives`; the union over all parameter values,
+    /// since the model structure cannot change with them).
+    pub dependencies: Vec<u32>,
+}
+
+/// The Model Exchange part of a description (a model that implements
+/// [`crate::ModelExchange`]).
+#[derive(Debug, Clone)]
+pub struct ModelExchangeInfo {
+    /// The continuous states in the order of the state vector. Their derivatives' value
+    /// references must ascend in this order ([`ModelInfo::with_model_exchange`] checks it),
+    /// since `ModelStructure/Derivatives` lists them by index and hosts take the state
+    /// vector's order from that list.
+    pub states: Vec<ContinuousState>,
+    /// Number of event indicators.
+    pub event_indicators: usize,
+}
+
 /// Everything the layer needs to know about a model besides its behaviour.
 #[derive(Debug)]
 pub struct ModelInfo {
@@ -189,6 +222,11 @@ pub struct ModelInfo {
     /// it: the model's own accuracy settings are parameters).
     pub tolerance_note: &'static str,
     pub state_format: StateFormat,
+    /// The Model Exchange interface, if the model has one (`None`: Co-Simulation only).
+    pub model_exchange: Option<ModelExchangeInfo>,
+    /// `providesDirectionalDerivative` of both interfaces: the model answers
+    /// `fmi2GetDirectionalDerivative` (see [`crate::Model::directional_derivative`]).
+    pub provides_directional_derivative: bool,
     /// Value reference of the first variable (the others follow one by one).
     first_vr: u32,
     guid: OnceLock<([u8; 64], usize)>,
@@ -246,9 +284,42 @@ impl ModelInfo {
             summary,
             tolerance_note,
             state_format,
+            model_exchange: None,
+            provides_directional_derivative: false,
             first_vr,
             guid: OnceLock::new(),
         }
+    }
+
+    /// Adds a Model Exchange interface. Checks what hosts rely on: every state and
+    /// derivative is a continuous Real, the derivatives' value references ascend in
+    /// state order, and the dependencies name states or inputs.
+    pub fn with_model_exchange(mut self, me: ModelExchangeInfo) -> ModelInfo {
+        let mut last = None;
+        for s in &me.states {
+            for vr in [s.state, s.derivative] {
+                let v = self
+                    .by_vr(vr)
+                    .unwrap_or_else(|| panic!("state or derivative vr {vr} is not a variable"));
+                assert!(
+                    v.var_type == VarType::Real && v.variability == Variability::Continuous,
+                    "`{}`: states and derivatives are continuous Reals",
+                    v.name
+                );
+            }
+            assert!(
+                last.is_none_or(|l| l < s.derivative),
+                "derivative value references must ascend in state order"
+            );
+            last = Some(s.derivative);
+            for &d in &s.dependencies {
+                let known = me.states.iter().any(|t| t.state == d)
+                    || self.by_vr(d).is_some_and(|v| v.causality == Causality::Input);
+                assert!(known, "dependency vr {d} is neither a state nor an input");
+            }
+        }
+        self.model_exchange = Some(me);
+        self
     }
 
     pub(crate) fn by_vr(&self, vr: u32) -> Option<&VarInfo> {

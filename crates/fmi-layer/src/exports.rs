@@ -1,4 +1,5 @@
-//! The FMI 2.0 functions (common + Co-Simulation), generic over the model: each is
+//! The FMI 2.0 functions (common, Co-Simulation and Model Exchange), generic over the
+//! model: each is
 //! `fmi2X::<M>`, and [`crate::fmi2_export!`] exports them from a model's cdylib under the
 //! standard's names.
 //!
@@ -20,8 +21,8 @@
 //! here it is a clean error. The ABI is the same (C enums are `int`).
 #![allow(non_snake_case, clippy::missing_safety_doc)]
 
-use crate::Model;
-use crate::instance::Instance;
+use crate::instance::{Instance, Interface};
+use crate::{Model, ModelExchange};
 use crate::logging::{Callbacks, LoggerFn, Sink, log_to_c, logger_depth};
 use crate::machine::{Failure, Phase, Res, mask};
 use crate::registry::{ForkGuard, Table};
@@ -327,12 +328,25 @@ pub unsafe fn fmi2Instantiate<E: Exported>(
         if cname.as_bytes().is_empty() {
             return fail("fmi2Instantiate: instanceName must be a non-empty string");
         }
-        if fmuType != fmi2_type::CO_SIMULATION {
-            return fail(&format!(
-                "fmi2Instantiate: fmuType = {fmuType}: {} supports Co-Simulation (fmi2CoSimulation = 1) only",
-                <E::Model as Model>::info().identifier
-            ));
-        }
+        let info = <E::Model as Model>::info();
+        let interface = match fmuType {
+            fmi2_type::CO_SIMULATION => Interface::CoSimulation,
+            fmi2_type::MODEL_EXCHANGE if info.model_exchange.is_some() => {
+                Interface::ModelExchange
+            }
+            _ if info.model_exchange.is_some() => {
+                return fail(&format!(
+                    "fmi2Instantiate: fmuType = {fmuType}: {} supports Model Exchange (fmi2ModelExchange = 0) and Co-Simulation (fmi2CoSimulation = 1)",
+                    info.identifier
+                ));
+            }
+            _ => {
+                return fail(&format!(
+                    "fmi2Instantiate: fmuType = {fmuType}: {} supports Co-Simulation (fmi2CoSimulation = 1) only",
+                    info.identifier
+                ));
+            }
+        };
         let expected = <E::Model as Model>::info().guid();
         // SAFETY: FMI string.
         match unsafe { opt_str(fmuGUID) } {
@@ -369,8 +383,9 @@ pub unsafe fn fmi2Instantiate<E: Exported>(
                 }
             },
         };
-        let inst = Instance::<E::Model>::new(
+        let inst = Instance::<E::Model>::with_interface(
             cname.clone(),
+            interface,
             Sink::C { logger, env },
             loggingOn != fmi2False,
             resource_dir,
@@ -753,24 +768,31 @@ pub unsafe fn fmi2DeSerializeFMUstate<E: Exported>(
 }
 
 // ---------------------------------------------------------------------------------------
-// Not supported: directional derivatives, input/output derivatives, asynchronous steps
+// Directional derivatives; not supported: input/output derivatives, asynchronous steps
 // ---------------------------------------------------------------------------------------
 
 pub unsafe fn fmi2GetDirectionalDerivative<E: Exported>(
     c: fmi2Component,
-    _vUnknown_ref: *const fmi2ValueReference,
-    _nUnknown: usize,
-    _vKnown_ref: *const fmi2ValueReference,
-    _nKnown: usize,
-    _dvKnown: *const fmi2Real,
-    _dvUnknown: *mut fmi2Real,
+    vUnknown_ref: *const fmi2ValueReference,
+    nUnknown: usize,
+    vKnown_ref: *const fmi2ValueReference,
+    nKnown: usize,
+    dvKnown: *const fmi2Real,
+    dvUnknown: *mut fmi2Real,
 ) -> fmi2Status {
     // The standard allows the call where fmi2GetReal is allowed (not in the instantiated
     // state): outside those states it is an illegal call sequence like any other.
-    with_instance::<E>(c, "fmi2GetDirectionalDerivative", mask::GET, |_| {
-        Err(Failure::rejected(
-            "fmi2GetDirectionalDerivative: not supported (providesDirectionalDerivative=\"false\")",
-        ))
+    const F: &str = "fmi2GetDirectionalDerivative";
+    with_instance::<E>(c, F, mask::GET, |i| {
+        // SAFETY: FMI calling convention (arrays of the given lengths).
+        let unknowns = unsafe { slice(vUnknown_ref, nUnknown, "vUnknown_ref[]", F) }?;
+        // SAFETY: as above.
+        let knowns = unsafe { slice(vKnown_ref, nKnown, "vKnown_ref[]", F) }?;
+        // SAFETY: as above.
+        let seed = unsafe { slice(dvKnown, nKnown, "dvKnown[]", F) }?;
+        // SAFETY: as above.
+        let out = unsafe { slice_mut(dvUnknown, nUnknown, "dvUnknown[]", F) }?;
+        i.directional_derivative(unknowns, knowns, seed, out)
     })
 }
 
@@ -932,6 +954,138 @@ pub unsafe fn fmi2GetStringStatus<E: Exported>(
         status_not_available("fmi2GetStringStatus", s)
     })
 }
+
+
+// ---------------------------------------------------------------------------------------
+// Model Exchange (only for models that implement `ModelExchange`)
+// ---------------------------------------------------------------------------------------
+
+pub unsafe fn fmi2EnterEventMode<E: Exported>(c: fmi2Component) -> fmi2Status
+where
+    E::Model: ModelExchange,
+{
+    with_instance::<E>(
+        c,
+        "fmi2EnterEventMode",
+        mask::ENTER_EVENT_MODE,
+        Instance::<E::Model>::enter_event_mode,
+    )
+}
+
+pub unsafe fn fmi2NewDiscreteStates<E: Exported>(
+    c: fmi2Component,
+    eventInfo: *mut fmi2EventInfo,
+) -> fmi2Status
+where
+    E::Model: ModelExchange,
+{
+    const F: &str = "fmi2NewDiscreteStates";
+    with_instance::<E>(c, F, mask::NEW_DISCRETE_STATES, |i| {
+        let info = out_ptr(eventInfo, F)?;
+        let u = i.new_discrete_states()?;
+        *info = fmi2EventInfo {
+            newDiscreteStatesNeeded: u.needs_update as fmi2Boolean,
+            terminateSimulation: u.terminate as fmi2Boolean,
+            nominalsOfContinuousStatesChanged: u.nominals_changed as fmi2Boolean,
+            valuesOfContinuousStatesChanged: u.states_changed as fmi2Boolean,
+            nextEventTimeDefined: u.next_event_time.is_some() as fmi2Boolean,
+            nextEventTime: u.next_event_time.unwrap_or(0.0),
+        };
+        Ok(fmi2Status::Ok)
+    })
+}
+
+pub unsafe fn fmi2EnterContinuousTimeMode<E: Exported>(c: fmi2Component) -> fmi2Status
+where
+    E::Model: ModelExchange,
+{
+    with_instance::<E>(
+        c,
+        "fmi2EnterContinuousTimeMode",
+        mask::ENTER_CONTINUOUS_TIME_MODE,
+        Instance::<E::Model>::enter_continuous_time_mode,
+    )
+}
+
+pub unsafe fn fmi2CompletedIntegratorStep<E: Exported>(
+    c: fmi2Component,
+    _noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
+    enterEventMode: *mut fmi2Boolean,
+    terminateSimulation: *mut fmi2Boolean,
+) -> fmi2Status
+where
+    E::Model: ModelExchange,
+{
+    const F: &str = "fmi2CompletedIntegratorStep";
+    with_instance::<E>(c, F, mask::COMPLETED_INTEGRATOR_STEP, |i| {
+        if enterEventMode.is_null() || terminateSimulation.is_null() {
+            return Err(Failure::rejected(format!(
+                "{F}: enterEventMode or terminateSimulation is NULL"
+            )));
+        }
+        let enter = i.completed_integrator_step()?;
+        // SAFETY: non-null out-pointers (FMI calling convention).
+        unsafe {
+            *enterEventMode = enter as fmi2Boolean;
+            *terminateSimulation = fmi2False;
+        }
+        Ok(fmi2Status::Ok)
+    })
+}
+
+pub unsafe fn fmi2SetTime<E: Exported>(c: fmi2Component, time: fmi2Real) -> fmi2Status
+where
+    E::Model: ModelExchange,
+{
+    with_instance::<E>(c, "fmi2SetTime", mask::SET_TIME, |i| i.set_time(time))
+}
+
+pub unsafe fn fmi2SetContinuousStates<E: Exported>(
+    c: fmi2Component,
+    x: *const fmi2Real,
+    nx: usize,
+) -> fmi2Status
+where
+    E::Model: ModelExchange,
+{
+    const F: &str = "fmi2SetContinuousStates";
+    with_instance::<E>(c, F, mask::SET_CONTINUOUS_STATES, |i| {
+        if x.is_null() {
+            return Err(Failure::rejected(format!("{F}: x[] is NULL")));
+        }
+        // SAFETY: FMI calling convention: x has nx elements.
+        let x = unsafe { slice(x, nx, "x[]", F) }?;
+        i.set_continuous_states(x)
+    })
+}
+
+macro_rules! me_getter {
+    ($fname:ident, $mask:ident, $method:ident, $what:literal) => {
+        pub unsafe fn $fname<E: Exported>(
+            c: fmi2Component,
+            out: *mut fmi2Real,
+            n: usize,
+        ) -> fmi2Status
+        where
+            E::Model: ModelExchange,
+        {
+            const F: &str = stringify!($fname);
+            with_instance::<E>(c, F, mask::$mask, |i| {
+                if out.is_null() {
+                    return Err(Failure::rejected(format!("{F}: {} is NULL", $what)));
+                }
+                // SAFETY: FMI calling convention: the array has n elements.
+                let out = unsafe { slice_mut(out, n, $what, F) }?;
+                i.$method(out)
+            })
+        }
+    };
+}
+
+me_getter!(fmi2GetDerivatives, GET_DERIVATIVES, derivatives, "derivatives[]");
+me_getter!(fmi2GetEventIndicators, GET_EVENT_INDICATORS, event_indicators, "eventIndicators[]");
+me_getter!(fmi2GetContinuousStates, GET_CONTINUOUS_STATES, continuous_states, "x[]");
+me_getter!(fmi2GetNominalsOfContinuousStates, GET_NOMINALS, nominals, "x_nominal[]");
 
 // The signatures follow the standard's function types. They are checked against fmi-rs's
 // declarations where it matters, at the ABI: the integration tests (tests/fmu_*.rs) load

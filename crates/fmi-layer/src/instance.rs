@@ -8,7 +8,7 @@ use crate::description::{Causality, VarInfo, VarType, Variability};
 use crate::logging::{Compact, LOG_CATEGORIES, LogFlags, Sink, log_to_c};
 use crate::machine::{Failure, Phase, Res};
 use crate::types::fmi2Status;
-use crate::{Context, Model, state};
+use crate::{Context, DiscreteUpdate, Model, ModelExchange, state};
 use std::collections::HashMap;
 use std::ffi::CString;
 use std::path::PathBuf;
@@ -61,8 +61,16 @@ impl<M: Model> Snapshot<M> {
     }
 }
 
+/// Which of the FMU's interfaces an instance was made for (`fmuType` of fmi2Instantiate).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Interface {
+    CoSimulation,
+    ModelExchange,
+}
+
 pub struct Instance<M> {
     pub(crate) name: CString,
+    interface: Interface,
     sink: Sink,
     pub log: LogFlags,
     pub(crate) resource_dir: Option<PathBuf>,
@@ -101,8 +109,25 @@ fn lookup<M: Model>(vr: u32, want: VarType, func: &str) -> Result<&'static VarIn
 
 impl<M: Model> Instance<M> {
     pub fn new(name: CString, sink: Sink, logging_on: bool, resource_dir: Option<PathBuf>) -> Self {
+        Self::with_interface(
+            name,
+            Interface::CoSimulation,
+            sink,
+            logging_on,
+            resource_dir,
+        )
+    }
+
+    pub fn with_interface(
+        name: CString,
+        interface: Interface,
+        sink: Sink,
+        logging_on: bool,
+        resource_dir: Option<PathBuf>,
+    ) -> Self {
         Instance {
             name,
+            interface,
             sink,
             log: LogFlags::new(logging_on),
             resource_dir,
@@ -113,6 +138,10 @@ impl<M: Model> Instance<M> {
 
     pub fn phase(&self) -> Phase {
         self.core.phase
+    }
+
+    pub fn interface(&self) -> Interface {
+        self.interface
     }
 
     pub(crate) fn set_phase(&mut self, phase: Phase) {
@@ -225,7 +254,10 @@ impl<M: Model> Instance<M> {
     pub fn exit_initialization_mode(&mut self) -> Res {
         let cx = self.core.context();
         self.core.model.exit_initialization_mode(&cx)?;
-        self.core.phase = Phase::StepComplete;
+        self.core.phase = match self.interface {
+            Interface::CoSimulation => Phase::StepComplete,
+            Interface::ModelExchange => Phase::EventMode,
+        };
         let t = self.core.time;
         let resources = self
             .resource_dir
@@ -302,6 +334,10 @@ impl<M: Model> Instance<M> {
             ))),
             Causality::CalculatedParameter => Err(Failure::rejected(format!(
                 "{func}: calculated parameter `{}` is computed by the model and cannot be set",
+                v.name
+            ))),
+            Causality::Local => Err(Failure::rejected(format!(
+                "{func}: `{}` is computed by the model and cannot be set",
                 v.name
             ))),
         }
@@ -406,6 +442,37 @@ impl<M: Model> Instance<M> {
         self.core.time
     }
 
+    /// fmi2GetDirectionalDerivative, after the layer's checks of the value references and
+    /// the seed.
+    pub fn directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        out: &mut [f64],
+    ) -> Res {
+        const F: &str = "fmi2GetDirectionalDerivative";
+        if !M::info().provides_directional_derivative {
+            return Err(Failure::rejected(format!(
+                "{F}: not supported (providesDirectionalDerivative=\"false\")"
+            )));
+        }
+        for &vr in unknowns.iter().chain(knowns) {
+            lookup::<M>(vr, VarType::Real, F)?;
+        }
+        if let Some(x) = seed.iter().find(|x| !x.is_finite()) {
+            return Err(Failure::rejected(format!(
+                "{F}: dvKnown holds {x}: the seed must be finite",
+                x = Compact(*x)
+            )));
+        }
+        let cx = self.core.context();
+        self.core
+            .model
+            .directional_derivative(unknowns, knowns, seed, out, &cx)?;
+        Ok(fmi2Status::Ok)
+    }
+
     // --- FMU states (by handle, see `registry`) ---
 
     fn snapshot(&self) -> Snapshot<M> {
@@ -452,6 +519,7 @@ impl<M: Model> Instance<M> {
                 "{func}: {handle:#x} is not an FMU state of this instance (never made by it, already freed, or from another instance)"
             ))
         })?;
+        check_interface(self.interface, s.core.phase).map_err(|m| Failure::rejected(format!("{func}: {m}")))?;
         self.core.clone_from(&s.core);
         self.log_event(&format!(
             "FMU state restored (t = {} s)",
@@ -500,6 +568,7 @@ impl<M: Model> Instance<M> {
     /// must match (see [`Model::check_restored`]).
     pub fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot<M>, String> {
         let core = state::deserialize(bytes, &self.core.model)?;
+        check_interface(self.interface, core.phase)?;
         let params_fixed = !self.core.context().before_init();
         self.core
             .model
@@ -508,5 +577,130 @@ impl<M: Model> Instance<M> {
             core,
             serialized: None,
         })
+    }
+}
+
+/// A state's phase must belong to the instance's interface: a Co-Simulation state restored
+/// into a Model Exchange instance (or the reverse) would leave it in a state its machine
+/// does not have.
+fn check_interface(interface: Interface, phase: Phase) -> Result<(), String> {
+    let foreign = match interface {
+        Interface::CoSimulation => phase.is_model_exchange(),
+        Interface::ModelExchange => phase.is_co_simulation(),
+    };
+    if foreign {
+        Err(format!(
+            "the FMU state is in state {phase:?}, which a {interface:?} instance never enters: it comes from an instance of the other interface"
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+/// The Model Exchange calls (only for a model that implements [`ModelExchange`]).
+impl<M: ModelExchange> Instance<M> {
+    fn me_info() -> Result<&'static crate::ModelExchangeInfo, Failure> {
+        M::info()
+            .model_exchange
+            .as_ref()
+            .ok_or_else(|| Failure::rejected("the model description has no Model Exchange interface"))
+    }
+
+    fn check_count(func: &str, what: &str, n: usize, want: usize) -> Result<(), Failure> {
+        if n == want {
+            Ok(())
+        } else {
+            Err(Failure::rejected(format!(
+                "{func}: {what} = {n}, but the FMU has {want} (see the model description)"
+            )))
+        }
+    }
+
+    pub fn enter_event_mode(&mut self) -> Res {
+        self.core.phase = Phase::EventMode;
+        Ok(fmi2Status::Ok)
+    }
+
+    pub fn enter_continuous_time_mode(&mut self) -> Res {
+        self.core.phase = Phase::ContinuousTimeMode;
+        Ok(fmi2Status::Ok)
+    }
+
+    pub fn new_discrete_states(&mut self) -> Result<DiscreteUpdate, Failure> {
+        let cx = self.core.context();
+        let u = self.core.model.update_discrete_states(&cx)?;
+        if u.states_changed || u.needs_update {
+            self.log_event(&format!(
+                "event at t = {t} s: discrete states updated{}",
+                if u.states_changed { ", continuous states changed" } else { "" },
+                t = Compact(cx.time)
+            ));
+        }
+        Ok(u)
+    }
+
+    pub fn completed_integrator_step(&mut self) -> Result<bool, Failure> {
+        let cx = self.core.context();
+        self.core.model.completed_integrator_step(&cx)
+    }
+
+    pub fn set_time(&mut self, t: f64) -> Res {
+        if !t.is_finite() {
+            return Err(Failure::rejected(format!(
+                "fmi2SetTime: time = {t} is not finite",
+                t = Compact(t)
+            )));
+        }
+        self.core.time = t;
+        self.core.model.set_time(t);
+        Ok(fmi2Status::Ok)
+    }
+
+    pub fn set_continuous_states(&mut self, x: &[f64]) -> Res {
+        const F: &str = "fmi2SetContinuousStates";
+        let me = Self::me_info()?;
+        Self::check_count(F, "nx", x.len(), me.states.len())?;
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            let name = M::info().by_vr(me.states[i].state).map_or("?", |v| v.name);
+            return Err(Failure::rejected(format!(
+                "{F}: x[{i}] (`{name}`) = {x} is not finite; nothing changed",
+                x = Compact(x[i])
+            )));
+        }
+        let cx = self.core.context();
+        self.core.model.set_continuous_states(x, &cx)?;
+        Ok(fmi2Status::Ok)
+    }
+
+    pub fn continuous_states(&mut self, x: &mut [f64]) -> Res {
+        let me = Self::me_info()?;
+        Self::check_count("fmi2GetContinuousStates", "nx", x.len(), me.states.len())?;
+        let cx = self.core.context();
+        self.core.model.continuous_states(x, &cx)?;
+        Ok(fmi2Status::Ok)
+    }
+
+    pub fn derivatives(&mut self, dx: &mut [f64]) -> Res {
+        let me = Self::me_info()?;
+        Self::check_count("fmi2GetDerivatives", "nx", dx.len(), me.states.len())?;
+        let cx = self.core.context();
+        self.core.model.derivatives(dx, &cx)?;
+        Ok(fmi2Status::Ok)
+    }
+
+    pub fn event_indicators(&mut self, z: &mut [f64]) -> Res {
+        let me = Self::me_info()?;
+        Self::check_count("fmi2GetEventIndicators", "ni", z.len(), me.event_indicators)?;
+        let cx = self.core.context();
+        self.core.model.event_indicators(z, &cx)?;
+        Ok(fmi2Status::Ok)
+    }
+
+    pub fn nominals(&mut self, x: &mut [f64]) -> Res {
+        let me = Self::me_info()?;
+        Self::check_count("fmi2GetNominalsOfContinuousStates", "nx", x.len(), me.states.len())?;
+        let cx = self.core.context();
+        self.core.model.nominals(x, &cx)?;
+        Ok(fmi2Status::Ok)
     }
 }

@@ -1,4 +1,5 @@
-//! A model-agnostic FMI 2.0 Co-Simulation layer: everything an FMU needs that is not the
+//! A model-agnostic FMI 2.0 layer (Co-Simulation, and Model Exchange for a model that
+//! implements [`ModelExchange`]): everything an FMU needs that is not the
 //! model — handles, the state machine, logging, argument checks, get/set dispatch by value
 //! reference, FMU states (copies, serialisation in a versioned and checksummed envelope),
 //! the exported C functions, `modelDescription.xml` and the documentation page.
@@ -30,7 +31,8 @@ mod uri;
 pub mod xml;
 
 pub use description::{
-    Causality, Initial, ModelInfo, Start, StateFormat, UnitDef, VarInfo, VarType, Variability, exps,
+    Causality, ContinuousState, Initial, ModelExchangeInfo, ModelInfo, Start, StateFormat,
+    UnitDef, VarInfo, VarType, Variability, exps,
 };
 pub use exports::Registry;
 pub use machine::{Failure, Phase};
@@ -74,12 +76,39 @@ pub const FUNCTIONS: [&str; 34] = [
     "fmi2GetStringStatus",
 ];
 
+/// The functions of the FMI 2.0 Model Exchange API besides the common ones; a model's
+/// binary exports them when its model implements [`ModelExchange`]
+/// (`fmi2_export!(Model; model_exchange)`).
+pub const FUNCTIONS_ME: [&str; 10] = [
+    "fmi2EnterEventMode",
+    "fmi2NewDiscreteStates",
+    "fmi2EnterContinuousTimeMode",
+    "fmi2CompletedIntegratorStep",
+    "fmi2SetTime",
+    "fmi2SetContinuousStates",
+    "fmi2GetDerivatives",
+    "fmi2GetEventIndicators",
+    "fmi2GetContinuousStates",
+    "fmi2GetNominalsOfContinuousStates",
+];
+
+/// Every function a model's binary exports: [`FUNCTIONS`], and [`FUNCTIONS_ME`] when the
+/// description has a Model Exchange interface.
+pub fn exported_functions(info: &ModelInfo) -> Vec<&'static str> {
+    let mut f = FUNCTIONS.to_vec();
+    if info.model_exchange.is_some() {
+        f.extend(FUNCTIONS_ME);
+    }
+    f
+}
+
 /// What the layer passes to a model with each call: where the instance is in the state
 /// machine and the master's clock.
 #[derive(Debug, Clone, Copy)]
 pub struct Context {
     pub phase: Phase,
-    /// The last communication point reached (the start time before the first step).
+    /// Co-Simulation: the last communication point reached (the start time before the
+    /// first step). Model Exchange: the time of the last `fmi2SetTime`.
     pub time: f64,
     /// The start time of `fmi2SetupExperiment`.
     pub start_time: f64,
@@ -144,4 +173,73 @@ pub trait Model: Clone + Send + Sized + 'static {
         cx: &Context,
         params_fixed: bool,
     ) -> Result<(), String>;
+
+    /// `fmi2GetDirectionalDerivative`: `out[i] = Σ_j ∂unknown_i/∂known_j · seed[j]` at the
+    /// current point (Model Exchange: the partial derivatives of derivatives and outputs with
+    /// respect to states and inputs; Co-Simulation: of outputs with respect to inputs, with
+    /// the states held). The layer has checked the value references' existence and that
+    /// the seed is finite. Only called when [`ModelInfo::provides_directional_derivative`];
+    /// the default refuses.
+    fn directional_derivative(
+        &mut self,
+        _unknowns: &[u32],
+        _knowns: &[u32],
+        _seed: &[f64],
+        _out: &mut [f64],
+        _cx: &Context,
+    ) -> Result<(), Failure> {
+        Err(Failure::rejected(
+            "fmi2GetDirectionalDerivative: not supported (providesDirectionalDerivative=\"false\")",
+        ))
+    }
+}
+
+/// What one event iteration of a Model Exchange model reports (`fmi2NewDiscreteStates`'s
+/// `fmi2EventInfo`, FMI 3.0's `fmi3UpdateDiscreteStates` outputs): plain Rust, so that both
+/// versions' exports can wrap it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct DiscreteUpdate {
+    /// Another iteration is needed (a discrete state changed something another depends on).
+    pub needs_update: bool,
+    /// The model asks the host to stop.
+    pub terminate: bool,
+    pub nominals_changed: bool,
+    /// The continuous states were changed (e.g. a phase wrapped): the host re-reads them.
+    pub states_changed: bool,
+    /// A time event ahead, if any.
+    pub next_event_time: Option<f64>,
+}
+
+/// The model side of Model Exchange, free of any FMI version's C types so that the FMI 2.0
+/// and FMI 3.0 exports can share it. The layer has checked the state machine, the array
+/// lengths against [`ModelExchangeInfo`] and, for states it is given, finiteness.
+///
+/// Time comes in `cx.time` (the last `fmi2SetTime`); a model that caches anything that
+/// depends on it is told of each change by [`ModelExchange::set_time`].
+pub trait ModelExchange: Model {
+    /// The host moved the time (continuous-time or event mode).
+    fn set_time(&mut self, _t: f64) {}
+
+    /// The continuous states, in the order of [`ModelExchangeInfo::states`].
+    fn continuous_states(&mut self, x: &mut [f64], cx: &Context) -> Result<(), Failure>;
+
+    /// Sets all continuous states (atomically: on error nothing changed).
+    fn set_continuous_states(&mut self, x: &[f64], cx: &Context) -> Result<(), Failure>;
+
+    /// The state derivatives at the current time, states and inputs.
+    fn derivatives(&mut self, dx: &mut [f64], cx: &Context) -> Result<(), Failure>;
+
+    /// The event indicators: an event occurs where one changes sign.
+    fn event_indicators(&mut self, z: &mut [f64], cx: &Context) -> Result<(), Failure>;
+
+    /// Nominal magnitudes of the continuous states (for the host's error control).
+    fn nominals(&mut self, x: &mut [f64], cx: &Context) -> Result<(), Failure>;
+
+    /// One iteration of the event mode: update the discrete states at the current time.
+    fn update_discrete_states(&mut self, cx: &Context) -> Result<DiscreteUpdate, Failure>;
+
+    /// The host completed an integrator step; `Ok(true)` asks it to enter event mode.
+    fn completed_integrator_step(&mut self, _cx: &Context) -> Result<bool, Failure> {
+        Ok(false)
+    }
 }

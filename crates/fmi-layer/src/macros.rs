@@ -15,10 +15,17 @@
 ///     fmi_layer::fmi2_export!(crate::model::MyModel);
 /// }
 /// ```
+///
+/// A model that implements [`crate::ModelExchange`] also exports the Model Exchange
+/// functions: `fmi_layer::fmi2_export!(crate::model::MyModel; model_exchange);`.
 #[macro_export]
 macro_rules! fmi2_export {
     ($model:ty) => {
         $crate::__fmi2_functions_with_attributes!($model; #[unsafe(no_mangle)]);
+    };
+    ($model:ty; model_exchange) => {
+        $crate::__fmi2_functions_with_attributes!($model; #[unsafe(no_mangle)]);
+        $crate::__fmi2_me_functions_with_attributes!($model; #[unsafe(no_mangle)]);
     };
 }
 
@@ -35,6 +42,113 @@ macro_rules! fmi2_export {
 macro_rules! fmi2_functions {
     ($model:ty) => {
         $crate::__fmi2_functions_with_attributes!($model;);
+    };
+    ($model:ty; model_exchange) => {
+        $crate::__fmi2_functions_with_attributes!($model;);
+        $crate::__fmi2_me_functions_with_attributes!($model;);
+    };
+}
+
+/// The Model Exchange functions of [`fmi2_export!`] and [`fmi2_functions!`] (after the common
+/// ones, whose `Exports` marker they use). Not for direct use.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __fmi2_me_functions_with_attributes {
+    ($model:ty; $(#[$attr:meta])*) => {
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi2EnterEventMode(
+            c: $crate::types::fmi2Component,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2EnterEventMode::<Exports>(c) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi2NewDiscreteStates(
+            c: $crate::types::fmi2Component,
+            eventInfo: *mut $crate::types::fmi2EventInfo,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2NewDiscreteStates::<Exports>(c, eventInfo) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(
+            c: $crate::types::fmi2Component,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2EnterContinuousTimeMode::<Exports>(c) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
+            c: $crate::types::fmi2Component,
+            noSetFMUStatePriorToCurrentPoint: $crate::types::fmi2Boolean,
+            enterEventMode: *mut $crate::types::fmi2Boolean,
+            terminateSimulation: *mut $crate::types::fmi2Boolean,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2CompletedIntegratorStep::<Exports>(
+                    c,
+                    noSetFMUStatePriorToCurrentPoint,
+                    enterEventMode,
+                    terminateSimulation,
+                )
+            }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi2SetTime(
+            c: $crate::types::fmi2Component,
+            time: $crate::types::fmi2Real,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2SetTime::<Exports>(c, time) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi2SetContinuousStates(
+            c: $crate::types::fmi2Component,
+            x: *const $crate::types::fmi2Real,
+            nx: usize,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2SetContinuousStates::<Exports>(c, x, nx) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi2GetDerivatives(
+            c: $crate::types::fmi2Component,
+            derivatives: *mut $crate::types::fmi2Real,
+            nx: usize,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetDerivatives::<Exports>(c, derivatives, nx) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi2GetEventIndicators(
+            c: $crate::types::fmi2Component,
+            eventIndicators: *mut $crate::types::fmi2Real,
+            ni: usize,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetEventIndicators::<Exports>(c, eventIndicators, ni) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi2GetContinuousStates(
+            c: $crate::types::fmi2Component,
+            x: *mut $crate::types::fmi2Real,
+            nx: usize,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::exports::fmi2GetContinuousStates::<Exports>(c, x, nx) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
+            c: $crate::types::fmi2Component,
+            x_nominal: *mut $crate::types::fmi2Real,
+            nx: usize,
+        ) -> $crate::types::fmi2Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe {
+                $crate::exports::fmi2GetNominalsOfContinuousStates::<Exports>(c, x_nominal, nx)
+            }
+        }
     };
 }
 
@@ -255,23 +369,23 @@ macro_rules! __fmi2_functions_with_attributes {
         $(#[$attr])*
         pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
             c: $crate::types::fmi2Component,
-            _vUnknown_ref: *const $crate::types::fmi2ValueReference,
-            _nUnknown: usize,
-            _vKnown_ref: *const $crate::types::fmi2ValueReference,
-            _nKnown: usize,
-            _dvKnown: *const $crate::types::fmi2Real,
-            _dvUnknown: *mut $crate::types::fmi2Real,
+            vUnknown_ref: *const $crate::types::fmi2ValueReference,
+            nUnknown: usize,
+            vKnown_ref: *const $crate::types::fmi2ValueReference,
+            nKnown: usize,
+            dvKnown: *const $crate::types::fmi2Real,
+            dvUnknown: *mut $crate::types::fmi2Real,
         ) -> $crate::types::fmi2Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe {
                 $crate::exports::fmi2GetDirectionalDerivative::<Exports>(
                     c,
-                    _vUnknown_ref,
-                    _nUnknown,
-                    _vKnown_ref,
-                    _nKnown,
-                    _dvKnown,
-                    _dvUnknown,
+                    vUnknown_ref,
+                    nUnknown,
+                    vKnown_ref,
+                    nKnown,
+                    dvKnown,
+                    dvUnknown,
                 )
             }
         }

@@ -62,6 +62,20 @@ impl std::fmt::Debug for fmi2Status {
 }
 
 /// Values of the `fmuType` argument of `fmi2Instantiate` (received as `c_int`).
+/// `fmi2EventInfo` of `fmi2NewDiscreteStates` (FMI 2.0.4, section 3.2.2), with the
+/// standard's field names.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+#[allow(non_snake_case)]
+pub struct fmi2EventInfo {
+    pub newDiscreteStatesNeeded: fmi2Boolean,
+    pub terminateSimulation: fmi2Boolean,
+    pub nominalsOfContinuousStatesChanged: fmi2Boolean,
+    pub valuesOfContinuousStatesChanged: fmi2Boolean,
+    pub nextEventTimeDefined: fmi2Boolean,
+    pub nextEventTime: fmi2Real,
+}
+
 pub mod fmi2_type {
     use std::ffi::c_int;
     pub const MODEL_EXCHANGE: c_int = 0;

@@ -93,14 +93,31 @@ fn render(info: &ModelInfo, guid: &str) -> String {
   generationTool="fmi-layer {} (fmi_layer::xml)"
   generationDateAndTime="{}"
   variableNamingConvention="flat"
-  numberOfEventIndicators="0">"#,
+  numberOfEventIndicators="{}">"#,
         escape(info.description),
         escape(info.version),
         escape(info.license),
         escape(info.author),
         env!("CARGO_PKG_VERSION"),
         escape(info.generation_date_and_time),
+        info.model_exchange.as_ref().map_or(0, |me| me.event_indicators),
     );
+    let dd = info.provides_directional_derivative;
+    if info.model_exchange.is_some() {
+        // completedIntegratorStepNotNeeded: the model keeps no history between integrator
+        // steps, so a host may skip the call.
+        let _ = writeln!(
+            w,
+            r#"  <ModelExchange
+    modelIdentifier="{id}"
+    completedIntegratorStepNotNeeded="true"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canNotUseMemoryManagementFunctions="true"
+    canGetAndSetFMUstate="true"
+    canSerializeFMUstate="true"
+    providesDirectionalDerivative="{dd}"/>"#
+        );
+    }
     let _ = writeln!(
         w,
         r#"  <CoSimulation
@@ -111,7 +128,7 @@ fn render(info: &ModelInfo, guid: &str) -> String {
     canNotUseMemoryManagementFunctions="true"
     canGetAndSetFMUstate="true"
     canSerializeFMUstate="true"
-    providesDirectionalDerivative="false"/>"#
+    providesDirectionalDerivative="{dd}"/>"#
     );
 
     let _ = writeln!(w, "  <UnitDefinitions>");
@@ -156,6 +173,17 @@ fn render(info: &ModelInfo, guid: &str) -> String {
         real_text(info.default_experiment.2)
     );
 
+    // Index (1-based, as the XML counts) of each variable by value reference.
+    let index_of = |vr: u32| {
+        info.variables
+            .iter()
+            .position(|v| v.vr == vr)
+            .map_or(0, |i| i + 1)
+    };
+    let states = info
+        .model_exchange
+        .as_ref()
+        .map_or(&[][..], |me| &me.states[..]);
     let _ = writeln!(w, "  <ModelVariables>");
     for (i, v) in info.variables.iter().enumerate() {
         let _ = writeln!(w, "    <!-- index {} -->", i + 1);
@@ -182,14 +210,19 @@ fn render(info: &ModelInfo, guid: &str) -> String {
             let _ = write!(type_attrs, " min=\"{lo}\" max=\"{hi}\"");
         }
         type_attrs.push_str(&start_attr(v));
+        if let Some(s) = states.iter().find(|s| s.derivative == v.vr) {
+            let _ = write!(type_attrs, " derivative=\"{}\"", index_of(s.state));
+        }
         let _ = writeln!(w, "      <{}{type_attrs}/>", v.var_type.xml_name());
         let _ = writeln!(w, "    </ScalarVariable>");
     }
     let _ = writeln!(w, "  </ModelVariables>");
 
-    // Outputs: exactly the variables with causality="output". InitialUnknowns: the outputs
-    // and calculated parameters (all initial="calculated"); no derivatives exist here.
-    // Dependencies are omitted, which the standard reads as "may depend on everything".
+    // Outputs: exactly the variables with causality="output". Derivatives (Model Exchange):
+    // in state order, with their dependencies on states and inputs. InitialUnknowns: the
+    // outputs, calculated parameters and the states' derivatives (all initial="calculated"),
+    // in index order. Output and initial-unknown dependencies are omitted, which the
+    // standard reads as "may depend on everything".
     let outputs: Vec<usize> = info
         .variables
         .iter()
@@ -205,7 +238,7 @@ fn render(info: &ModelInfo, guid: &str) -> String {
             matches!(
                 v.causality,
                 Causality::Output | Causality::CalculatedParameter
-            )
+            ) || states.iter().any(|s| s.derivative == v.vr)
         })
         .map(|(i, _)| i + 1)
         .collect();
@@ -215,6 +248,21 @@ fn render(info: &ModelInfo, guid: &str) -> String {
         let _ = writeln!(w, "      <Unknown index=\"{i}\"/>");
     }
     let _ = writeln!(w, "    </Outputs>");
+    if !states.is_empty() {
+        let _ = writeln!(w, "    <Derivatives>");
+        for s in states {
+            let mut deps: Vec<usize> = s.dependencies.iter().map(|&d| index_of(d)).collect();
+            deps.sort_unstable();
+            let deps: Vec<String> = deps.iter().map(usize::to_string).collect();
+            let _ = writeln!(
+                w,
+                "      <Unknown index=\"{}\" dependencies=\"{}\"/>",
+                index_of(s.derivative),
+                deps.join(" ")
+            );
+        }
+        let _ = writeln!(w, "    </Derivatives>");
+    }
     let _ = writeln!(w, "    <InitialUnknowns>");
     for i in &initial_unknowns {
         let _ = writeln!(w, "      <Unknown index=\"{i}\"/>");
