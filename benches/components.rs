@@ -30,6 +30,7 @@ fn cx(phase: Phase, time: f64) -> Context {
         phase,
         time,
         start_time: 0.0,
+        interface: fmi_layer::Interface::CoSimulation,
     }
 }
 

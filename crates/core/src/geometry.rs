@@ -17,8 +17,9 @@ pub(crate) fn involute(x: f64) -> f64 {
 /// Derived geometry, all SI.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Geometry {
-    pub(crate) z_p: f64,
-    pub(crate) z_g: f64,
+    /// Numbers of teeth of pinion and gear (as reals: they enter ratios and phases).
+    pub z_p: f64,
+    pub z_g: f64,
     pub(crate) module: f64,
     pub(crate) face_width: f64,
     /// Nominal pressure angle α0 (rad).

@@ -716,11 +716,12 @@ impl Model {
         bearings + 0.5 * kin.stiffness * f * f
     }
 
-    /// The two contact-switch functions (δ − b_t, δ + b_t) at (t, y): the drive flank
-    /// touches where the first is positive, the back flank where the second is negative
-    /// (see [`Contact::classify`]).
-    pub fn contact_switch_values(&self, t: f64, y: &State, seg: &Segment) -> (f64, f64) {
-        Self::switch_functions(&self.kinematics(t, y, seg))
+    /// The mesh deflection δ and the backlash b_t at (t, y): what [`Contact::classify`]
+    /// decides the contact mode by, and whose combinations δ ∓ b_t are the contact-switch
+    /// functions (a Model Exchange adapter's event indicators).
+    pub fn delta_and_backlash(&self, t: f64, y: &State, seg: &Segment) -> (f64, f64) {
+        let kin = self.kinematics(t, y, seg);
+        (kin.delta, kin.backlash)
     }
 
     /// Event function whose sign change ends the contact mode `contact`, and the mode

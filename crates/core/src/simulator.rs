@@ -451,17 +451,9 @@ impl Simulator {
         1.0 / (self.model.geom.z_p * speed / (2.0 * PI))
     }
 
-    /// Sets pinion speed Ω_p (rad/s), drive torque on the pinion T_p (N·m) and load torque on
-    /// the gear T_g (N·m), in force from the current time. Unchanged values cost nothing;
-    /// changed values restart the integrator at the current time (the mesh phase stays
-    /// continuous). Invalid values are rejected and change nothing. Torque-driven, the speed
-    /// is only the initial one (a parameter): a new value is checked, kept and not used.
-    pub fn set_inputs(
-        &mut self,
-        speed: f64,
-        drive_torque: f64,
-        load_torque: f64,
-    ) -> Result<(), InputError> {
+    /// Checks inputs as [`Simulator::set_inputs`] does, without applying them (a Model
+    /// Exchange adapter, which integrates nothing itself, validates the host's inputs so).
+    pub fn check_inputs(speed: f64, drive_torque: f64, load_torque: f64) -> Result<(), InputError> {
         let check = |name: &'static str, value: f64, ok: bool, reason: &'static str| {
             if value.is_finite() && ok {
                 Ok(())
@@ -490,7 +482,21 @@ impl Simulator {
             load_torque,
             load_torque.abs() <= MAX_TORQUE,
             "must be finite with |T| <= 1e7 N·m",
-        )?;
+        )
+    }
+
+    /// Sets pinion speed Ω_p (rad/s), drive torque on the pinion T_p (N·m) and load torque on
+    /// the gear T_g (N·m), in force from the current time. Unchanged values cost nothing;
+    /// changed values restart the integrator at the current time (the mesh phase stays
+    /// continuous). Invalid values are rejected and change nothing. Torque-driven, the speed
+    /// is only the initial one (a parameter): a new value is checked, kept and not used.
+    pub fn set_inputs(
+        &mut self,
+        speed: f64,
+        drive_torque: f64,
+        load_torque: f64,
+    ) -> Result<(), InputError> {
+        Self::check_inputs(speed, drive_torque, load_torque)?;
         let new = Inputs {
             speed,
             drive_torque,
@@ -729,6 +735,14 @@ impl Simulator {
         let s = &self.at_out;
         self.model
             .outputs_at(self.t_out, &s.y, &s.seg, s.contact, &s.counters)
+    }
+
+    /// Where the outputs are evaluated: the output time, the state, its segment and the
+    /// contact mode (what an adapter needs to evaluate the model's partial derivatives
+    /// there, e.g. for FMI directional derivatives).
+    pub fn evaluation_point(&self) -> (f64, &State, &Segment, Contact) {
+        let s = &self.at_out;
+        (self.t_out, &s.y, &s.seg, s.contact)
     }
 
     /// The right-hand side dy/dt at the output time (the state derivatives a Model

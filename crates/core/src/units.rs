@@ -113,6 +113,12 @@ pub(crate) static RADIAN_PER_SECOND2: Unit = Unit {
     exponents: [0, 0, -2, 1],
     display: &[],
 };
+pub(crate) static METRE_PER_SECOND2: Unit = Unit {
+    name: "m/s2",
+    symbol: "m/s²",
+    exponents: [0, 1, -2, 0],
+    display: &[],
+};
 pub(crate) static NEWTON: Unit = Unit {
     name: "N",
     symbol: "N",
@@ -173,6 +179,12 @@ pub(crate) static JOULE: Unit = Unit {
     exponents: [1, 2, -2, 0],
     display: &[display("mJ", "mJ", 1e3, |x| x / 1e3)],
 };
+pub(crate) static WATT: Unit = Unit {
+    name: "W",
+    symbol: "W",
+    exponents: [1, 2, -3, 0],
+    display: &[],
+};
 
 /// Every unit, for the FMU's `UnitDefinitions` and the docs.
 pub static ALL: &[&Unit] = &[
@@ -182,6 +194,7 @@ pub static ALL: &[&Unit] = &[
     &RADIAN,
     &RADIAN_PER_SECOND,
     &RADIAN_PER_SECOND2,
+    &METRE_PER_SECOND2,
     &NEWTON,
     &NEWTON_METRE,
     &NEWTON_PER_METRE,
@@ -192,6 +205,7 @@ pub static ALL: &[&Unit] = &[
     &KILOGRAM_METRE2,
     &KILOGRAM_PER_METRE3,
     &JOULE,
+    &WATT,
 ];
 
 /// rpm → rad/s: n π / 30, the one conversion used wherever a speed is typed in rpm (CLI

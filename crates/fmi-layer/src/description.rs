@@ -291,6 +291,13 @@ impl ModelInfo {
         }
     }
 
+    /// Declares `providesDirectionalDerivative="true"` (the model implements
+    /// [`crate::Model::directional_derivative`]).
+    pub fn with_directional_derivatives(mut self) -> ModelInfo {
+        self.provides_directional_derivative = true;
+        self
+    }
+
     /// Adds a Model Exchange interface. Checks what hosts rely on: every state and
     /// derivative is a continuous Real, the derivatives' value references ascend in
     /// state order, and the dependencies name states or inputs.

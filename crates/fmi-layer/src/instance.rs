@@ -17,6 +17,7 @@ use std::path::PathBuf;
 #[derive(Clone)]
 pub struct Core<M> {
     pub phase: Phase,
+    pub(crate) interface: Interface,
     pub(crate) start_time: f64,
     pub(crate) stop_time: Option<f64>,
     /// The master's time: the last communication point reached.
@@ -25,9 +26,10 @@ pub struct Core<M> {
 }
 
 impl<M: Model> Core<M> {
-    fn new() -> Core<M> {
+    fn new(interface: Interface) -> Core<M> {
         Core {
             phase: Phase::Instantiated,
+            interface,
             start_time: 0.0,
             stop_time: None,
             time: 0.0,
@@ -40,6 +42,7 @@ impl<M: Model> Core<M> {
             phase: self.phase,
             time: self.time,
             start_time: self.start_time,
+            interface: self.interface,
         }
     }
 }
@@ -70,7 +73,6 @@ pub enum Interface {
 
 pub struct Instance<M> {
     pub(crate) name: CString,
-    interface: Interface,
     sink: Sink,
     pub log: LogFlags,
     pub(crate) resource_dir: Option<PathBuf>,
@@ -127,11 +129,10 @@ impl<M: Model> Instance<M> {
     ) -> Self {
         Instance {
             name,
-            interface,
             sink,
             log: LogFlags::new(logging_on),
             resource_dir,
-            core: Core::new(),
+            core: Core::new(interface),
             states: HashMap::new(),
         }
     }
@@ -141,7 +142,7 @@ impl<M: Model> Instance<M> {
     }
 
     pub fn interface(&self) -> Interface {
-        self.interface
+        self.core.interface
     }
 
     pub(crate) fn set_phase(&mut self, phase: Phase) {
@@ -254,7 +255,7 @@ impl<M: Model> Instance<M> {
     pub fn exit_initialization_mode(&mut self) -> Res {
         let cx = self.core.context();
         self.core.model.exit_initialization_mode(&cx)?;
-        self.core.phase = match self.interface {
+        self.core.phase = match self.core.interface {
             Interface::CoSimulation => Phase::StepComplete,
             Interface::ModelExchange => Phase::EventMode,
         };
@@ -277,7 +278,7 @@ impl<M: Model> Instance<M> {
     }
 
     pub fn reset(&mut self) -> Res {
-        self.core = Core::new();
+        self.core = Core::new(self.core.interface);
         self.log_event("reset to the instantiated state with start values");
         Ok(fmi2Status::Ok)
     }
@@ -519,7 +520,7 @@ impl<M: Model> Instance<M> {
                 "{func}: {handle:#x} is not an FMU state of this instance (never made by it, already freed, or from another instance)"
             ))
         })?;
-        check_interface(self.interface, s.core.phase).map_err(|m| Failure::rejected(format!("{func}: {m}")))?;
+        check_interface(self.core.interface, s.core.phase).map_err(|m| Failure::rejected(format!("{func}: {m}")))?;
         self.core.clone_from(&s.core);
         self.log_event(&format!(
             "FMU state restored (t = {} s)",
@@ -567,8 +568,8 @@ impl<M: Model> Instance<M> {
     /// starts a fresh instance); once the instance is initialised the model decides what
     /// must match (see [`Model::check_restored`]).
     pub fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot<M>, String> {
-        let core = state::deserialize(bytes, &self.core.model)?;
-        check_interface(self.interface, core.phase)?;
+        let core = state::deserialize(bytes, &self.core.model, self.core.interface)?;
+        check_interface(self.core.interface, core.phase)?;
         let params_fixed = !self.core.context().before_init();
         self.core
             .model

@@ -35,6 +35,7 @@ pub use description::{
     UnitDef, VarInfo, VarType, Variability, exps,
 };
 pub use exports::Registry;
+pub use instance::Interface;
 pub use machine::{Failure, Phase};
 
 /// Every function of FMI 2.0 common + Co-Simulation API; [`fmi2_export!`] exports all of
@@ -112,6 +113,8 @@ pub struct Context {
     pub time: f64,
     /// The start time of `fmi2SetupExperiment`.
     pub start_time: f64,
+    /// The interface the instance was made for.
+    pub interface: Interface,
 }
 
 impl Context {

@@ -15,7 +15,7 @@
 //! meaning) from being read as this one's.
 
 use crate::codec::{Reader, Writer, fnv1a_64};
-use crate::instance::{Core, interface_fingerprint};
+use crate::instance::{Core, Interface, interface_fingerprint};
 use crate::logging::Compact;
 use crate::machine::Phase;
 use crate::{Context, Model};
@@ -83,7 +83,11 @@ fn check_times(
 }
 
 /// Parses a serialised state; `current` is the instance's model (see [`Model::decode`]).
-pub(crate) fn deserialize<M: Model>(bytes: &[u8], current: &M) -> Result<Core<M>, String> {
+pub(crate) fn deserialize<M: Model>(
+    bytes: &[u8],
+    current: &M,
+    kind: Interface,
+) -> Result<Core<M>, String> {
     let format = M::info().state_format;
     if bytes.len() < HEADER_LEN {
         return Err(format!(
@@ -149,12 +153,14 @@ pub(crate) fn deserialize<M: Model>(bytes: &[u8], current: &M) -> Result<Core<M>
         phase,
         time,
         start_time,
+        interface: kind,
     };
     let model = current.decode(&mut r, fingerprint, &cx)?;
     r.finish()?;
     check_times(phase, time, start_time, stop_time)?;
     Ok(Core {
         phase,
+        interface: kind,
         start_time,
         stop_time,
         time,

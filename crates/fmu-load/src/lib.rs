@@ -94,6 +94,7 @@ mod tests {
             phase: Phase::StepComplete,
             time,
             start_time: 0.0,
+            interface: fmi_layer::Interface::CoSimulation,
         }
     }
 

@@ -15,6 +15,9 @@
 
 mod codec;
 pub mod docs;
+mod directional;
+mod exchange;
+mod partials;
 pub mod model;
 pub mod variables;
 pub mod xml;
@@ -25,10 +28,10 @@ pub use variables::{STATE_FILE_MAGIC, STATE_LAYOUT_VERSION};
 /// it in process (the fuzzer, the memory check, the call-sequence tests). The exported
 /// symbols of the FMU binary are made by the `spur-gear-pair-cdylib` crate (`cdylib/`).
 pub mod functions {
-    fmi_layer::fmi2_functions!(crate::model::GearPair);
+    fmi_layer::fmi2_functions!(crate::model::GearPair; model_exchange);
 }
 
-pub use fmi_layer::FUNCTIONS;
+pub use fmi_layer::{FUNCTIONS, FUNCTIONS_ME};
 
 /// Generated files that are checked in, relative to the package root.
 pub const MODEL_DESCRIPTION_PATH: &str = "modelDescription/modelDescription.xml";

@@ -4,28 +4,42 @@
 //! argument checks, the state envelope) is in `fmi-layer`.
 
 use crate::codec;
+use crate::exchange::{self, Exchange};
 use crate::variables::{self, Binding, Input};
 use fmi_layer::codec::{Reader, Writer, fnv1a_64};
-use fmi_layer::{Context, Failure, ModelInfo, Phase};
-use gearpair_core::params::{Compact, OperatingPoint, ParamError, Params, Role, Value, parameter};
-use gearpair_core::simulator::{InputError, Outputs, SimError, Simulator};
+use fmi_layer::{Context, Failure, Interface, ModelInfo, Phase};
+use gearpair_core::Contact;
+use gearpair_core::model::Model as CoreModel;
+use gearpair_core::params::{
+    Compact, DriveMode, OperatingPoint, ParamError, Params, Role, Value, parameter,
+};
+use gearpair_core::simulator::{InputError, Inputs, Outputs, SimError, Simulator};
+use std::f64::consts::PI;
 
 /// One instance's model: what `fmi2Reset` puts back and an FMU state holds, besides the
 /// layer's phase and times.
 #[derive(Clone)]
 pub struct GearPair {
-    params: Params,
+    pub(crate) params: Params,
     /// pinion_speed, drive_torque, load_torque.
-    inputs: [f64; 3],
-    /// Built when initialisation mode needs outputs or ends; fixed afterwards.
-    sim: Option<Simulator>,
+    pub(crate) inputs: [f64; 3],
+    /// Built when initialisation mode needs outputs or ends; fixed afterwards (in Model
+    /// Exchange it stays at its start: it provides the model, the host integrates).
+    pub(crate) sim: Option<Simulator>,
     /// Parameters or inputs changed since `sim` was built (initialisation only).
     sim_stale: bool,
     /// Outputs at the current time, computed on the first get after a change.
-    outputs: Option<Outputs>,
+    pub(crate) outputs: Option<Outputs>,
     /// The calculated parameters and the parameter set they were derived from (a cache:
     /// deriving them builds the model and its linearised modes).
     derived: Option<(Params, Vec<f64>)>,
+    /// Model Exchange after initialisation: the host's states and the discrete states.
+    pub(crate) me: Option<Exchange>,
+}
+
+/// Model Exchange after initialisation (before it, both interfaces read the simulator).
+fn exchange_mode(cx: &Context) -> bool {
+    cx.interface == Interface::ModelExchange && !cx.before_init()
 }
 
 // Masters call one instance from several threads (one at a time): everything it owns must
@@ -130,6 +144,99 @@ fn row(vr: u32) -> Result<&'static variables::Variable, Failure> {
 }
 
 impl GearPair {
+    /// The inputs as the core takes them.
+    pub(crate) fn input_struct(&self) -> Inputs {
+        Inputs {
+            speed: self.inputs[Input::Speed as usize],
+            drive_torque: self.inputs[Input::DriveTorque as usize],
+            load_torque: self.inputs[Input::LoadTorque as usize],
+        }
+    }
+
+    /// Model Exchange: the instance's state after initialisation; in initialisation mode a
+    /// fresh one at the simulator's start (the parameters may still change).
+    fn ensure_exchange(&mut self, func: &str, cx: &Context) -> Result<(), Failure> {
+        if cx.before_init() {
+            self.ensure_sim(func, cx)?;
+            let sim = self
+                .sim
+                .as_ref()
+                .ok_or_else(|| Failure::rejected(format!("{func}: no simulator")))?;
+            self.me = Some(Exchange::start(sim));
+        } else if self.me.is_none() {
+            return Err(Failure::model(format!(
+                "{func}: the instance has no Model Exchange state"
+            )));
+        }
+        Ok(())
+    }
+
+    pub(crate) fn exchange(&mut self, func: &str, cx: &Context) -> Result<&Exchange, Failure> {
+        self.ensure_exchange(func, cx)?;
+        self.me
+            .as_ref()
+            .ok_or_else(|| Failure::model(format!("{func}: no Model Exchange state")))
+    }
+
+    pub(crate) fn exchange_mut(
+        &mut self,
+        func: &str,
+        cx: &Context,
+    ) -> Result<&mut Exchange, Failure> {
+        self.ensure_exchange(func, cx)?;
+        self.me
+            .as_mut()
+            .ok_or_else(|| Failure::model(format!("{func}: no Model Exchange state")))
+    }
+
+    /// The Model Exchange state, the core model and the inputs.
+    pub(crate) fn exchange_parts(
+        &mut self,
+        func: &str,
+        cx: &Context,
+    ) -> Result<(&Exchange, &CoreModel, Inputs), Failure> {
+        self.ensure_exchange(func, cx)?;
+        let inputs = self.input_struct();
+        match (&self.me, &self.sim) {
+            (Some(e), Some(sim)) => Ok((e, sim.model(), inputs)),
+            _ => Err(Failure::model(format!(
+                "{func}: no Model Exchange state or simulator"
+            ))),
+        }
+    }
+
+    /// The value of state derivative `i` ([`variables::STATE_DERIVATIVES`]): the derivative
+    /// of host state 6 + i. Model Exchange: at the host's state; otherwise at the
+    /// simulator's output time.
+    fn state_derivative(&mut self, i: usize, cx: &Context) -> Result<f64, Failure> {
+        const F: &str = "fmi2GetReal";
+        if exchange_mode(cx) {
+            let (e, model, inputs) = self.exchange_parts(F, cx)?;
+            return Ok(e.derivatives(model, cx.time - cx.start_time, &inputs)[6 + i]);
+        }
+        self.ensure_sim(F, cx)?;
+        let sim = self
+            .sim
+            .as_ref()
+            .ok_or_else(|| Failure::rejected(format!("{F}: no simulator")))?;
+        let d = sim.derivatives();
+        Ok(match 6 + i {
+            k @ 6..12 => d[k],
+            exchange::PHASE => {
+                // The mesh phase follows the nominal rotation when speed-driven, the
+                // pinion's actual rotation when torque-driven.
+                let speed = if sim.params().design.drive_mode == DriveMode::Torque {
+                    sim.outputs().pinion_shaft_speed
+                } else {
+                    sim.inputs().speed
+                };
+                sim.model().geom.z_p * speed / (2.0 * PI)
+            }
+            13 => d[12],
+            _ => d[13],
+        })
+    }
+
     /// Calculated parameter `i`: derived from the parameters and inputs in force, which
     /// after initialisation are those the simulator was built with (fixed for the run).
     fn derived_value(&mut self, i: usize) -> Result<f64, Failure> {
@@ -149,7 +256,7 @@ impl GearPair {
     }
 
     /// Builds the simulator if parameters or inputs changed since it was last built.
-    fn ensure_sim(&mut self, func: &str, cx: &Context) -> Result<(), Failure> {
+    pub(crate) fn ensure_sim(&mut self, func: &str, cx: &Context) -> Result<(), Failure> {
         if self.sim.is_some() && !self.sim_stale {
             return Ok(());
         }
@@ -172,12 +279,17 @@ impl GearPair {
         {
             return Ok(o);
         }
-        self.ensure_sim(func, cx)?;
-        let sim = self
-            .sim
-            .as_ref()
-            .ok_or_else(|| Failure::rejected(format!("{func}: no simulator")))?;
-        let o = sim.outputs();
+        let o = if exchange_mode(cx) {
+            let (e, model, inputs) = self.exchange_parts(func, cx)?;
+            e.outputs(model, cx.time - cx.start_time, &inputs)
+        } else {
+            self.ensure_sim(func, cx)?;
+            let sim = self
+                .sim
+                .as_ref()
+                .ok_or_else(|| Failure::rejected(format!("{func}: no simulator")))?;
+            sim.outputs()
+        };
         // The FMU never answers fmi2OK with a NaN or an infinity: parameters the core
         // accepts can still give a non-finite initial state (e.g. a bearing stiffness of
         // 5e-324 N/m puts the static equilibrium at infinity).
@@ -209,6 +321,14 @@ impl GearPair {
         cx: &Context,
     ) -> Result<(), Failure> {
         if let Some(new) = inputs
+            && exchange_mode(cx)
+        {
+            // The host integrates: the inputs are only checked, and used from the next
+            // evaluation on.
+            Simulator::check_inputs(new[0], new[1], new[2])
+                .map_err(|e| Failure::rejected(format!("{func}: {}", describe_input_error(&e))))?;
+            self.outputs = None;
+        } else if let Some(new) = inputs
             && !cx.before_init()
         {
             let sim = self
@@ -258,12 +378,20 @@ impl fmi_layer::Model for GearPair {
             sim_stale: true,
             outputs: None,
             derived: None,
+            me: None,
         }
     }
 
     fn get_real(&mut self, vr: u32, cx: &Context) -> Result<f64, Failure> {
         let v = row(vr)?;
+        if exchange_mode(cx)
+            && let Some(i) = variables::ME_STATES.iter().position(|(s, _)| *s == v.name)
+        {
+            // A state reads back exactly what the host set.
+            return Ok(self.exchange("fmi2GetReal", cx)?.x[i]);
+        }
         Ok(match v.binding {
+            Binding::StateDerivative(i) => self.state_derivative(i, cx)?,
             Binding::Input(i) => self.inputs[i as usize],
             Binding::Param(p) => match (p.get)(&self.params) {
                 Value::Real(x) => x,
@@ -285,7 +413,9 @@ impl fmi_layer::Model for GearPair {
             Binding::Output(o) => {
                 variables::integer_output(o, &self.outputs("fmi2GetInteger", cx)?)
             }
-            Binding::Input(_) | Binding::Derived(_) => unreachable_type(v)?,
+            Binding::Input(_) | Binding::Derived(_) | Binding::StateDerivative(_) => {
+                unreachable_type(v)?
+            }
         })
     }
 
@@ -352,9 +482,23 @@ impl fmi_layer::Model for GearPair {
     fn exit_initialization_mode(&mut self, cx: &Context) -> Result<(), Failure> {
         // On failure (a bad parameter) the instance stays in initialisation mode, so the
         // master can correct the value and call again.
-        self.ensure_sim("fmi2ExitInitializationMode", cx)?;
+        const F: &str = "fmi2ExitInitializationMode";
+        self.ensure_sim(F, cx)?;
         // A start from a non-finite state is refused here, not at the first step.
-        self.outputs("fmi2ExitInitializationMode", cx)?;
+        self.outputs(F, cx)?;
+        if cx.interface == Interface::ModelExchange {
+            let sim = self
+                .sim
+                .as_ref()
+                .ok_or_else(|| Failure::rejected(format!("{F}: no simulator")))?;
+            if sim.params().design.drive_mode == DriveMode::Torque {
+                return Err(Failure::rejected(format!(
+                    "{F}: drive_mode = torque is not available in Model Exchange (the mesh phase would follow the pinion angle about a reference rotation that the core moves at every restart, which a host's integrator cannot do): use Co-Simulation for the torque-driven mode, or drive_mode = speed"
+                )));
+            }
+            self.me = Some(Exchange::start(sim));
+            self.outputs = None;
+        }
         Ok(())
     }
 
@@ -427,6 +571,22 @@ impl fmi_layer::Model for GearPair {
                 body.block(&sim.serialize_state());
             }
         }
+        match &self.me {
+            None => body.u8(0),
+            Some(e) => {
+                body.u8(1);
+                for x in e.x {
+                    body.f64(x);
+                }
+                body.u8((e.contact.code() + 1) as u8);
+                body.f64(e.zone.0);
+                body.f64(e.zone.1);
+                body.f64(e.periods);
+                body.u64(e.counters.contact_losses);
+                body.u64(e.counters.back_flank_impacts);
+                body.u64(e.counters.drive_flank_impacts);
+            }
+        }
         fnv1a_64(&params.buf)
     }
 
@@ -461,6 +621,34 @@ impl fmi_layer::Model for GearPair {
         } else {
             None
         };
+        let me = if r.bool()? {
+            let mut x = [0.0; exchange::N_STATES];
+            for v in &mut x {
+                *v = r.f64()?;
+            }
+            let code = i32::from(r.u8()?) - 1;
+            let contact = [Contact::Back, Contact::Separated, Contact::Drive]
+                .into_iter()
+                .find(|c| c.code() == code)
+                .ok_or_else(|| format!("serialised state: invalid contact code {code}"))?;
+            let zone = (r.f64()?, r.f64()?);
+            let periods = r.f64()?;
+            let counters = gearpair_core::Counters {
+                contact_losses: r.u64()?,
+                back_flank_impacts: r.u64()?,
+                drive_flank_impacts: r.u64()?,
+                ..Default::default()
+            };
+            Some(Exchange {
+                x,
+                contact,
+                zone,
+                periods,
+                counters,
+            })
+        } else {
+            None
+        };
         Ok(GearPair {
             params,
             inputs,
@@ -468,7 +656,19 @@ impl fmi_layer::Model for GearPair {
             sim_stale,
             outputs: None,
             derived: None,
+            me,
         })
+    }
+
+    fn directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        out: &mut [f64],
+        cx: &Context,
+    ) -> Result<(), Failure> {
+        self.directional(unknowns, knowns, seed, out, cx)
     }
 
     fn check_restored(
@@ -502,6 +702,7 @@ fn check_consistency(cx: &Context, restored: &GearPair) -> Result<(), String> {
         inputs,
         sim,
         sim_stale,
+        me,
         ..
     } = restored;
     let (sim, sim_stale) = (sim.as_ref(), *sim_stale);
@@ -509,15 +710,38 @@ fn check_consistency(cx: &Context, restored: &GearPair) -> Result<(), String> {
         return Err("serialised state holds non-finite times or inputs".into());
     }
     use Phase::*;
+    let after_init = matches!(
+        phase,
+        StepComplete | StepFailed | Terminated | EventMode | ContinuousTimeMode
+    );
+    if cx.interface == Interface::ModelExchange && after_init {
+        let Some(e) = me else {
+            return Err(format!(
+                "serialised state is in state {phase:?} of Model Exchange but holds no Model Exchange state"
+            ));
+        };
+        if !(e.x.iter().all(|v| v.is_finite())
+            && e.zone.0.is_finite()
+            && e.zone.0 < e.zone.1
+            && e.zone.1 <= 1.0
+            && e.periods.is_finite()
+            && e.periods >= 0.0
+            && e.periods.fract() == 0.0)
+        {
+            return Err("serialised state holds an invalid Model Exchange state".into());
+        }
+    }
     match phase {
-        StepComplete | StepFailed | Terminated if sim.is_none() => {
+        StepComplete | StepFailed | Terminated | EventMode | ContinuousTimeMode
+            if sim.is_none() =>
+        {
             return Err(format!(
                 "serialised state is in state {phase:?} but holds no simulator"
             ));
         }
         // After initialisation the simulator is never rebuilt: a stale one would leave
         // the outputs unreadable.
-        StepComplete | StepFailed | Terminated if sim_stale => {
+        StepComplete | StepFailed | Terminated | EventMode | ContinuousTimeMode if sim_stale => {
             return Err(format!(
                 "serialised state is in state {phase:?} but marks its simulator as out of date"
             ));
@@ -525,8 +749,14 @@ fn check_consistency(cx: &Context, restored: &GearPair) -> Result<(), String> {
         _ => {}
     }
     if let Some(sim) = sim {
-        // The simulator runs on its own clock from 0 at the start time.
-        if sim.time() != time - start_time {
+        // The simulator runs on its own clock from 0 at the start time (in Model Exchange
+        // it stays at 0: the host integrates).
+        let sim_time = if cx.interface == Interface::ModelExchange {
+            0.0
+        } else {
+            time - start_time
+        };
+        if sim.time() != sim_time {
             return Err(format!(
                 "serialised state: simulator time {} does not match time {time} - start time {start_time}",
                 Compact(sim.time()),

@@ -19,7 +19,7 @@ use gearpair_core::simulator::Outputs;
 use std::sync::LazyLock;
 
 pub use fmi_layer::{Causality, Initial, Start, UnitDef, VarType, Variability};
-use fmi_layer::{ModelInfo, StateFormat, VarInfo};
+use fmi_layer::{ContinuousState, ModelExchangeInfo, ModelInfo, StateFormat, VarInfo};
 
 /// The three inputs, in the order of `Simulator::set_inputs` and of the operating point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -52,6 +52,120 @@ pub(crate) enum Binding {
     /// A derived quantity (`gearpair_core::derived::DERIVED`, by index): a calculated
     /// parameter, readable once the parameters are set.
     Derived(usize),
+    /// A state derivative that is no output ([`STATE_DERIVATIVES`], by index): a local
+    /// variable, the Model Exchange host's `der(…)`.
+    StateDerivative(usize),
+}
+
+/// A state derivative that is not already an output: name, unit and description (which
+/// state it is the derivative of is [`ME_STATES`]' business).
+#[derive(Debug)]
+pub(crate) struct StateDerivative {
+    pub(crate) name: &'static str,
+    pub(crate) unit: &'static str,
+    pub(crate) description: &'static str,
+}
+
+/// The state derivatives that are not outputs, in state order (the derivatives of the
+/// positions are the velocity outputs). The rotations are those of the outputs `theta_p`,
+/// `theta_g` (about the nominal rotation), so `alpha_p` equals `pinion_shaft_acceleration`
+/// in the speed-driven mode; it is a variable of its own because a Model Exchange host
+/// reads the derivatives in state order.
+pub(crate) const STATE_DERIVATIVES: [StateDerivative; 9] = [
+    StateDerivative {
+        name: "ax_p",
+        unit: "m/s2",
+        description: "Pinion acceleration along x: der(vx_p)",
+    },
+    StateDerivative {
+        name: "ay_p",
+        unit: "m/s2",
+        description: "Pinion acceleration along y: der(vy_p)",
+    },
+    StateDerivative {
+        name: "alpha_p",
+        unit: "rad/s2",
+        description: "Pinion vibratory angular acceleration: der(omega_p)",
+    },
+    StateDerivative {
+        name: "ax_g",
+        unit: "m/s2",
+        description: "Gear acceleration along x: der(vx_g)",
+    },
+    StateDerivative {
+        name: "ay_g",
+        unit: "m/s2",
+        description: "Gear acceleration along y: der(vy_g)",
+    },
+    StateDerivative {
+        name: "alpha_g",
+        unit: "rad/s2",
+        description: "Gear vibratory angular acceleration: der(omega_g)",
+    },
+    StateDerivative {
+        name: "mesh_phase_rate",
+        unit: "Hz",
+        description: "Rate of the mesh phase, mesh periods per second: der(mesh_phase)",
+    },
+    StateDerivative {
+        name: "power_torques",
+        unit: "W",
+        description: "Power of the external torques: der(work_torques)",
+    },
+    StateDerivative {
+        name: "power_dissipated",
+        unit: "W",
+        description: "Power dissipated by bearing and mesh damping: der(energy_dissipated)",
+    },
+];
+
+/// The Model Exchange states in the order of the state vector, each with the variable of
+/// its derivative: the 12 mechanical states (the core's layout), the mesh phase, and the two
+/// energy quadratures (which feed the outputs `work_torques` and `energy_dissipated`).
+pub(crate) const ME_STATES: [(&str, &str); 15] = [
+    ("x_p", "vx_p"),
+    ("y_p", "vy_p"),
+    ("theta_p", "omega_p"),
+    ("x_g", "vx_g"),
+    ("y_g", "vy_g"),
+    ("theta_g", "omega_g"),
+    ("vx_p", "ax_p"),
+    ("vy_p", "ay_p"),
+    ("omega_p", "alpha_p"),
+    ("vx_g", "ax_g"),
+    ("vy_g", "ay_g"),
+    ("omega_g", "alpha_g"),
+    ("mesh_phase", "mesh_phase_rate"),
+    ("work_torques", "power_torques"),
+    ("energy_dissipated", "power_dissipated"),
+];
+
+/// What each derivative of [`ME_STATES`] depends on (state and input names), the union over
+/// all parameter values (the model structure is fixed): the velocities' derivatives on the
+/// whole mechanical state (bearings, and the mesh force through δ, δ̇ and the geometry of
+/// the time-varying backlash models), the mesh phase (stiffness, transmission error) and the
+/// pinion speed (the transmission error's rate in δ̇), the rotations' also on their torque;
+/// the phase rate on the speed only; the torques' power on the shaft speeds and torques;
+/// the dissipation on the velocities and δ̇ − ḃ_t (the whole mechanical state again).
+pub(crate) fn me_dependencies(state: usize) -> Vec<&'static str> {
+    const MECHANICAL: [&str; 12] = [
+        "x_p", "y_p", "theta_p", "x_g", "y_g", "theta_g", "vx_p", "vy_p", "omega_p", "vx_g",
+        "vy_g", "omega_g",
+    ];
+    let mesh = || {
+        let mut d = MECHANICAL.to_vec();
+        d.extend(["mesh_phase", "pinion_speed"]);
+        d
+    };
+    match state {
+        0..6 => vec![ME_STATES[state].1],
+        8 => [mesh(), vec!["drive_torque"]].concat(),
+        11 => [mesh(), vec!["load_torque"]].concat(),
+        6..12 | 14 => mesh(),
+        12 => vec!["pinion_speed"],
+        13 => vec!["omega_p", "omega_g", "drive_torque", "load_torque"],
+        _ => vec![],
+    }
 }
 
 /// One row of the table.
@@ -65,7 +179,7 @@ pub struct Variable {
 impl Variable {
     pub fn var_type(&self) -> VarType {
         match self.binding {
-            Binding::Input(_) => VarType::Real,
+            Binding::Input(_) | Binding::StateDerivative(_) => VarType::Real,
             Binding::Param(p) => match p.kind {
                 Kind::Real | Kind::OptionalReal => VarType::Real,
                 Kind::Integer | Kind::Choice(_) => VarType::Integer,
@@ -85,6 +199,7 @@ impl Variable {
             Binding::Param(_) => Causality::Parameter,
             Binding::Output(_) => Causality::Output,
             Binding::Derived(_) => Causality::CalculatedParameter,
+            Binding::StateDerivative(_) => Causality::Local,
         }
     }
 
@@ -92,14 +207,16 @@ impl Variable {
         match self.binding {
             Binding::Param(_) | Binding::Derived(_) => Variability::Fixed,
             Binding::Output(o) if o.kind != OutputKind::Real => Variability::Discrete,
-            Binding::Input(_) | Binding::Output(_) => Variability::Continuous,
+            Binding::Input(_) | Binding::Output(_) | Binding::StateDerivative(_) => {
+                Variability::Continuous
+            }
         }
     }
 
     /// The start value (parameters: the core's defaults; inputs: [`default_inputs`]).
     pub fn start(&self) -> Option<Start> {
         match self.binding {
-            Binding::Output(_) | Binding::Derived(_) => None,
+            Binding::Output(_) | Binding::Derived(_) | Binding::StateDerivative(_) => None,
             Binding::Input(i) => Some(Start::Real(default_inputs()[i as usize])),
             Binding::Param(p) => Some(match p.default_value() {
                 Value::Real(x) => Start::Real(x),
@@ -115,23 +232,27 @@ impl Variable {
         match self.binding {
             Binding::Param(p) => Some(p),
             Binding::Input(_) => parameter(self.name),
-            Binding::Output(_) | Binding::Derived(_) => None,
+            Binding::Output(_) | Binding::Derived(_) | Binding::StateDerivative(_) => None,
         }
     }
 
     /// The row as the FMI layer describes it.
     pub fn info(&self) -> VarInfo {
         let (unit, display_unit, description) = match self.binding {
-            Binding::Output(o) => (o.unit, o.display_unit, o.description),
+            Binding::Output(o) => (o.unit.map(|u| u.name), o.display_unit, o.description),
             Binding::Derived(i) => {
                 let d = &DERIVED[i];
-                (d.unit, None, d.description)
+                (d.unit.map(|u| u.name), None, d.description)
+            }
+            Binding::StateDerivative(i) => {
+                let d = &STATE_DERIVATIVES[i];
+                (Some(d.unit), None, d.description)
             }
             Binding::Input(_) | Binding::Param(_) => {
                 let p = self
                     .parameter()
                     .expect("inputs are parameters of the table");
-                (p.unit, p.display_unit, description_of(p))
+                (p.unit.map(|u| u.name), p.display_unit, description_of(p))
             }
         };
         let range = match self.binding {
@@ -155,7 +276,7 @@ impl Variable {
             causality: self.causality(),
             variability: self.variability(),
             start: self.start(),
-            unit: unit.map(|u| u.name),
+            unit,
             display_unit,
             range,
             description,
@@ -330,6 +451,16 @@ const ORDER: &[&str] = &[
     "natural_frequency_5",
     // the integrator choice
     "integrator",
+    // the state derivatives of Model Exchange that are no outputs (`STATE_DERIVATIVES`)
+    "ax_p",
+    "ay_p",
+    "alpha_p",
+    "ax_g",
+    "ay_g",
+    "alpha_g",
+    "mesh_phase_rate",
+    "power_torques",
+    "power_dissipated",
 ];
 
 fn binding(name: &str) -> Binding {
@@ -350,9 +481,14 @@ fn binding(name: &str) -> Binding {
     if let Some(o) = output(name) {
         return Binding::Output(o);
     }
+    if let Some(i) = STATE_DERIVATIVES.iter().position(|d| d.name == name) {
+        return Binding::StateDerivative(i);
+    }
     match DERIVED.iter().position(|d| d.name == name) {
         Some(i) => Binding::Derived(i),
-        None => panic!("FMU variable `{name}` is neither a parameter, an output nor derived"),
+        None => panic!(
+            "FMU variable `{name}` is neither a parameter, an output, derived nor a state derivative"
+        ),
     }
 }
 
@@ -437,7 +573,30 @@ pub(crate) fn info() -> &'static ModelInfo {
                 version: STATE_LAYOUT_VERSION,
             },
         )
+        .with_model_exchange(model_exchange_info())
+        .with_directional_derivatives()
     })
+}
+
+/// The Model Exchange interface from [`ME_STATES`] and [`me_dependencies`].
+fn model_exchange_info() -> ModelExchangeInfo {
+    let vr = |name: &str| {
+        by_name(name)
+            .unwrap_or_else(|| panic!("`{name}` is not a variable"))
+            .vr
+    };
+    ModelExchangeInfo {
+        states: ME_STATES
+            .iter()
+            .enumerate()
+            .map(|(i, (state, derivative))| ContinuousState {
+                state: vr(state),
+                derivative: vr(derivative),
+                dependencies: me_dependencies(i).into_iter().map(vr).collect(),
+            })
+            .collect(),
+        event_indicators: crate::exchange::N_EVENT_INDICATORS,
+    }
 }
 
 /// `modelIdentifier`: the binary is `binaries/linux64/SpurGearPair.so`.
@@ -469,6 +628,7 @@ mod tests {
         let mut expected: BTreeSet<&str> = PARAMETERS.iter().map(|p| p.name).collect();
         expected.extend(OUTPUTS.iter().map(|o| o.name).filter(|n| *n != "time"));
         expected.extend(DERIVED.iter().map(|d| d.name));
+        expected.extend(STATE_DERIVATIVES.iter().map(|d| d.name));
         assert_eq!(unique, expected);
     }
 

@@ -1,0 +1,281 @@
+//! Model Exchange of the gear pair: the host integrates the equations of motion, the FMU
+//! gives their right-hand side, the event indicators and the event mode.
+//!
+//! **States** (15, in this order): the 12 mechanical states of the core (`x_p … omega_g`,
+//! the rotations about the nominal rotation), the mesh phase φ (`mesh_phase`), and the two
+//! energy quadratures W_T (`work_torques`) and D (`energy_dissipated`), which are states so
+//! that the energy outputs mean in Model Exchange what they mean in Co-Simulation. φ is a
+//! state (rather than computed from the time) so that a changing pinion speed moves the
+//! stiffness-zone boundaries with it: they stay state events.
+//!
+//! **The phase is wrapped at events**: the period boundary φ = 1 is a zone boundary of every
+//! stiffness model, so φ ∈ [0, 1] between events and the event at φ = 1 subtracts 1
+//! (`valuesOfContinuousStatesChanged`), counting the whole periods for the shaft angles.
+//!
+//! **Event indicators** (3): δ − b_t and δ + b_t (the contact switches: the drive flank
+//! touches where the first is positive, the back flank where the second is negative) and
+//! φ − φ_end (the end of the current stiffness zone). **Discrete states**: the contact mode
+//! and the stiffness zone, updated in event mode with the core's classification
+//! (`Contact::classify`, the zone that contains φ), so one call settles them (no event
+//! iteration).
+//!
+//! Only the speed-driven mode: torque-driven, the mesh phase follows the pinion angle and
+//! the core's states are about a reference that moves at every restart (`Model::rebase`),
+//! which a host's integrator cannot do; `fmi2ExitInitializationMode` refuses it.
+
+use crate::model::GearPair;
+use fmi_layer::{Context, DiscreteUpdate, Failure};
+use gearpair_core::model::{Model, N_STATE, Segment, State};
+use gearpair_core::simulator::{Inputs, Outputs, Simulator, segment};
+use gearpair_core::solver::{Counters, zone_bounds};
+use gearpair_core::Contact;
+use std::f64::consts::PI;
+
+/// Number of continuous states.
+pub(crate) const N_STATES: usize = 15;
+/// Number of event indicators.
+pub(crate) const N_EVENT_INDICATORS: usize = 3;
+/// Index of the mesh phase in the state vector.
+pub(crate) const PHASE: usize = 12;
+/// Indices of W_T and D in the state vector (12 and 13 in the core's).
+const WORK: usize = 13;
+const DISSIPATED: usize = 14;
+
+/// The nominal displacement (m): the order of the mesh deflection under load (F/k ≈ 2 µm at
+/// the defaults), from which the nominals of the mechanical states follow as the core scales
+/// its absolute tolerance (rotations by the base radii, velocities by the lowest natural
+/// angular frequency).
+const NOMINAL_DISPLACEMENT: f64 = 1e-6;
+
+/// The Model Exchange part of an instance: the host's states and the discrete states.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Exchange {
+    pub(crate) x: [f64; N_STATES],
+    pub(crate) contact: Contact,
+    /// The stiffness zone [start, end) of φ.
+    pub(crate) zone: (f64, f64),
+    /// Whole mesh periods before the current one (φ is wrapped at 1): the reference
+    /// rotation is 2π (periods + φ) / z_p.
+    pub(crate) periods: f64,
+    /// The switch counts (contact losses, back-flank impacts) since the start.
+    pub(crate) counters: Counters,
+}
+
+impl Exchange {
+    /// The state at the simulator's initial point (its time 0: the start time).
+    pub(crate) fn start(sim: &Simulator) -> Exchange {
+        let y = sim.state();
+        let o = sim.outputs();
+        let mut x = [0.0; N_STATES];
+        x[..12].copy_from_slice(&y[..12]);
+        x[PHASE] = o.mesh_phase;
+        x[WORK] = y[12];
+        x[DISSIPATED] = y[13];
+        Exchange {
+            x,
+            contact: o.contact,
+            zone: zone_bounds(sim.model(), o.mesh_phase),
+            periods: 0.0,
+            counters: Counters {
+                contact_losses: o.contact_losses,
+                back_flank_impacts: o.back_flank_impacts,
+                ..Counters::default()
+            },
+        }
+    }
+
+    /// The core's state vector.
+    fn y(&self) -> State {
+        let mut y = [0.0; N_STATE];
+        y[..12].copy_from_slice(&self.x[..12]);
+        y[12] = self.x[WORK];
+        y[13] = self.x[DISSIPATED];
+        y
+    }
+
+    /// The segment that starts now at phase φ in the current zone: the core's right-hand
+    /// side at (t, y, segment) is the derivative at this instant.
+    fn segment(&self, model: &Model, t: f64, inputs: &Inputs) -> Segment {
+        let phase = self.x[PHASE];
+        let angle0 = 2.0 * PI * (self.periods + phase) / model.geom.z_p;
+        let mut seg = segment(model, t, phase, angle0, inputs);
+        // The discrete zone, not the one φ lies in: between events φ may pass the zone end
+        // by the host's event tolerance, and the stiffness stays that of the zone (the core's
+        // smooth continuation).
+        (seg.zone_start, seg.zone_end) = self.zone;
+        seg
+    }
+
+    /// The state derivatives at time t (the simulator's clock) and the inputs.
+    pub(crate) fn derivatives(&self, model: &Model, t: f64, inputs: &Inputs) -> [f64; N_STATES] {
+        let seg = self.segment(model, t, inputs);
+        let d = model.rhs(t, &self.y(), &seg, self.contact);
+        let mut dx = [0.0; N_STATES];
+        dx[..12].copy_from_slice(&d[..12]);
+        dx[PHASE] = seg.mesh_freq;
+        dx[WORK] = d[12];
+        dx[DISSIPATED] = d[13];
+        dx
+    }
+
+    pub(crate) fn event_indicators(
+        &self,
+        model: &Model,
+        t: f64,
+        inputs: &Inputs,
+    ) -> [f64; N_EVENT_INDICATORS] {
+        let seg = self.segment(model, t, inputs);
+        let (delta, backlash) = model.delta_and_backlash(t, &self.y(), &seg);
+        [delta - backlash, delta + backlash, self.x[PHASE] - self.zone.1]
+    }
+
+    /// One event iteration: wraps φ at the period boundary, then takes the zone that
+    /// contains φ and the contact mode the core's classification gives. Both are functions
+    /// of the continuous state alone, so a second iteration would change nothing.
+    pub(crate) fn update(&mut self, model: &Model, t: f64, inputs: &Inputs) -> DiscreteUpdate {
+        let mut states_changed = false;
+        let phase = self.x[PHASE];
+        if phase >= 1.0 {
+            let whole = phase.floor();
+            self.x[PHASE] = phase - whole;
+            self.periods += whole;
+            states_changed = true;
+        }
+        self.zone = zone_bounds(model, self.x[PHASE]);
+        let seg = self.segment(model, t, inputs);
+        let (delta, backlash) = model.delta_and_backlash(t, &self.y(), &seg);
+        let contact = Contact::classify(delta, backlash);
+        if contact != self.contact {
+            self.counters.count_switch(self.contact, contact);
+            self.contact = contact;
+        }
+        DiscreteUpdate {
+            states_changed,
+            ..DiscreteUpdate::default()
+        }
+    }
+
+    /// The outputs at this state (the state variables themselves are read from `x`).
+    pub(crate) fn outputs(&self, model: &Model, t: f64, inputs: &Inputs) -> Outputs {
+        let seg = self.segment(model, t, inputs);
+        model.outputs_at(t, &self.y(), &seg, self.contact, &self.counters)
+    }
+
+    /// Nominal magnitudes of the states (see [`NOMINAL_DISPLACEMENT`]); the phase's is 1,
+    /// the energies' 1 J.
+    pub(crate) fn nominals(model: &Model) -> [f64; N_STATES] {
+        let f_low = gearpair_core::modal::natural_modes_at(model, model.stiffness.mean())
+            .first()
+            .map_or(1e3, |m| m.frequency_hz);
+        let w_ref = 2.0 * PI * f_low;
+        let g = &model.geom;
+        let d = NOMINAL_DISPLACEMENT;
+        let positions = [d, d, d / g.r_bp, d, d, d / g.r_bg];
+        let mut x = [1.0; N_STATES];
+        for i in 0..6 {
+            x[i] = positions[i];
+            x[6 + i] = positions[i] * w_ref;
+        }
+        x
+    }
+}
+
+/// The rows of the Jacobian of the state derivatives: ∂f/∂x (15 × 15, the host's state
+/// order) and ∂f/∂u (15 × 3: pinion_speed, drive_torque, load_torque).
+pub(crate) struct Jacobian {
+    pub(crate) states: [[f64; N_STATES]; N_STATES],
+    pub(crate) inputs: [[f64; 3]; N_STATES],
+}
+
+impl Exchange {
+    /// The Jacobian of [`Exchange::derivatives`] from the core's analytic one.
+    pub(crate) fn jacobian(&self, model: &Model, t: f64, inputs: &Inputs) -> Jacobian {
+        let seg = self.segment(model, t, inputs);
+        let p = crate::partials::partials(model, t, &self.y(), &seg, self.contact);
+        crate::directional::assemble(&p, model.geom.z_p / (2.0 * PI), true)
+    }
+}
+
+impl GearPair {
+    /// The simulator's clock at the host's time.
+    fn sim_time(cx: &Context) -> f64 {
+        cx.time - cx.start_time
+    }
+}
+
+impl fmi_layer::ModelExchange for GearPair {
+    fn set_time(&mut self, _t: f64) {
+        self.outputs = None;
+    }
+
+    fn continuous_states(&mut self, x: &mut [f64], cx: &Context) -> Result<(), Failure> {
+        let e = self.exchange("fmi2GetContinuousStates", cx)?;
+        x.copy_from_slice(&e.x);
+        Ok(())
+    }
+
+    fn set_continuous_states(&mut self, x: &[f64], cx: &Context) -> Result<(), Failure> {
+        let e = self.exchange_mut("fmi2SetContinuousStates", cx)?;
+        e.x.copy_from_slice(x);
+        self.outputs = None;
+        Ok(())
+    }
+
+    fn derivatives(&mut self, dx: &mut [f64], cx: &Context) -> Result<(), Failure> {
+        let (e, model, inputs) = self.exchange_parts("fmi2GetDerivatives", cx)?;
+        let d = e.derivatives(model, Self::sim_time(cx), &inputs);
+        check_finite("fmi2GetDerivatives", "derivative", &d, cx)?;
+        dx.copy_from_slice(&d);
+        Ok(())
+    }
+
+    fn event_indicators(&mut self, z: &mut [f64], cx: &Context) -> Result<(), Failure> {
+        let (e, model, inputs) = self.exchange_parts("fmi2GetEventIndicators", cx)?;
+        let v = e.event_indicators(model, Self::sim_time(cx), &inputs);
+        check_finite("fmi2GetEventIndicators", "event indicator", &v, cx)?;
+        z.copy_from_slice(&v);
+        Ok(())
+    }
+
+    fn nominals(&mut self, x: &mut [f64], cx: &Context) -> Result<(), Failure> {
+        // Before initialisation the parameters may still change; the nominals of the
+        // start values are as good a scale as any then.
+        let model = match &self.sim {
+            Some(sim) => sim.model().clone(),
+            None => Model::new(&self.params).map_err(|e| {
+                Failure::rejected(format!("fmi2GetNominalsOfContinuousStates: {e}"))
+            })?,
+        };
+        let _ = cx;
+        x.copy_from_slice(&Exchange::nominals(&model));
+        Ok(())
+    }
+
+    fn update_discrete_states(&mut self, cx: &Context) -> Result<DiscreteUpdate, Failure> {
+        let t = Self::sim_time(cx);
+        let inputs = self.input_struct();
+        let sim = self
+            .sim
+            .as_ref()
+            .ok_or_else(|| Failure::model("fmi2NewDiscreteStates: no simulator"))?;
+        let e = self
+            .me
+            .as_mut()
+            .ok_or_else(|| Failure::model("fmi2NewDiscreteStates: no Model Exchange state"))?;
+        let u = e.update(sim.model(), t, &inputs);
+        self.outputs = None;
+        Ok(u)
+    }
+}
+
+/// A non-finite derivative or indicator is a state the model cannot go on from (the host
+/// set states far outside anything physical): the Error state, with the first bad entry.
+fn check_finite(func: &str, what: &str, v: &[f64], cx: &Context) -> Result<(), Failure> {
+    match v.iter().position(|x| !x.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(Failure::model(format!(
+            "{func}: {what} {i} = {} at t = {} is not finite: the continuous states are outside what the model can evaluate",
+            v[i], cx.time
+        ))),
+    }
+}
