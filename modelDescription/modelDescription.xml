@@ -4,7 +4,7 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="SpurGearPair"
-  guid="{3d9749bc-4401-841e-897a-80cfd40a7dcc}"
+  guid="{b9be5932-8ac3-84c9-b15b-e4589b83cd71}"
   description="6-DOF bending-torsional spur gear pair with fixed or time-varying backlash, time-varying mesh stiffness and mesh damping"
   version="0.1.0"
   license="MIT OR Apache-2.0"
@@ -12,7 +12,15 @@
   generationTool="fmi-layer 0.1.0 (fmi_layer::xml)"
   generationDateAndTime="2026-12-17T00:00:00Z"
   variableNamingConvention="flat"
-  numberOfEventIndicators="0">
+  numberOfEventIndicators="3">
+  <ModelExchange
+    modelIdentifier="SpurGearPair"
+    completedIntegratorStepNotNeeded="true"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canNotUseMemoryManagementFunctions="true"
+    canGetAndSetFMUstate="true"
+    canSerializeFMUstate="true"
+    providesDirectionalDerivative="true"/>
   <CoSimulation
     modelIdentifier="SpurGearPair"
     canHandleVariableCommunicationStepSize="true"
@@ -21,7 +29,7 @@
     canNotUseMemoryManagementFunctions="true"
     canGetAndSetFMUstate="true"
     canSerializeFMUstate="true"
-    providesDirectionalDerivative="false"/>
+    providesDirectionalDerivative="true"/>
   <UnitDefinitions>
     <Unit name="s">
       <BaseUnit s="1"/>
@@ -47,6 +55,9 @@
     </Unit>
     <Unit name="rad/s2">
       <BaseUnit s="-2" rad="1"/>
+    </Unit>
+    <Unit name="m/s2">
+      <BaseUnit m="1" s="-2"/>
     </Unit>
     <Unit name="N">
       <BaseUnit kg="1" m="1" s="-2"/>
@@ -83,6 +94,9 @@
     <Unit name="J">
       <BaseUnit kg="1" m="2" s="-2"/>
       <DisplayUnit name="mJ" factor="1000.0"/>
+    </Unit>
+    <Unit name="W">
+      <BaseUnit kg="1" m="2" s="-3"/>
     </Unit>
   </UnitDefinitions>
   <LogCategories>
@@ -143,27 +157,27 @@
     </ScalarVariable>
     <!-- index 13 -->
     <ScalarVariable name="vx_p" valueReference="13" causality="output" variability="continuous" initial="calculated" description="Pinion velocity in x">
-      <Real unit="m/s" displayUnit="mm/s"/>
+      <Real unit="m/s" displayUnit="mm/s" derivative="7"/>
     </ScalarVariable>
     <!-- index 14 -->
     <ScalarVariable name="vy_p" valueReference="14" causality="output" variability="continuous" initial="calculated" description="Pinion velocity in y">
-      <Real unit="m/s" displayUnit="mm/s"/>
+      <Real unit="m/s" displayUnit="mm/s" derivative="8"/>
     </ScalarVariable>
     <!-- index 15 -->
     <ScalarVariable name="omega_p" valueReference="15" causality="output" variability="continuous" initial="calculated" description="Pinion angular velocity dθ_p/dt: vibratory (speed-driven); total (torque-driven)">
-      <Real unit="rad/s"/>
+      <Real unit="rad/s" derivative="9"/>
     </ScalarVariable>
     <!-- index 16 -->
     <ScalarVariable name="vx_g" valueReference="16" causality="output" variability="continuous" initial="calculated" description="Gear velocity in x">
-      <Real unit="m/s" displayUnit="mm/s"/>
+      <Real unit="m/s" displayUnit="mm/s" derivative="10"/>
     </ScalarVariable>
     <!-- index 17 -->
     <ScalarVariable name="vy_g" valueReference="17" causality="output" variability="continuous" initial="calculated" description="Gear velocity in y">
-      <Real unit="m/s" displayUnit="mm/s"/>
+      <Real unit="m/s" displayUnit="mm/s" derivative="11"/>
     </ScalarVariable>
     <!-- index 18 -->
     <ScalarVariable name="omega_g" valueReference="18" causality="output" variability="continuous" initial="calculated" description="Gear angular velocity dθ_g/dt: vibratory (speed-driven); total (torque-driven)">
-      <Real unit="rad/s"/>
+      <Real unit="rad/s" derivative="12"/>
     </ScalarVariable>
     <!-- index 19 -->
     <ScalarVariable name="backlash" valueReference="19" causality="output" variability="continuous" initial="calculated" description="Half backlash b_t(t) along the line of action (time-varying models: b0 + L0 (inv α − inv α0))">
@@ -569,6 +583,42 @@
     <ScalarVariable name="integrator" valueReference="119" causality="parameter" variability="fixed" initial="exact" description="Integrator: 0 dormand_prince, 1 exponential, 2 auto">
       <Integer min="0" max="2" start="0"/>
     </ScalarVariable>
+    <!-- index 120 -->
+    <ScalarVariable name="ax_p" valueReference="120" causality="local" variability="continuous" initial="calculated" description="Pinion acceleration along x: der(vx_p)">
+      <Real unit="m/s2" derivative="13"/>
+    </ScalarVariable>
+    <!-- index 121 -->
+    <ScalarVariable name="ay_p" valueReference="121" causality="local" variability="continuous" initial="calculated" description="Pinion acceleration along y: der(vy_p)">
+      <Real unit="m/s2" derivative="14"/>
+    </ScalarVariable>
+    <!-- index 122 -->
+    <ScalarVariable name="alpha_p" valueReference="122" causality="local" variability="continuous" initial="calculated" description="Pinion vibratory angular acceleration: der(omega_p)">
+      <Real unit="rad/s2" derivative="15"/>
+    </ScalarVariable>
+    <!-- index 123 -->
+    <ScalarVariable name="ax_g" valueReference="123" causality="local" variability="continuous" initial="calculated" description="Gear acceleration along x: der(vx_g)">
+      <Real unit="m/s2" derivative="16"/>
+    </ScalarVariable>
+    <!-- index 124 -->
+    <ScalarVariable name="ay_g" valueReference="124" causality="local" variability="continuous" initial="calculated" description="Gear acceleration along y: der(vy_g)">
+      <Real unit="m/s2" derivative="17"/>
+    </ScalarVariable>
+    <!-- index 125 -->
+    <ScalarVariable name="alpha_g" valueReference="125" causality="local" variability="continuous" initial="calculated" description="Gear vibratory angular acceleration: der(omega_g)">
+      <Real unit="rad/s2" derivative="18"/>
+    </ScalarVariable>
+    <!-- index 126 -->
+    <ScalarVariable name="mesh_phase_rate" valueReference="126" causality="local" variability="continuous" initial="calculated" description="Rate of the mesh phase, mesh periods per second: der(mesh_phase)">
+      <Real unit="Hz" derivative="25"/>
+    </ScalarVariable>
+    <!-- index 127 -->
+    <ScalarVariable name="power_torques" valueReference="127" causality="local" variability="continuous" initial="calculated" description="Power of the external torques: der(work_torques)">
+      <Real unit="W" derivative="75"/>
+    </ScalarVariable>
+    <!-- index 128 -->
+    <ScalarVariable name="power_dissipated" valueReference="128" causality="local" variability="continuous" initial="calculated" description="Power dissipated by bearing and mesh damping: der(energy_dissipated)">
+      <Real unit="W" derivative="76"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -617,6 +667,23 @@
       <Unknown index="82"/>
       <Unknown index="83"/>
     </Outputs>
+    <Derivatives>
+      <Unknown index="13" dependencies="13"/>
+      <Unknown index="14" dependencies="14"/>
+      <Unknown index="15" dependencies="15"/>
+      <Unknown index="16" dependencies="16"/>
+      <Unknown index="17" dependencies="17"/>
+      <Unknown index="18" dependencies="18"/>
+      <Unknown index="120" dependencies="1 7 8 9 10 11 12 13 14 15 16 17 18 25"/>
+      <Unknown index="121" dependencies="1 7 8 9 10 11 12 13 14 15 16 17 18 25"/>
+      <Unknown index="122" dependencies="1 2 7 8 9 10 11 12 13 14 15 16 17 18 25"/>
+      <Unknown index="123" dependencies="1 7 8 9 10 11 12 13 14 15 16 17 18 25"/>
+      <Unknown index="124" dependencies="1 7 8 9 10 11 12 13 14 15 16 17 18 25"/>
+      <Unknown index="125" dependencies="1 3 7 8 9 10 11 12 13 14 15 16 17 18 25"/>
+      <Unknown index="126" dependencies="1"/>
+      <Unknown index="127" dependencies="2 3 15 18"/>
+      <Unknown index="128" dependencies="1 7 8 9 10 11 12 13 14 15 16 17 18 25"/>
+    </Derivatives>
     <InitialUnknowns>
       <Unknown index="4"/>
       <Unknown index="5"/>
@@ -697,6 +764,15 @@
       <Unknown index="116"/>
       <Unknown index="117"/>
       <Unknown index="118"/>
+      <Unknown index="120"/>
+      <Unknown index="121"/>
+      <Unknown index="122"/>
+      <Unknown index="123"/>
+      <Unknown index="124"/>
+      <Unknown index="125"/>
+      <Unknown index="126"/>
+      <Unknown index="127"/>
+      <Unknown index="128"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -45,6 +45,9 @@ struct Fmu {
     /// The library target name (the package name with `_` for `-`).
     lib_target: &'static str,
     model_description: fn() -> String,
+    /// The functions its binary exports (common and Co-Simulation, and Model Exchange if it
+    /// has that interface).
+    functions: fn() -> Vec<&'static str>,
     guid: fn() -> String,
     index_html: fn() -> String,
     /// The checked-in generated files (relative to the workspace root) and how to rewrite
@@ -59,6 +62,7 @@ const FMUS: [Fmu; 4] = [
         package: "spur-gear-pair-cdylib",
         lib_target: "spur_gear_pair_cdylib",
         model_description: gearpair_fmu::xml::model_description,
+        functions: gearpair_fmu::exported_functions,
         guid: gearpair_fmu::xml::guid,
         index_html: gearpair_fmu::docs::index_html,
         checked_in: gearpair_fmu::MODEL_DESCRIPTION_PATH,
@@ -69,6 +73,7 @@ const FMUS: [Fmu; 4] = [
         package: "torsional-shaft-cdylib",
         lib_target: "torsional_shaft_cdylib",
         model_description: torsional_shaft_fmu::model_description,
+        functions: || fmi_layer::FUNCTIONS.to_vec(),
         guid: torsional_shaft_fmu::guid,
         index_html: torsional_shaft_fmu::index_html,
         checked_in: torsional_shaft_fmu::MODEL_DESCRIPTION_PATH,
@@ -79,6 +84,7 @@ const FMUS: [Fmu; 4] = [
         package: "motor-cdylib",
         lib_target: "motor_cdylib",
         model_description: motor_fmu::model_description,
+        functions: || fmi_layer::FUNCTIONS.to_vec(),
         guid: motor_fmu::guid,
         index_html: motor_fmu::index_html,
         checked_in: motor_fmu::MODEL_DESCRIPTION_PATH,
@@ -89,6 +95,7 @@ const FMUS: [Fmu; 4] = [
         package: "load-cdylib",
         lib_target: "load_cdylib",
         model_description: load_fmu::model_description,
+        functions: || fmi_layer::FUNCTIONS.to_vec(),
         guid: load_fmu::guid,
         index_html: load_fmu::index_html,
         checked_in: load_fmu::MODEL_DESCRIPTION_PATH,
@@ -309,10 +316,12 @@ fn run(args: &[String]) -> Result<(), Error> {
             );
         }
 
+        let functions = (fmu.functions)();
         let krate = platforms::Crate {
             root: &root,
             package: fmu.package,
             lib_target: fmu.lib_target,
+            functions: &functions,
         };
         let (binaries, skipped) = platforms::build(&krate, &selection)?;
         let guid = (fmu.guid)();

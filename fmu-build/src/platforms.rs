@@ -164,6 +164,9 @@ pub struct Crate<'a> {
     pub package: &'a str,
     /// The library target name (the package name with `_` for `-`).
     pub lib_target: &'a str,
+    /// The functions its binary must export, and nothing else
+    /// (`fmi_layer::exported_functions`).
+    pub functions: &'a [&'static str],
 }
 
 /// The FMI platform of the build machine (`linux64` on x86-64 Linux).
@@ -180,7 +183,7 @@ pub fn build(krate: &Crate, selection: &Selection) -> Result<(Vec<Binary>, Skipp
     let wanted: Vec<&Platform> = match selection {
         Selection::Host => {
             let lib = build_host(krate)?;
-            let n = check_exports(&lib, None)?;
+            let n = check_exports(&lib, None, krate.functions)?;
             eprintln!(
                 "fmu-build: {}: {} (host build) exports exactly the {n} FMI 2.0 functions",
                 host_platform(),
@@ -231,7 +234,7 @@ pub fn build(krate: &Crate, selection: &Selection) -> Result<(Vec<Binary>, Skipp
                 continue;
             }
         };
-        check(p, &lib, floor)?;
+        check(p, &lib, floor, krate.functions)?;
         binaries.push(Binary {
             platform: p.name,
             extension: p.extension,
@@ -393,7 +396,12 @@ fn run_cargo_build(mut cmd: Command, krate: &Crate, extension: &str) -> Result<P
 /// Everything checked in a platform's binary before it is packaged: file format and
 /// architecture, the exported functions, the glibc floor, and (Windows) that it needs no
 /// DLL that Windows does not ship.
-fn check(p: &Platform, lib: &Path, glibc_floor: Option<(u32, u32)>) -> Result<(), Error> {
+fn check(
+    p: &Platform,
+    lib: &Path,
+    glibc_floor: Option<(u32, u32)>,
+    functions: &[&str],
+) -> Result<(), Error> {
     let data = std::fs::read(lib)?;
     let file = object::File::parse(&*data)?;
     if file.format() != p.format || file.architecture() != p.architecture {
@@ -408,7 +416,7 @@ fn check(p: &Platform, lib: &Path, glibc_floor: Option<(u32, u32)>) -> Result<()
         )
         .into());
     }
-    let n = check_exports(lib, Some(p))?;
+    let n = check_exports(lib, Some(p), functions)?;
     let mut line = format!("exports exactly the {n} FMI 2.0 functions");
     if let Some((major, minor)) = glibc_floor {
         let newest = newest_glibc(&data)?;
@@ -462,9 +470,10 @@ fn check(p: &Platform, lib: &Path, glibc_floor: Option<(u32, u32)>) -> Result<()
     Ok(())
 }
 
-/// Checks that the binary exports exactly the FMI 2.0 functions: all of them, and nothing
-/// else that a master's process could bind to by accident. Returns their number.
-fn check_exports(lib: &Path, p: Option<&Platform>) -> Result<usize, Error> {
+/// Checks that the binary exports exactly the FMI 2.0 functions of its interfaces
+/// (`functions`): all of them, and nothing else that a master's process could bind to by
+/// accident. Returns their number.
+fn check_exports(lib: &Path, p: Option<&Platform>, functions: &[&str]) -> Result<usize, Error> {
     let data = std::fs::read(lib)?;
     let file = object::File::parse(&*data)?;
     let macho = file.format() == BinaryFormat::MachO;
@@ -481,7 +490,7 @@ fn check_exports(lib: &Path, p: Option<&Platform>) -> Result<usize, Error> {
         })
         .collect();
     let name = p.map_or(host_platform(), |p| p.name);
-    let missing: Vec<&str> = fmi_layer::FUNCTIONS
+    let missing: Vec<&str> = functions
         .iter()
         .copied()
         .filter(|f| !exported.contains(*f))
@@ -497,7 +506,7 @@ fn check_exports(lib: &Path, p: Option<&Platform>) -> Result<usize, Error> {
     }
     let extra: Vec<&String> = exported
         .iter()
-        .filter(|e| !fmi_layer::FUNCTIONS.contains(&e.as_str()))
+        .filter(|e| !functions.contains(&e.as_str()))
         .collect();
     if !extra.is_empty() {
         return Err(format!(
@@ -506,7 +515,7 @@ fn check_exports(lib: &Path, p: Option<&Platform>) -> Result<usize, Error> {
         )
         .into());
     }
-    Ok(fmi_layer::FUNCTIONS.len())
+    Ok(functions.len())
 }
 
 /// Prints the glibc version a host-built Linux binary needs (it is that of the build

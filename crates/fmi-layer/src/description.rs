@@ -321,7 +321,9 @@ impl ModelInfo {
             last = Some(s.derivative);
             for &d in &s.dependencies {
                 let known = me.states.iter().any(|t| t.state == d)
-                    || self.by_vr(d).is_some_and(|v| v.causality == Causality::Input);
+                    || self
+                        .by_vr(d)
+                        .is_some_and(|v| v.causality == Causality::Input);
                 assert!(known, "dependency vr {d} is neither a state nor an input");
             }
         }

@@ -22,12 +22,12 @@
 #![allow(non_snake_case, clippy::missing_safety_doc)]
 
 use crate::instance::{Instance, Interface};
-use crate::{Model, ModelExchange};
 use crate::logging::{Callbacks, LoggerFn, Sink, log_to_c, logger_depth};
 use crate::machine::{Failure, Phase, Res, mask};
 use crate::registry::{ForkGuard, Table};
 use crate::types::*;
 use crate::uri;
+use crate::{Model, ModelExchange};
 use std::cell::UnsafeCell;
 use std::ffi::{CStr, CString, c_int};
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -331,9 +331,7 @@ pub unsafe fn fmi2Instantiate<E: Exported>(
         let info = <E::Model as Model>::info();
         let interface = match fmuType {
             fmi2_type::CO_SIMULATION => Interface::CoSimulation,
-            fmi2_type::MODEL_EXCHANGE if info.model_exchange.is_some() => {
-                Interface::ModelExchange
-            }
+            fmi2_type::MODEL_EXCHANGE if info.model_exchange.is_some() => Interface::ModelExchange,
             _ if info.model_exchange.is_some() => {
                 return fail(&format!(
                     "fmi2Instantiate: fmuType = {fmuType}: {} supports Model Exchange (fmi2ModelExchange = 0) and Co-Simulation (fmi2CoSimulation = 1)",
@@ -955,7 +953,6 @@ pub unsafe fn fmi2GetStringStatus<E: Exported>(
     })
 }
 
-
 // ---------------------------------------------------------------------------------------
 // Model Exchange (only for models that implement `ModelExchange`)
 // ---------------------------------------------------------------------------------------
@@ -1082,10 +1079,30 @@ macro_rules! me_getter {
     };
 }
 
-me_getter!(fmi2GetDerivatives, GET_DERIVATIVES, derivatives, "derivatives[]");
-me_getter!(fmi2GetEventIndicators, GET_EVENT_INDICATORS, event_indicators, "eventIndicators[]");
-me_getter!(fmi2GetContinuousStates, GET_CONTINUOUS_STATES, continuous_states, "x[]");
-me_getter!(fmi2GetNominalsOfContinuousStates, GET_NOMINALS, nominals, "x_nominal[]");
+me_getter!(
+    fmi2GetDerivatives,
+    GET_DERIVATIVES,
+    derivatives,
+    "derivatives[]"
+);
+me_getter!(
+    fmi2GetEventIndicators,
+    GET_EVENT_INDICATORS,
+    event_indicators,
+    "eventIndicators[]"
+);
+me_getter!(
+    fmi2GetContinuousStates,
+    GET_CONTINUOUS_STATES,
+    continuous_states,
+    "x[]"
+);
+me_getter!(
+    fmi2GetNominalsOfContinuousStates,
+    GET_NOMINALS,
+    nominals,
+    "x_nominal[]"
+);
 
 // The signatures follow the standard's function types. They are checked against fmi-rs's
 // declarations where it matters, at the ABI: the integration tests (tests/fmu_*.rs) load

@@ -520,7 +520,8 @@ impl<M: Model> Instance<M> {
                 "{func}: {handle:#x} is not an FMU state of this instance (never made by it, already freed, or from another instance)"
             ))
         })?;
-        check_interface(self.core.interface, s.core.phase).map_err(|m| Failure::rejected(format!("{func}: {m}")))?;
+        check_interface(self.core.interface, s.core.phase)
+            .map_err(|m| Failure::rejected(format!("{func}: {m}")))?;
         self.core.clone_from(&s.core);
         self.log_event(&format!(
             "FMU state restored (t = {} s)",
@@ -601,10 +602,9 @@ fn check_interface(interface: Interface, phase: Phase) -> Result<(), String> {
 /// The Model Exchange calls (only for a model that implements [`ModelExchange`]).
 impl<M: ModelExchange> Instance<M> {
     fn me_info() -> Result<&'static crate::ModelExchangeInfo, Failure> {
-        M::info()
-            .model_exchange
-            .as_ref()
-            .ok_or_else(|| Failure::rejected("the model description has no Model Exchange interface"))
+        M::info().model_exchange.as_ref().ok_or_else(|| {
+            Failure::rejected("the model description has no Model Exchange interface")
+        })
     }
 
     fn check_count(func: &str, what: &str, n: usize, want: usize) -> Result<(), Failure> {
@@ -633,7 +633,11 @@ impl<M: ModelExchange> Instance<M> {
         if u.states_changed || u.needs_update {
             self.log_event(&format!(
                 "event at t = {t} s: discrete states updated{}",
-                if u.states_changed { ", continuous states changed" } else { "" },
+                if u.states_changed {
+                    ", continuous states changed"
+                } else {
+                    ""
+                },
                 t = Compact(cx.time)
             ));
         }
@@ -699,7 +703,12 @@ impl<M: ModelExchange> Instance<M> {
 
     pub fn nominals(&mut self, x: &mut [f64]) -> Res {
         let me = Self::me_info()?;
-        Self::check_count("fmi2GetNominalsOfContinuousStates", "nx", x.len(), me.states.len())?;
+        Self::check_count(
+            "fmi2GetNominalsOfContinuousStates",
+            "nx",
+            x.len(),
+            me.states.len(),
+        )?;
         let cx = self.core.context();
         self.core.model.nominals(x, &cx)?;
         Ok(fmi2Status::Ok)

@@ -129,18 +129,12 @@ pub mod mask {
     pub const COMPLETED_INTEGRATOR_STEP: u16 = m(ContinuousTimeMode);
     pub const SET_TIME: u16 = m(EventMode) | m(ContinuousTimeMode);
     pub const SET_CONTINUOUS_STATES: u16 = m(ContinuousTimeMode);
-    pub const GET_EVENT_INDICATORS: u16 = m(InitializationMode)
-        | m(EventMode)
-        | m(ContinuousTimeMode)
-        | m(Terminated)
-        | m(Error);
+    pub const GET_EVENT_INDICATORS: u16 =
+        m(InitializationMode) | m(EventMode) | m(ContinuousTimeMode) | m(Terminated) | m(Error);
     pub const GET_CONTINUOUS_STATES: u16 = GET_EVENT_INDICATORS;
     pub const GET_DERIVATIVES: u16 = GET_EVENT_INDICATORS;
-    pub const GET_NOMINALS: u16 = m(Instantiated)
-        | m(EventMode)
-        | m(ContinuousTimeMode)
-        | m(Terminated)
-        | m(Error);
+    pub const GET_NOMINALS: u16 =
+        m(Instantiated) | m(EventMode) | m(ContinuousTimeMode) | m(Terminated) | m(Error);
 }
 
 /// A failed call: the message to log, and whether the instance must enter the Error state

@@ -100,7 +100,9 @@ fn render(info: &ModelInfo, guid: &str) -> String {
         escape(info.author),
         env!("CARGO_PKG_VERSION"),
         escape(info.generation_date_and_time),
-        info.model_exchange.as_ref().map_or(0, |me| me.event_indicators),
+        info.model_exchange
+            .as_ref()
+            .map_or(0, |me| me.event_indicators),
     );
     let dd = info.provides_directional_derivative;
     if info.model_exchange.is_some() {

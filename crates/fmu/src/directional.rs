@@ -138,8 +138,9 @@ impl GearPair {
         speed_driven: bool,
         cx: &Context,
     ) -> Result<Row, Failure> {
-        let v = variables::by_vr(vr)
-            .ok_or_else(|| Failure::rejected(format!("{F}: no variable has value reference {vr}")))?;
+        let v = variables::by_vr(vr).ok_or_else(|| {
+            Failure::rejected(format!("{F}: no variable has value reference {vr}"))
+        })?;
         let me = cx.interface == Interface::ModelExchange;
         if let Some(i) = state_index(v.name) {
             let mut r = Row::ZERO;
@@ -191,8 +192,9 @@ impl GearPair {
 
     /// Where known `vr` sits in a [`Row`].
     fn known_column(vr: u32, cx: &Context) -> Result<(bool, usize), Failure> {
-        let v = variables::by_vr(vr)
-            .ok_or_else(|| Failure::rejected(format!("{F}: no variable has value reference {vr}")))?;
+        let v = variables::by_vr(vr).ok_or_else(|| {
+            Failure::rejected(format!("{F}: no variable has value reference {vr}"))
+        })?;
         if let Binding::Input(k) = v.binding {
             return Ok((false, k as usize));
         }
@@ -201,17 +203,19 @@ impl GearPair {
         {
             return Ok((true, i));
         }
-        Err(Failure::rejected(if cx.interface == Interface::ModelExchange {
-            format!(
-                "{F}: known `{}` (value reference {vr}) is neither a continuous state nor an input",
-                v.name
-            )
-        } else {
-            format!(
-                "{F}: known `{}` (value reference {vr}) is not an input: in Co-Simulation the directional derivatives are with respect to the inputs, at the current communication point",
-                v.name
-            )
-        }))
+        Err(Failure::rejected(
+            if cx.interface == Interface::ModelExchange {
+                format!(
+                    "{F}: known `{}` (value reference {vr}) is neither a continuous state nor an input",
+                    v.name
+                )
+            } else {
+                format!(
+                    "{F}: known `{}` (value reference {vr}) is not an input: in Co-Simulation the directional derivatives are with respect to the inputs, at the current communication point",
+                    v.name
+                )
+            },
+        ))
     }
 
     pub(crate) fn directional(

@@ -25,10 +25,10 @@
 
 use crate::model::GearPair;
 use fmi_layer::{Context, DiscreteUpdate, Failure};
+use gearpair_core::Contact;
 use gearpair_core::model::{Model, N_STATE, Segment, State};
 use gearpair_core::simulator::{Inputs, Outputs, Simulator, segment};
 use gearpair_core::solver::{Counters, zone_bounds};
-use gearpair_core::Contact;
 use std::f64::consts::PI;
 
 /// Number of continuous states.
@@ -126,7 +126,11 @@ impl Exchange {
     ) -> [f64; N_EVENT_INDICATORS] {
         let seg = self.segment(model, t, inputs);
         let (delta, backlash) = model.delta_and_backlash(t, &self.y(), &seg);
-        [delta - backlash, delta + backlash, self.x[PHASE] - self.zone.1]
+        [
+            delta - backlash,
+            delta + backlash,
+            self.x[PHASE] - self.zone.1,
+        ]
     }
 
     /// One event iteration: wraps φ at the period boundary, then takes the zone that

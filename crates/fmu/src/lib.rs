@@ -14,11 +14,11 @@
 //! The FMU uses only the public [`gearpair_core::Simulator`] API. See `docs/fmu.md`.
 
 mod codec;
-pub mod docs;
 mod directional;
+pub mod docs;
 mod exchange;
-mod partials;
 pub mod model;
+mod partials;
 pub mod variables;
 pub mod xml;
 
@@ -32,6 +32,12 @@ pub mod functions {
 }
 
 pub use fmi_layer::{FUNCTIONS, FUNCTIONS_ME};
+
+/// The functions the FMU binary exports: the common and Co-Simulation ones and those of
+/// Model Exchange.
+pub fn exported_functions() -> Vec<&'static str> {
+    fmi_layer::exported_functions(variables::info())
+}
 
 /// Generated files that are checked in, relative to the package root.
 pub const MODEL_DESCRIPTION_PATH: &str = "modelDescription/modelDescription.xml";

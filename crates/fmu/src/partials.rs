@@ -21,7 +21,13 @@ fn central(f: impl Fn(f64) -> State, h: f64) -> [f64; N_STATE] {
     std::array::from_fn(|i| (a[i] - b[i]) / (2.0 * h))
 }
 
-pub(crate) fn partials(model: &Model, t: f64, y: &State, seg: &Segment, contact: Contact) -> Partials {
+pub(crate) fn partials(
+    model: &Model,
+    t: f64,
+    y: &State,
+    seg: &Segment,
+    contact: Contact,
+) -> Partials {
     let col = |j: usize| {
         let h = 1e-7 * y[j].abs().max(1e-9);
         central(
@@ -53,8 +59,17 @@ pub(crate) fn partials(model: &Model, t: f64, y: &State, seg: &Segment, contact:
     Partials {
         state,
         phase: with(&|s, d| s.phase0 += d, 1e-7),
-        mesh_rate: with(&|s, d| s.mesh_freq += d, 1e-4 * seg.mesh_freq.abs().max(1.0)),
-        drive_torque: with(&|s, d| s.drive_torque += d, 1e-4 * seg.drive_torque.abs().max(1.0)),
-        load_torque: with(&|s, d| s.load_torque += d, 1e-4 * seg.load_torque.abs().max(1.0)),
+        mesh_rate: with(
+            &|s, d| s.mesh_freq += d,
+            1e-4 * seg.mesh_freq.abs().max(1.0),
+        ),
+        drive_torque: with(
+            &|s, d| s.drive_torque += d,
+            1e-4 * seg.drive_torque.abs().max(1.0),
+        ),
+        load_torque: with(
+            &|s, d| s.load_torque += d,
+            1e-4 * seg.load_torque.abs().max(1.0),
+        ),
     }
 }

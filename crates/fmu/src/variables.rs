@@ -607,9 +607,10 @@ pub(crate) const MODEL_IDENTIFIER: &str = "SpurGearPair";
 /// version 3 encodes the parameters in the order of the core's table (by role), the pinion
 /// speed in rad/s; version 4 adds `drive_mode` and the core's segment carries the reference
 /// angle and the zone start (core state version 2); version 5 adds `integrator` (core state
-/// version 3).
+/// version 3); version 6 adds the Model Exchange part (the host's states, contact mode, zone,
+/// whole mesh periods and switch counts).
 pub const STATE_FILE_MAGIC: &[u8; 8] = b"SGPFMU2S";
-pub const STATE_LAYOUT_VERSION: u32 = 5;
+pub const STATE_LAYOUT_VERSION: u32 = 6;
 
 #[cfg(test)]
 mod tests {
