@@ -116,6 +116,15 @@ impl Segment {
     }
 }
 
+/// δ, δ̇, b_t and ḃ_t at one instant (m, m/s): see [`Model::mesh_gap`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeshGap {
+    pub delta: f64,
+    pub delta_rate: f64,
+    pub backlash: f64,
+    pub backlash_rate: f64,
+}
+
 /// Kinematics of the mesh at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct MeshKinematics {
@@ -716,12 +725,17 @@ impl Model {
         bearings + 0.5 * kin.stiffness * f * f
     }
 
-    /// The mesh deflection δ and the backlash b_t at (t, y): what [`Contact::classify`]
-    /// decides the contact mode by, and whose combinations δ ∓ b_t are the contact-switch
-    /// functions (a Model Exchange adapter's event indicators).
-    pub fn delta_and_backlash(&self, t: f64, y: &State, seg: &Segment) -> (f64, f64) {
+    /// The mesh deflection δ, the backlash b_t and their rates δ̇, ḃ_t at (t, y): what
+    /// [`Contact::classify`] decides the contact mode by, and whose combinations δ ∓ b_t are
+    /// the contact-switch functions (a Model Exchange adapter's event indicators).
+    pub fn mesh_gap(&self, t: f64, y: &State, seg: &Segment) -> MeshGap {
         let kin = self.kinematics(t, y, seg);
-        (kin.delta, kin.backlash)
+        MeshGap {
+            delta: kin.delta,
+            delta_rate: kin.delta_rate,
+            backlash: kin.backlash,
+            backlash_rate: kin.backlash_rate,
+        }
     }
 
     /// Event function whose sign change ends the contact mode `contact`, and the mode

@@ -26,7 +26,7 @@
 use crate::model::GearPair;
 use fmi_layer::{Context, DiscreteUpdate, Failure};
 use gearpair_core::Contact;
-use gearpair_core::model::{Model, N_STATE, Segment, State};
+use gearpair_core::model::{MeshGap, Model, N_STATE, Segment, State};
 use gearpair_core::simulator::{Inputs, Outputs, Simulator, segment};
 use gearpair_core::solver::{Counters, zone_bounds};
 use std::f64::consts::PI;
@@ -125,10 +125,10 @@ impl Exchange {
         inputs: &Inputs,
     ) -> [f64; N_EVENT_INDICATORS] {
         let seg = self.segment(model, t, inputs);
-        let (delta, backlash) = model.delta_and_backlash(t, &self.y(), &seg);
+        let g = model.mesh_gap(t, &self.y(), &seg);
         [
-            delta - backlash,
-            delta + backlash,
+            g.delta - g.backlash,
+            g.delta + g.backlash,
             self.x[PHASE] - self.zone.1,
         ]
     }
@@ -147,8 +147,7 @@ impl Exchange {
         }
         self.zone = zone_bounds(model, self.x[PHASE]);
         let seg = self.segment(model, t, inputs);
-        let (delta, backlash) = model.delta_and_backlash(t, &self.y(), &seg);
-        let contact = Contact::classify(delta, backlash);
+        let contact = classify_at_event(&model.mesh_gap(t, &self.y(), &seg));
         if contact != self.contact {
             self.counters.count_switch(self.contact, contact);
             self.contact = contact;
@@ -181,6 +180,38 @@ impl Exchange {
             x[6 + i] = positions[i] * w_ref;
         }
         x
+    }
+}
+
+/// How close to its zero (s, at its present rate) a contact-switch function counts as being
+/// on the side it is heading to: far above the host's event location (CVode's is ≈ 1e-15 s)
+/// and far below any accuracy asked of switch times.
+const SWITCH_TIME_BAND: f64 = 1e-12;
+
+/// The contact mode at an event: the core's classification ([`Contact::classify`]), except
+/// that a switch function within [`SWITCH_TIME_BAND`] of its zero is taken on the side it
+/// is heading to. The host locates an event to a point within its tolerance of the zero, on
+/// either side after rounding; classified by the sign alone, a crossing located a hair
+/// short (or exactly at zero, which the host's root finding then takes as the reference
+/// sign) would leave the old mode in force, and no later sign change would report the
+/// switch again: the teeth would pass through each other (seen once in ~350 switches at
+/// 4000 rpm before this rule).
+fn classify_at_event(g: &MeshGap) -> Contact {
+    let side = |z: f64, rate: f64| {
+        if z.abs() <= SWITCH_TIME_BAND * rate.abs() {
+            rate
+        } else {
+            z
+        }
+    };
+    let drive = side(g.delta - g.backlash, g.delta_rate - g.backlash_rate);
+    let back = side(g.delta + g.backlash, g.delta_rate + g.backlash_rate);
+    if drive > 0.0 {
+        Contact::Drive
+    } else if back < 0.0 {
+        Contact::Back
+    } else {
+        Contact::Separated
     }
 }
 

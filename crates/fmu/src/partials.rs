@@ -28,8 +28,18 @@ pub(crate) fn partials(
     seg: &Segment,
     contact: Contact,
 ) -> Partials {
+    // The same segment started at t: φ then stays fixed when the phase rate changes.
+    let mut at_t = *seg;
+    at_t.phase0 += seg.mesh_freq * (t - seg.t0);
+    at_t.t0 = t;
+    let seg = &at_t;
     let col = |j: usize| {
-        let h = 1e-7 * y[j].abs().max(1e-9);
+        let scale = match j {
+            0..6 => 1e-6,
+            6..12 => 1e-2,
+            _ => 1.0,
+        };
+        let h = 1e-6 * y[j].abs().max(scale);
         central(
             |d| {
                 let mut z = *y;
@@ -58,7 +68,7 @@ pub(crate) fn partials(
     };
     Partials {
         state,
-        phase: with(&|s, d| s.phase0 += d, 1e-7),
+        phase: with(&|s, d| s.phase0 += d, 1e-6),
         mesh_rate: with(
             &|s, d| s.mesh_freq += d,
             1e-4 * seg.mesh_freq.abs().max(1.0),
