@@ -274,7 +274,7 @@ def test_model_exchange_directional_derivatives_equal_central_differences(model_
     m.set_states(x)
     m.settle()
     assert m.fmu.getInteger([m.vr["contact"]])[0] == (0 if scenario == "separated" else 1)
-    unknowns = DERIVATIVES + ["mesh_force", "pinion_shaft_acceleration", "gear_mesh_torque"]
+    unknowns = DERIVATIVES + ["mesh_force", "pinion_shaft_acceleration", "gear_mesh_torque", "dte", "backlash"]
     knowns = STATES[:13] + INPUT_NAMES
     analytic = np.array([m.fmu.getDirectionalDerivative([m.vr[u] for u in unknowns], [m.vr[k]], [1.0])
                          for k in knowns]).T

@@ -1,5 +1,5 @@
-//! `fmi2GetDirectionalDerivative` of the gear pair, from the core's partial derivatives of
-//! the right-hand side (`partials`).
+//! `fmi2GetDirectionalDerivative` of the gear pair, from the core's analytic Jacobian of the
+//! right-hand side (`gearpair_core::jacobian`) and the gradients of δ and b_t.
 //!
 //! **Model Exchange**: the partial derivatives of the state derivatives and of some outputs
 //! with respect to the continuous states and the inputs, at the host's current point (what
@@ -11,7 +11,9 @@
 //! knowns here (the states are not exposed as such in Co-Simulation).
 //!
 //! The unknowns: the 15 states (identity rows in Model Exchange; zero in Co-Simulation,
-//! where a state does not move when an input does), the state derivatives, and the outputs
+//! where a state does not move when an input does), the state derivatives, `dte` and
+//! `backlash` (from the core's gradients of δ and b_t, which depend on the state and the
+//! phase only), and the outputs
 //! that follow from the two rotational rows of the right-hand side, f₈ = (q_θp + T_p)/I_p and
 //! f₁₁ = (q_θg − T_g)/I_g with q_θg = F r_bg (the gear's lever is its base radius in every
 //! backlash and drive mode): `pinion_shaft_acceleration` (f₈), `gear_shaft_acceleration`
@@ -21,10 +23,10 @@
 
 use crate::exchange::{Jacobian, N_STATES, PHASE};
 use crate::model::GearPair;
-use crate::partials::{Partials, partials};
 use crate::variables::{self, Binding, Input, ME_STATES};
 use fmi_layer::{Context, Failure, Interface};
 use gearpair_core::DriveMode;
+use gearpair_core::jacobian::{Jacobian as CoreJacobian, SwitchGradients};
 use std::f64::consts::PI;
 
 const F: &str = "fmi2GetDirectionalDerivative";
@@ -70,7 +72,12 @@ fn state_index(name: &str) -> Option<usize> {
 /// The Jacobian of the host's state derivatives (Co-Simulation: only its input columns are
 /// used) from the core's partials, in host order: rows and state columns 0–11 the core's,
 /// 12 the phase, 13–14 the energies (the core's 12–13).
-pub(crate) fn assemble(p: &Partials, phase_per_speed: f64, speed_moves_phase: bool) -> Jacobian {
+pub(crate) fn assemble(
+    p: &CoreJacobian,
+    g: &SwitchGradients,
+    phase_per_speed: f64,
+    speed_moves_phase: bool,
+) -> Jacobian {
     let core = |i: usize| match i {
         13 => Some(12),
         14 => Some(13),
@@ -87,7 +94,15 @@ pub(crate) fn assemble(p: &Partials, phase_per_speed: f64, speed_moves_phase: bo
     let mut j = Jacobian {
         states: [[0.0; N_STATES]; N_STATES],
         inputs: [[0.0; 3]; N_STATES],
+        dte: [0.0; N_STATES],
+        backlash: [0.0; N_STATES],
     };
+    for c in 0..N_STATES {
+        (j.dte[c], j.backlash[c]) = match core(c) {
+            Some(cc) => (g.delta_state[cc], g.backlash_state[cc]),
+            None => (g.delta_phase, 0.0),
+        };
+    }
     for r in 0..N_STATES {
         let Some(cr) = core(r) else {
             j.inputs[r][Input::Speed as usize] = per_speed;
@@ -95,7 +110,7 @@ pub(crate) fn assemble(p: &Partials, phase_per_speed: f64, speed_moves_phase: bo
         };
         for c in 0..N_STATES {
             j.states[r][c] = match core(c) {
-                Some(cc) => p.state[cr][cc],
+                Some(cc) => p.state[(cr, cc)],
                 None => p.phase[cr],
             };
         }
@@ -122,10 +137,11 @@ impl GearPair {
             .ok_or_else(|| Failure::rejected(format!("{F}: no simulator")))?;
         let model = sim.model();
         let (t, y, seg, contact) = sim.evaluation_point();
-        let p = partials(model, t, y, seg, contact);
+        let p = model.jacobian(t, y, seg, contact);
+        let g = model.switch_gradients(t, y, seg);
         let speed_driven = sim.params().design.drive_mode == DriveMode::Speed;
         Ok((
-            assemble(&p, model.geom.z_p / (2.0 * PI), speed_driven),
+            assemble(&p, &g, model.geom.z_p / (2.0 * PI), speed_driven),
             speed_driven,
         ))
     }
@@ -168,6 +184,16 @@ impl GearPair {
             r
         };
         Ok(match v.name {
+            // δ and b_t depend on the state and the phase only.
+            "dte" if me => Row {
+                states: j.dte,
+                inputs: [0.0; 3],
+            },
+            "backlash" if me => Row {
+                states: j.backlash,
+                inputs: [0.0; 3],
+            },
+            "dte" | "backlash" => Row::ZERO,
             "pinion_shaft_acceleration" => Row::of(j, 8),
             "gear_shaft_acceleration" => Row::of(j, 11),
             "gear_mesh_torque" => gear_torque(),
@@ -184,7 +210,7 @@ impl GearPair {
             "pinion_shaft_speed" | "gear_shaft_speed" => Row::ZERO,
             name => {
                 return Err(Failure::rejected(format!(
-                    "{F}: `{name}` (value reference {vr}) has no directional derivative here: the unknowns are the states, the state derivatives, pinion_shaft_acceleration, gear_shaft_acceleration, mesh_force, torque_reaction, pinion_mesh_torque, gear_mesh_torque and the shaft speeds"
+                    "{F}: `{name}` (value reference {vr}) has no directional derivative here: the unknowns are the states, the state derivatives, dte, backlash, pinion_shaft_acceleration, gear_shaft_acceleration, mesh_force, torque_reaction, pinion_mesh_torque, gear_mesh_torque and the shaft speeds"
                 )));
             }
         })

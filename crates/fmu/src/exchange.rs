@@ -27,7 +27,7 @@ use crate::model::GearPair;
 use fmi_layer::{Context, DiscreteUpdate, Failure};
 use gearpair_core::Contact;
 use gearpair_core::model::{MeshGap, Model, N_STATE, Segment, State};
-use gearpair_core::simulator::{Inputs, Outputs, Simulator, segment};
+use gearpair_core::simulator::{Inputs, Outputs, Simulator};
 use gearpair_core::solver::{Counters, zone_bounds};
 use std::f64::consts::PI;
 
@@ -98,7 +98,14 @@ impl Exchange {
     fn segment(&self, model: &Model, t: f64, inputs: &Inputs) -> Segment {
         let phase = self.x[PHASE];
         let angle0 = 2.0 * PI * (self.periods + phase) / model.geom.z_p;
-        let mut seg = segment(model, t, phase, angle0, inputs);
+        let mut seg = model.segment(
+            t,
+            phase,
+            angle0,
+            inputs.speed,
+            inputs.drive_torque,
+            inputs.load_torque,
+        );
         // The discrete zone, not the one φ lies in: between events φ may pass the zone end
         // by the host's event tolerance, and the stiffness stays that of the zone (the core's
         // smooth continuation).
@@ -216,18 +223,23 @@ fn classify_at_event(g: &MeshGap) -> Contact {
 }
 
 /// The rows of the Jacobian of the state derivatives: ∂f/∂x (15 × 15, the host's state
-/// order) and ∂f/∂u (15 × 3: pinion_speed, drive_torque, load_torque).
+/// order) and ∂f/∂u (15 × 3: pinion_speed, drive_torque, load_torque); and the gradients of
+/// δ and b_t with respect to the host's states.
 pub(crate) struct Jacobian {
     pub(crate) states: [[f64; N_STATES]; N_STATES],
     pub(crate) inputs: [[f64; 3]; N_STATES],
+    pub(crate) dte: [f64; N_STATES],
+    pub(crate) backlash: [f64; N_STATES],
 }
 
 impl Exchange {
     /// The Jacobian of [`Exchange::derivatives`] from the core's analytic one.
     pub(crate) fn jacobian(&self, model: &Model, t: f64, inputs: &Inputs) -> Jacobian {
         let seg = self.segment(model, t, inputs);
-        let p = crate::partials::partials(model, t, &self.y(), &seg, self.contact);
-        crate::directional::assemble(&p, model.geom.z_p / (2.0 * PI), true)
+        let y = self.y();
+        let p = model.jacobian(t, &y, &seg, self.contact);
+        let g = model.switch_gradients(t, &y, &seg);
+        crate::directional::assemble(&p, &g, model.geom.z_p / (2.0 * PI), true)
     }
 }
 

@@ -18,7 +18,6 @@ mod directional;
 pub mod docs;
 mod exchange;
 pub mod model;
-mod partials;
 pub mod variables;
 pub mod xml;
 
