@@ -201,7 +201,10 @@ class Model:
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
         for k, v in (start_values or {}).items():
-            self.fmu.setReal([self.vr[k]], [v])
+            if isinstance(v, int):
+                self.fmu.setInteger([self.vr[k]], [v])
+            else:
+                self.fmu.setReal([self.vr[k]], [v])
         self.fmu.exitInitializationMode()
         self.fmu.newDiscreteStates()
         self.fmu.enterContinuousTimeMode()
@@ -258,9 +261,12 @@ def check_columns(analytic, fd, what):
     assert np.all(rel < 1e-6), f"{what}: worst column error {rel.max():.2e} (column {int(np.argmax(rel))})"
 
 
-@pytest.mark.parametrize("scenario", ["drive_contact", "separated"])
+@pytest.mark.parametrize("scenario", ["drive_contact", "separated", "time_varying_backlash",
+                                      "consistent_backlash"])
 def test_model_exchange_directional_derivatives_equal_central_differences(model_factory, scenario):
-    m = model_factory(f"dd_{scenario}")
+    start = {"time_varying_backlash": {"backlash_model": 1},
+             "consistent_backlash": {"backlash_model": 2}}.get(scenario, {})
+    m = model_factory(f"dd_{scenario}", start)
     m.fmu.setTime(1e-3)
     x = m.states()
     # Inside a stiffness zone (the double-contact zone is [0, 0.6) at the defaults), with

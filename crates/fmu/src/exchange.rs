@@ -326,3 +326,116 @@ fn check_finite(func: &str, what: &str, v: &[f64], cx: &Context) -> Result<(), F
         ))),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::variables::{ME_STATES, me_dependencies};
+    use gearpair_core::{BacklashModel, Params};
+
+    fn start(backlash_model: BacklashModel, locked: bool) -> (Simulator, Exchange, Inputs) {
+        let mut p = Params::default();
+        p.design.backlash_model = backlash_model;
+        p.design.bearings_locked = locked;
+        let sim = Simulator::new(p).unwrap();
+        let mut e = Exchange::start(&sim);
+        // Away from the equilibrium in every component, inside the first zone.
+        for i in 0..12 {
+            e.x[i] += 1e-8 * (i as f64 + 1.0) * if i < 6 { 1.0 } else { 1e3 };
+        }
+        e.x[PHASE] = 0.3;
+        let i = sim.inputs();
+        (sim, e, i)
+    }
+
+    /// ModelStructure/Derivatives is the union over all parameter values and contact modes:
+    /// every non-zero entry of the analytic Jacobian must be a declared dependency.
+    #[test]
+    fn the_declared_dependencies_cover_the_jacobian() {
+        let inputs = ["pinion_speed", "drive_torque", "load_torque"];
+        for model in [
+            BacklashModel::Fixed,
+            BacklashModel::TimeVarying,
+            BacklashModel::TimeVaryingConsistent,
+        ] {
+            for locked in [false, true] {
+                for contact in [Contact::Drive, Contact::Separated, Contact::Back] {
+                    let (sim, mut e, u) = start(model, locked);
+                    e.contact = contact;
+                    let j = e.jacobian(sim.model(), 0.0, &u);
+                    for r in 0..N_STATES {
+                        let deps = me_dependencies(r);
+                        for c in 0..N_STATES {
+                            if j.states[r][c] != 0.0 {
+                                assert!(
+                                    deps.contains(&ME_STATES[c].0),
+                                    "der({}) depends on {} ({model:?}, {contact:?})",
+                                    ME_STATES[r].0,
+                                    ME_STATES[c].0
+                                );
+                            }
+                        }
+                        for (k, name) in inputs.iter().enumerate() {
+                            if j.inputs[r][k] != 0.0 {
+                                assert!(deps.contains(name), "der({}) on {name}", ME_STATES[r].0);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_event_update_wraps_the_phase_and_follows_the_zone() {
+        let (sim, mut e, u) = start(BacklashModel::Fixed, false);
+        let model = sim.model();
+        let switches = model.stiffness.switch_phases().to_vec();
+        assert!(switches.len() >= 2, "the default stiffness has two zones");
+        // Past the first zone's end: the zone moves on, the phase stays.
+        e.x[PHASE] = switches[1] + 1e-9;
+        let up = e.update(model, 0.0, &u);
+        assert!(!up.states_changed && !up.needs_update);
+        assert_eq!(e.zone, (switches[1], 1.0));
+        assert!(e.event_indicators(model, 0.0, &u)[2] < 0.0);
+        // At the period's end: wrapped, one whole period counted, the angle continuous.
+        let angle = e.outputs(model, 0.0, &u).pinion_shaft_angle;
+        e.x[PHASE] = 1.0;
+        let before = e.outputs(model, 0.0, &u).pinion_shaft_angle;
+        let up = e.update(model, 0.0, &u);
+        assert!(up.states_changed);
+        assert_eq!((e.x[PHASE], e.periods), (0.0, 1.0));
+        assert_eq!(e.zone.0, 0.0);
+        let after = e.outputs(model, 0.0, &u).pinion_shaft_angle;
+        assert!((after - before).abs() < 1e-12 * before, "{before} -> {after}");
+        assert!(before > angle);
+    }
+
+    #[test]
+    fn a_switch_function_at_its_zero_counts_on_the_side_it_heads_to() {
+        let gap = |delta: f64, delta_rate: f64| MeshGap {
+            delta,
+            delta_rate,
+            backlash: 1e-4,
+            backlash_rate: 0.0,
+        };
+        assert_eq!(classify_at_event(&gap(1e-4, 1e-3)), Contact::Drive);
+        assert_eq!(classify_at_event(&gap(1e-4, -1e-3)), Contact::Separated);
+        // A hair short of the zero, heading up: the switch the host located.
+        assert_eq!(classify_at_event(&gap(1e-4 - 1e-17, 1e-3)), Contact::Drive);
+        // Far from it the sign decides, whatever the rate.
+        assert_eq!(classify_at_event(&gap(0.9e-4, 1e-3)), Contact::Separated);
+        assert_eq!(classify_at_event(&gap(-1e-4, -1e-3)), Contact::Back);
+        assert_eq!(classify_at_event(&gap(-1e-4, 1e-3)), Contact::Separated);
+    }
+
+    #[test]
+    fn nominals_are_positive_and_scaled_like_the_tolerances() {
+        let (sim, _, _) = start(BacklashModel::Fixed, false);
+        let n = Exchange::nominals(sim.model());
+        assert!(n.iter().all(|x| x.is_finite() && *x > 0.0));
+        assert_eq!(n[0], NOMINAL_DISPLACEMENT);
+        assert!((n[2] * sim.model().geom.r_bp - NOMINAL_DISPLACEMENT).abs() < 1e-20);
+        assert!(n[6] > 100.0 * n[0], "velocities: times the lowest natural angular frequency");
+    }
+}
