@@ -568,9 +568,10 @@ fn outputs_time_and_fixed_parameters_cannot_be_set() {
             let settable = match v.causality() {
                 Causality::Input => true,
                 Causality::Parameter => st != St::StepComplete,
-                Causality::Output | Causality::Independent | Causality::CalculatedParameter => {
-                    false
-                }
+                Causality::Output
+                | Causality::Independent
+                | Causality::CalculatedParameter
+                | Causality::Local => false,
             };
             if settable {
                 assert_eq!(s, fmi2Status::Ok, "{} in {st:?}: {msgs:?}", v.name);
@@ -885,7 +886,6 @@ fn instantiate_refuses_bad_arguments_and_keeps_names_byte_for_byte() {
     for (what, name, kind, gd) in [
         ("NULL name", None, 1, g),
         ("empty name", Some(&b""[..]), 1, g),
-        ("Model Exchange", Some(&b"x"[..]), 0, g),
         ("fmuType -1", Some(&b"x"[..]), -1, g),
         ("fmuType 99", Some(&b"x"[..]), 99, g),
         ("NULL GUID", Some(&b"x"[..]), 1, None),
@@ -896,7 +896,7 @@ fn instantiate_refuses_bad_arguments_and_keeps_names_byte_for_byte() {
         assert!(c.is_null(), "{what}");
     }
     let msgs = cb.messages();
-    assert!(msgs.len() >= 7, "{msgs:?}");
+    assert!(msgs.len() >= 6, "{msgs:?}");
     for m in &msgs {
         assert!(printf_safe(&m.format), "{m:?}");
         assert_eq!(m.status, fmi2Status::Error);

@@ -53,11 +53,11 @@ fn instantiate_rejects_bad_arguments_with_a_message() {
         .expect("wrong GUID must give NULL");
     assert!(contains(&err, "GUID"), "{err:?}");
 
-    let err = a
-        .try_instantiate("x", fmi2Type::ModelExchange, &xml::guid(), None)
-        .err()
-        .expect("Model Exchange must give NULL");
-    assert!(contains(&err, "Co-Simulation"), "{err:?}");
+    assert!(
+        a.try_instantiate("x", fmi2Type::ModelExchange, &xml::guid(), None)
+            .is_ok(),
+        "Model Exchange is an interface of this FMU"
+    );
 
     let err = a
         .try_instantiate("", fmi2Type::CoSimulation, &xml::guid(), None)
@@ -282,19 +282,24 @@ fn parameters_read_back_in_initialisation_mode() {
 fn unsupported_functions_are_errors_with_a_message() {
     let a = api();
     let fmu = a.instantiate("unsupported");
-    // Directional derivatives may be asked for from initialisation mode on.
+    // Directional derivatives may be asked for from initialisation mode on; an output
+    // without one is named.
     assert_eq!(fmu.enter_init(), fmi2Status::Ok);
+    let unknown = [variables::by_name("center_distance").unwrap().vr];
+    let known = [variables::by_name("pinion_speed").unwrap().vr];
+    let mut out = [7.0];
     unsafe {
         let s = (a.fmi2GetDirectionalDerivative)(
             fmu.c,
-            std::ptr::null(),
-            0,
-            std::ptr::null(),
-            0,
-            std::ptr::null(),
-            std::ptr::null_mut(),
+            unknown.as_ptr(),
+            1,
+            known.as_ptr(),
+            1,
+            [1.0].as_ptr(),
+            out.as_mut_ptr(),
         );
         assert_eq!(s, fmi2Status::Error);
+        assert_eq!(out, [7.0], "nothing written");
         let s = (a.fmi2SetRealInputDerivatives)(
             fmu.c,
             std::ptr::null(),
@@ -305,7 +310,7 @@ fn unsupported_functions_are_errors_with_a_message() {
         assert_eq!(s, fmi2Status::Error);
     }
     let msgs = fmu.messages();
-    assert!(contains(&msgs, "providesDirectionalDerivative"), "{msgs:?}");
+    assert!(contains(&msgs, "`center_distance`"), "{msgs:?}");
     assert!(contains(&msgs, "canInterpolateInputs"), "{msgs:?}");
 }
 

@@ -114,7 +114,6 @@ fn allowed(f: F) -> &'static [St] {
 fn legal_outcome(f: F) -> Result<(), &'static str> {
     use F::*;
     match f {
-        GetDirectionalDerivative => Err("not supported"),
         SetRealInputDerivatives => Err("not supported"),
         GetRealOutputDerivatives => Err("not supported"),
         GetStatus | GetIntegerStatus | GetStringStatus => Err("not available"),

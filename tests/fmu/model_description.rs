@@ -54,7 +54,9 @@ fn parsed_description_matches_the_table() {
     assert_eq!(cs.modelIdentifier, "SpurGearPair");
     assert!(cs.canHandleVariableCommunicationStepSize);
     assert!(cs.canGetAndSetFMUstate && cs.canSerializeFMUstate);
-    assert!(md.modelExchange.is_none());
+    let me = md.modelExchange.as_ref().unwrap();
+    assert_eq!(me.modelIdentifier, "SpurGearPair");
+    assert!(me.providesDirectionalDerivative && cs.providesDirectionalDerivative);
     let de = md.defaultExperiment.as_ref().unwrap();
     assert_eq!(de.stopTime.as_deref(), Some("0.1"));
     assert_eq!(de.stepSize.as_deref(), Some("0.0001"));

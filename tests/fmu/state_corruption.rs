@@ -189,6 +189,16 @@ fn semantic_changes_are_refused_with_a_reason() {
             "never enters",
         ),
         (
+            "EventMode (Model Exchange) into Co-Simulation",
+            patch(OFF_PHASE, &512u32.to_le_bytes()),
+            "other interface",
+        ),
+        (
+            "ContinuousTimeMode (Model Exchange) into Co-Simulation",
+            patch(OFF_PHASE, &1024u32.to_le_bytes()),
+            "other interface",
+        ),
+        (
             "time NaN",
             patch(off_time, &f64::NAN.to_le_bytes()),
             "non-finite",
@@ -241,9 +251,14 @@ fn semantic_changes_are_refused_with_a_reason() {
             "layout version 4",
         ),
         (
-            "version 6",
-            patch(OFF_VERSION, &6u32.to_le_bytes()),
-            "layout version 6",
+            "version 5",
+            patch(OFF_VERSION, &5u32.to_le_bytes()),
+            "layout version 5",
+        ),
+        (
+            "version 7",
+            patch(OFF_VERSION, &7u32.to_le_bytes()),
+            "layout version 7",
         ),
         (
             "version max",

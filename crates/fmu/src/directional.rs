@@ -252,6 +252,9 @@ impl GearPair {
         out: &mut [f64],
         cx: &Context,
     ) -> Result<(), Failure> {
+        if unknowns.is_empty() {
+            return Ok(());
+        }
         let columns: Vec<(bool, usize)> = knowns
             .iter()
             .map(|&vr| Self::known_column(vr, cx))

@@ -407,7 +407,10 @@ mod tests {
         assert_eq!((e.x[PHASE], e.periods), (0.0, 1.0));
         assert_eq!(e.zone.0, 0.0);
         let after = e.outputs(model, 0.0, &u).pinion_shaft_angle;
-        assert!((after - before).abs() < 1e-12 * before, "{before} -> {after}");
+        assert!(
+            (after - before).abs() < 1e-12 * before,
+            "{before} -> {after}"
+        );
         assert!(before > angle);
     }
 
@@ -436,6 +439,9 @@ mod tests {
         assert!(n.iter().all(|x| x.is_finite() && *x > 0.0));
         assert_eq!(n[0], NOMINAL_DISPLACEMENT);
         assert!((n[2] * sim.model().geom.r_bp - NOMINAL_DISPLACEMENT).abs() < 1e-20);
-        assert!(n[6] > 100.0 * n[0], "velocities: times the lowest natural angular frequency");
+        assert!(
+            n[6] > 100.0 * n[0],
+            "velocities: times the lowest natural angular frequency"
+        );
     }
 }
