@@ -363,21 +363,19 @@ mod tests {
                     let (sim, mut e, u) = start(model, locked);
                     e.contact = contact;
                     let j = e.jacobian(sim.model(), 0.0, &u);
-                    for r in 0..N_STATES {
+                    for (r, (state, _)) in ME_STATES.iter().enumerate() {
                         let deps = me_dependencies(r);
-                        for c in 0..N_STATES {
+                        for (c, (known, _)) in ME_STATES.iter().enumerate() {
                             if j.states[r][c] != 0.0 {
                                 assert!(
-                                    deps.contains(&ME_STATES[c].0),
-                                    "der({}) depends on {} ({model:?}, {contact:?})",
-                                    ME_STATES[r].0,
-                                    ME_STATES[c].0
+                                    deps.contains(known),
+                                    "der({state}) depends on {known} ({model:?}, {contact:?})"
                                 );
                             }
                         }
                         for (k, name) in inputs.iter().enumerate() {
                             if j.inputs[r][k] != 0.0 {
-                                assert!(deps.contains(name), "der({}) on {name}", ME_STATES[r].0);
+                                assert!(deps.contains(name), "der({state}) on {name}");
                             }
                         }
                     }
