@@ -14,6 +14,7 @@ mod cabi;
 mod conformance;
 mod fmirs;
 mod model_description;
+mod model_exchange;
 mod random_sequences;
 mod state_corruption;
 mod threads;
