@@ -284,7 +284,7 @@ impl fmi_layer::ModelExchange for GearPair {
         Ok(())
     }
 
-    fn nominals(&mut self, x: &mut [f64], cx: &Context) -> Result<(), Failure> {
+    fn nominals(&mut self, x: &mut [f64], _cx: &Context) -> Result<(), Failure> {
         // Before initialisation the parameters may still change; the nominals of the
         // start values are as good a scale as any then.
         let model = match &self.sim {
@@ -293,7 +293,6 @@ impl fmi_layer::ModelExchange for GearPair {
                 Failure::rejected(format!("fmi2GetNominalsOfContinuousStates: {e}"))
             })?,
         };
-        let _ = cx;
         x.copy_from_slice(&Exchange::nominals(&model));
         Ok(())
     }
