@@ -110,6 +110,7 @@ fn lookup<M: Model>(vr: u32, want: VarType, func: &str) -> Result<&'static VarIn
 }
 
 impl<M: Model> Instance<M> {
+    /// A Co-Simulation instance (what the adapters' unit tests use).
     pub fn new(name: CString, sink: Sink, logging_on: bool, resource_dir: Option<PathBuf>) -> Self {
         Self::with_interface(
             name,
@@ -120,6 +121,7 @@ impl<M: Model> Instance<M> {
         )
     }
 
+    /// An instance of the given interface (`fmi2Instantiate`'s `fmuType`).
     pub fn with_interface(
         name: CString,
         interface: Interface,
