@@ -167,15 +167,28 @@ def pe_exports(path: Path) -> set[str]:
     return names
 
 
+# The Model Exchange functions besides the 34 common and Co-Simulation ones: exported by the
+# FMUs whose model description has a ModelExchange element.
+ME_FUNCTIONS = {
+    "fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode",
+    "fmi2CompletedIntegratorStep", "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetDerivatives",
+    "fmi2GetEventIndicators", "fmi2GetContinuousStates", "fmi2GetNominalsOfContinuousStates",
+}
+
+
 @pytest.mark.parametrize("platform", list(PLATFORMS))
 @pytest.mark.parametrize("fmu", fmus(), ids=lambda p: p.stem)
 def test_binary_exports_only_the_fmi2_functions(fmu, platform, extracted):
+    from fmpy import read_model_description
+
     lib = extracted[fmu.stem] / binary_name(fmu, platform)
     if not lib.is_file():
         pytest.skip(f"{fmu.name} has no {platform} binary")
     exported = pe_exports(lib) if platform == "win64" else elf_exports(lib)
     fmi2 = {n for n in exported if n.startswith("fmi2")}
-    assert len(fmi2) == 34, sorted(fmi2)
+    model_exchange = read_model_description(str(fmu)).modelExchange is not None
+    assert len(fmi2) == 34 + (len(ME_FUNCTIONS) if model_exchange else 0), sorted(fmi2)
+    assert (ME_FUNCTIONS <= fmi2) == model_exchange, sorted(fmi2)
     assert exported == fmi2, f"exports besides the FMI functions: {sorted(exported - fmi2)}"
 
 
