@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from fmu_support import FMI2_ERROR, LOG, MODEL_IDENTIFIER, Z_P
+from fmu_support import FMI2_ERROR, LOG, MODEL_IDENTIFIER, R_BP, Z_P
 
 RPM = math.pi / 30
 B0 = 1e-4  # backlash_nominal start value (m)
@@ -276,7 +276,7 @@ def test_model_exchange_directional_derivatives_equal_central_differences(model_
     if scenario == "separated":
         # Pull the pinion back inside the backlash (δ ≈ 0): the mesh force vanishes, the
         # bearings and the inputs remain.
-        x[2] -= 1.5e-4 / 0.0317
+        x[2] -= 1.5 * B0 / R_BP
     m.set_states(x)
     m.settle()
     assert m.fmu.getInteger([m.vr["contact"]])[0] == (0 if scenario == "separated" else 1)
