@@ -14,7 +14,9 @@
 //! The FMU uses only the public [`gearpair_core::Simulator`] API. See `docs/fmu.md`.
 
 mod codec;
+mod directional;
 pub mod docs;
+mod exchange;
 pub mod model;
 pub mod variables;
 pub mod xml;
@@ -25,10 +27,16 @@ pub use variables::{STATE_FILE_MAGIC, STATE_LAYOUT_VERSION};
 /// it in process (the fuzzer, the memory check, the call-sequence tests). The exported
 /// symbols of the FMU binary are made by the `spur-gear-pair-cdylib` crate (`cdylib/`).
 pub mod functions {
-    fmi_layer::fmi2_functions!(crate::model::GearPair);
+    fmi_layer::fmi2_functions!(crate::model::GearPair; model_exchange);
 }
 
-pub use fmi_layer::FUNCTIONS;
+pub use fmi_layer::{FUNCTIONS, FUNCTIONS_ME};
+
+/// The functions the FMU binary exports: the common and Co-Simulation ones and those of
+/// Model Exchange.
+pub fn exported_functions() -> Vec<&'static str> {
+    fmi_layer::exported_functions(variables::info())
+}
 
 /// Generated files that are checked in, relative to the package root.
 pub const MODEL_DESCRIPTION_PATH: &str = "modelDescription/modelDescription.xml";
