@@ -88,7 +88,7 @@ pub fn live_instances<E: Exported>() -> usize {
 
 /// Refuses a count no array can have (`n` elements of `T` beyond `isize::MAX` bytes):
 /// building such a slice would be undefined behaviour even before a read.
-fn check_len<T>(n: usize, what: &str, func: &str) -> Result<(), Failure> {
+pub(crate) fn check_len<T>(n: usize, what: &str, func: &str) -> Result<(), Failure> {
     let max = isize::MAX as usize / std::mem::size_of::<T>().max(1);
     if n > max {
         Err(Failure::rejected(format!(
@@ -101,7 +101,7 @@ fn check_len<T>(n: usize, what: &str, func: &str) -> Result<(), Failure> {
 
 /// # Safety
 /// `p` points to `n` readable elements unless `n == 0`.
-unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str, func: &str) -> Result<&'a [T], Failure> {
+pub(crate) unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str, func: &str) -> Result<&'a [T], Failure> {
     if n == 0 {
         Ok(&[])
     } else if p.is_null() {
@@ -115,7 +115,7 @@ unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str, func: &str) -> Result<
 
 /// # Safety
 /// `p` points to `n` writable elements unless `n == 0`.
-unsafe fn slice_mut<'a, T>(
+pub(crate) unsafe fn slice_mut<'a, T>(
     p: *mut T,
     n: usize,
     what: &str,
@@ -134,7 +134,7 @@ unsafe fn slice_mut<'a, T>(
 
 /// Both arrays of a get/set call are checked for NULL before either is read, so that a
 /// NULL value array is reported as such whatever the count.
-fn check_arrays<T, U>(vr: *const T, value: *const U, n: usize, func: &str) -> Result<(), Failure> {
+pub(crate) fn check_arrays<T, U>(vr: *const T, value: *const U, n: usize, func: &str) -> Result<(), Failure> {
     if n > 0 && vr.is_null() {
         return Err(Failure::rejected(format!("{func}: vr[] is NULL")));
     }
@@ -144,7 +144,7 @@ fn check_arrays<T, U>(vr: *const T, value: *const U, n: usize, func: &str) -> Re
     Ok(())
 }
 
-fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+pub(crate) fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
     if let Some(s) = payload.downcast_ref::<&str>() {
         (*s).to_owned()
     } else if let Some(s) = payload.downcast_ref::<String>() {
@@ -277,7 +277,7 @@ pub unsafe fn fmi2SetDebugLogging<E: Exported>(
 
 /// # Safety
 /// `p` is NULL or a NUL-terminated string.
-unsafe fn opt_str(p: fmi2String) -> Option<String> {
+pub(crate) unsafe fn opt_str(p: fmi2String) -> Option<String> {
     // SAFETY: as documented.
     (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
 }
@@ -631,7 +631,7 @@ pub unsafe fn fmi2SetString<E: Exported>(
 ///
 /// # Safety
 /// `slot` is a non-NULL pointer to a writable `fmi2FMUstate`.
-unsafe fn read_slot(slot: *mut fmi2FMUstate) -> Option<usize> {
+pub(crate) unsafe fn read_slot(slot: *mut fmi2FMUstate) -> Option<usize> {
     // SAFETY: the caller's contract.
     let h = unsafe { *slot };
     (!h.is_null()).then_some(h as usize)

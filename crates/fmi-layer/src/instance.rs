@@ -133,6 +133,10 @@ impl<M: Model> Instance<M> {
             Sink::C { logger, env } => unsafe {
                 log_to_c(*logger, *env, &self.name, status, category, msg)
             },
+            // SAFETY: the logger came from the master's fmi3Instantiate* arguments.
+            Sink::C3 { logger, env } => unsafe {
+                crate::logging::log_to_c3(*logger, *env, status, category, msg)
+            },
             Sink::Memory(v) => v.push((status, category.to_owned(), msg.to_owned())),
         }
     }
@@ -151,7 +155,7 @@ impl<M: Model> Instance<M> {
     pub fn messages(&self) -> Vec<String> {
         match &self.sink {
             Sink::Memory(v) => v.iter().map(|(_, _, m)| m.clone()).collect(),
-            Sink::C { .. } => vec![],
+            Sink::C { .. } | Sink::C3 { .. } => vec![],
         }
     }
 
@@ -359,10 +363,32 @@ impl<M: Model> Instance<M> {
     }
 
     pub(crate) fn do_step(&mut self, t: f64, h: f64) -> Res {
-        const F: &str = "fmi2DoStep";
+        self.do_step_with(t, h, "fmi2DoStep", |model, to, cx| {
+            model.do_step(to, cx).map(|()| to)
+        })?;
+        Ok(fmi2Status::Ok)
+    }
+
+    /// The model and the context of a call (the FMI 3.0 layer's calls that FMI 2.0 has not).
+    pub(crate) fn model_and_context(&mut self) -> (&mut M, Context) {
+        let cx = self.core.context();
+        (&mut self.core.model, cx)
+    }
+
+    /// A communication step from `t` over `h` with the checks of [`Instance::do_step`];
+    /// `step` advances the model from the context's time to the given target and returns
+    /// the time it reached (the target, or earlier when it stopped at an event: FMI 3.0's
+    /// early return), which becomes the instance's time. Returns that time.
+    pub(crate) fn do_step_with(
+        &mut self,
+        t: f64,
+        h: f64,
+        func: &str,
+        step: impl FnOnce(&mut M, f64, &Context) -> Result<f64, Failure>,
+    ) -> Result<f64, Failure> {
         if !(h.is_finite() && h > 0.0) {
             return Err(Failure::rejected(format!(
-                "{F}: communicationStepSize = {h} must be finite and > 0",
+                "{func}: communicationStepSize = {h} must be finite and > 0",
                 h = Compact(h)
             )));
         }
@@ -373,7 +399,7 @@ impl<M: Model> Instance<M> {
         let tol = 1e-9 * now.abs().max(h);
         if !t.is_finite() || (t - now).abs() > tol {
             return Err(Failure::rejected(format!(
-                "{F}: currentCommunicationPoint = {t} is not the FMU's time {now}",
+                "{func}: currentCommunicationPoint = {t} is not the FMU's time {now}",
                 t = Compact(t),
                 now = Compact(now)
             )));
@@ -383,7 +409,7 @@ impl<M: Model> Instance<M> {
             && target > stop + 1e-9 * stop.abs().max(h)
         {
             return Err(Failure::rejected(format!(
-                "{F}: t + h = {target} is beyond the stop time {stop} set in fmi2SetupExperiment",
+                "{func}: t + h = {target} is beyond the stop time {stop} set in fmi2SetupExperiment",
                 target = Compact(target),
                 stop = Compact(stop)
             )));
@@ -394,12 +420,12 @@ impl<M: Model> Instance<M> {
             // is. Nothing to integrate, and the time cannot go back (the model is at
             // `now`), so it stays; the master's next communication point t + h is within
             // the tolerance of it.
-            return Ok(fmi2Status::Ok);
+            return Ok(now);
         }
         let cx = self.core.context();
-        self.core.model.do_step(target, &cx)?;
-        self.core.time = target;
-        Ok(fmi2Status::Ok)
+        let reached = step(&mut self.core.model, target, &cx)?;
+        self.core.time = reached;
+        Ok(reached)
     }
 
     pub fn time(&self) -> f64 {

@@ -19,6 +19,7 @@ pub mod codec;
 pub mod description;
 pub mod docs;
 pub mod exports;
+pub mod fmi3;
 pub mod instance;
 pub mod logging;
 pub mod machine;

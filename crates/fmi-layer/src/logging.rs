@@ -48,6 +48,11 @@ pub enum Sink {
         logger: LoggerFn,
         env: fmi2ComponentEnvironment,
     },
+    /// An FMI 3.0 master's `fmi3LogMessageCallback` (not variadic, no instance name).
+    C3 {
+        logger: crate::fmi3::types::fmi3LogMessageCallback,
+        env: crate::fmi3::types::fmi3InstanceEnvironment,
+    },
     /// Collected in memory (unit tests of models and of the state machine, no C involved).
     Memory(Vec<(fmi2Status, String, String)>),
 }
@@ -71,6 +76,26 @@ thread_local! {
 /// The number of logger calls running on this thread (see `LOGGER_DEPTH`).
 pub(crate) fn logger_depth() -> u32 {
     LOGGER_DEPTH.with(|d| d.get())
+}
+
+/// Calls an FMI 3.0 logger (the message is passed as plain text: FMI 3.0's logger is not
+/// a printf format).
+///
+/// # Safety
+/// `logger` must be a valid FMI 3.0 logger for `env`.
+pub(crate) unsafe fn log_to_c3(
+    logger: crate::fmi3::types::fmi3LogMessageCallback,
+    env: crate::fmi3::types::fmi3InstanceEnvironment,
+    status: fmi2Status,
+    category: &str,
+    msg: &str,
+) {
+    let text = |s: &str| CString::new(s.replace('\0', "\\0")).unwrap_or_default();
+    let (category, msg) = (text(category), text(&crate::fmi3::instance::fmi3_names(msg)));
+    LOGGER_DEPTH.with(|d| d.set(d.get().saturating_add(1)));
+    // SAFETY: the strings live until the call returns; the caller vouches for the logger.
+    unsafe { logger(env, status.into(), category.as_ptr(), msg.as_ptr()) };
+    LOGGER_DEPTH.with(|d| d.set(d.get().saturating_sub(1)));
 }
 
 /// Calls a C logger.

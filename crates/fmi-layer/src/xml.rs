@@ -12,11 +12,17 @@ use crate::description::{Causality, ModelInfo, Start, VarInfo};
 use crate::logging::LOG_CATEGORIES;
 use std::fmt::Write;
 
-const GUID_PLACEHOLDER: &str = "{00000000-0000-0000-0000-000000000000}";
+pub(crate) const GUID_PLACEHOLDER: &str = "{00000000-0000-0000-0000-000000000000}";
 
 /// The GUID of a model's interface, e.g. `{3f2a…}` (cached by [`ModelInfo::guid`]).
 pub fn guid(info: &ModelInfo) -> String {
-    let h = fnv1a_128(render(info, GUID_PLACEHOLDER).as_bytes()).to_be_bytes();
+    uuid_of_text(&render(info, GUID_PLACEHOLDER))
+}
+
+/// The 128-bit FNV-1a hash of `text` as a UUID in braces (the GUID of FMI 2.0, the
+/// instantiation token of FMI 3.0).
+pub(crate) fn uuid_of_text(text: &str) -> String {
+    let h = fnv1a_128(text.as_bytes()).to_be_bytes();
     // Mark it as an RFC 9562 version 8 ("custom") UUID so it parses as a UUID everywhere.
     let mut b = h;
     b[6] = (b[6] & 0x0f) | 0x80;
@@ -60,7 +66,7 @@ pub fn real_text(x: f64) -> String {
     format!("{x:?}")
 }
 
-fn start_attr(v: &VarInfo) -> String {
+pub(crate) fn start_attr(v: &VarInfo) -> String {
     match v.start {
         None => String::new(),
         Some(Start::Real(x)) => format!(" start=\"{}\"", real_text(x)),
