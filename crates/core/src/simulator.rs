@@ -6,7 +6,7 @@ pub use crate::model::Contact;
 use crate::model::{Model, N_CONTROLLED, N_STATE, Segment, State};
 pub use crate::outputs::Outputs;
 use crate::params::{Compact, InitialState, IntegratorChoice, ParamError, Params};
-use crate::solver::{Counters, Integrator, SolverOptions, StepError, zone_bounds};
+use crate::solver::{Counters, Integrator, SolverOptions, StepError, SwitchEvent, zone_bounds};
 use serde::Serialize;
 use std::f64::consts::PI;
 
@@ -555,9 +555,57 @@ impl Simulator {
             return Ok(());
         }
         match self.max_steps_per_call {
-            None => self.integrate_to(t),
-            Some(limit) => self.integrate_within(t, limit),
+            None => self.integrate_to(t, false),
+            Some(limit) => self.integrate_within(t, limit, false),
         }
+        .map(|_| ())
+    }
+
+    /// Integrates towards `t` like [`Simulator::advance_to`], but stops at the first contact
+    /// switch after the current time and before `t`, and returns it; [`Simulator::time`] is
+    /// then the switch time (the integrator's step ends there) and the state is the one right
+    /// after the switch (the new contact mode). `None`: `t` was reached. Where it stops
+    /// changes nothing of the trajectory (the integrator's steps never depend on where
+    /// output is asked for), so a run that stops at every switch gives the same bits as one
+    /// that does not. This is FMI 3.0's early return at events.
+    pub fn advance_to_switch(&mut self, t: f64) -> Result<Option<SwitchEvent>, SimError> {
+        if !t.is_finite() {
+            return Err(SimError::NonFiniteTime(t));
+        }
+        if t < self.t_out {
+            return Err(SimError::TimeBackwards {
+                now: self.t_out,
+                target: t,
+            });
+        }
+        // A switch located by the last call inside the integrator's step past the output
+        // time: the integrator stands at it.
+        if let Some(sw) = self.integ.last_switch
+            && sw.time > self.t_out
+            && sw.time < t
+            && self.integ.t == sw.time
+        {
+            self.stop_at_integrator();
+            return Ok(Some(sw));
+        }
+        if t == self.t_out {
+            return Ok(None);
+        }
+        match self.max_steps_per_call {
+            None => self.integrate_to(t, true),
+            Some(limit) => self.integrate_within(t, limit, true),
+        }
+    }
+
+    /// Makes the integrator's present state the output state.
+    fn stop_at_integrator(&mut self) {
+        self.at_out = Snapshot {
+            y: self.integ.y,
+            contact: self.integ.contact,
+            seg: self.integ.seg,
+            counters: self.integ.counters,
+        };
+        self.t_out = self.integ.t;
     }
 
     /// `integrate_to(target)` with at most `limit` integrator steps (see
@@ -568,7 +616,14 @@ impl Simulator {
     /// chunk the work for the rest is predicted from the measured step size, and when the
     /// limit would be exceeded the simulator is restored to its state before the call
     /// (chunking leaves the trajectory unchanged, so results are the same bits either way).
-    fn integrate_within(&mut self, target: f64, limit: u64) -> Result<(), SimError> {
+    /// With `stop_at_switch`, stops at the first contact switch before `target` (see
+    /// [`Simulator::advance_to_switch`]).
+    fn integrate_within(
+        &mut self,
+        target: f64,
+        limit: u64,
+        stop_at_switch: bool,
+    ) -> Result<Option<SwitchEvent>, SimError> {
         let max = limit as f64;
         let start = self.t_out;
         let needed = self.min_integrator_steps(target - start);
@@ -595,10 +650,10 @@ impl Simulator {
             }
         };
         if target - start <= STEPS_PER_CHUNK * est {
-            self.integrate_to(target)?;
+            let switch = self.integrate_to(target, stop_at_switch)?;
             let avg = average(self, start, steps0);
             self.step_estimate = if avg > 0.0 { avg } else { est };
-            return Ok(());
+            return Ok(switch);
         }
         let before = self.clone();
         loop {
@@ -609,10 +664,13 @@ impl Simulator {
                 t + STEPS_PER_CHUNK * est
             };
             let steps_before = self.counters().steps;
-            if let Err(e) = self.integrate_to(end) {
-                *self = before;
-                return Err(e);
-            }
+            let switch = match self.integrate_to(end, stop_at_switch) {
+                Ok(switch) => switch,
+                Err(e) => {
+                    *self = before;
+                    return Err(e);
+                }
+            };
             let avg = average(self, t, steps_before);
             if avg > 0.0 {
                 est = avg;
@@ -620,9 +678,9 @@ impl Simulator {
                 // The chunk ended inside one step: the steps are longer than estimated.
                 est *= 2.0;
             }
-            if end >= target {
+            if end >= target || switch.is_some() {
                 self.step_estimate = est;
-                return Ok(());
+                return Ok(switch);
             }
             let done = self.counters().steps.saturating_sub(steps0);
             let predicted = done as f64 + (target - end) / est;
@@ -644,9 +702,15 @@ impl Simulator {
         }
     }
 
-    /// Integrates to `t` (> the output time) without a work limit.
-    fn integrate_to(&mut self, t: f64) -> Result<(), SimError> {
+    /// Integrates to `t` (> the output time) without a work limit; with `stop_at_switch`,
+    /// stops after the step that ends at a contact switch before `t` and returns it.
+    fn integrate_to(
+        &mut self,
+        t: f64,
+        stop_at_switch: bool,
+    ) -> Result<Option<SwitchEvent>, SimError> {
         while self.integ.t < t {
+            let last = self.integ.last_switch;
             self.auto_return_to_exponential();
             let stepped = match self.exponential.as_mut() {
                 Some(exp) if self.use_exponential => {
@@ -659,6 +723,15 @@ impl Simulator {
                     StepError::Underflow(at) => SimError::StepUnderflow(at),
                     StepError::NonFinite(at) => SimError::NonFinite(at),
                 });
+            }
+            if stop_at_switch
+                && let Some(sw) = self.integ.last_switch
+                && self.integ.last_switch != last
+                && sw.time > self.t_out
+                && sw.time < t
+            {
+                self.stop_at_integrator();
+                return Ok(Some(sw));
             }
         }
         self.at_out = if t == self.integ.t {
@@ -687,7 +760,7 @@ impl Simulator {
             }
         };
         self.t_out = t;
-        Ok(())
+        Ok(None)
     }
 
     /// Under `auto`, back from Dormand–Prince to the exponential integrator once the inputs
@@ -1108,6 +1181,57 @@ mod tests {
             // `{:?}` prints each f64 in its shortest round-trip form: equal text, equal bits.
             format!("{:?}", sim.outputs()),
         )
+    }
+
+    /// Stopping at every contact switch (FMI 3.0's early return) stops exactly at the
+    /// switches a plain run locates, in order, and changes no bit of the trajectory; with
+    /// `integrator = exponential` as well (fixed backlash, rectangular stiffness).
+    #[test]
+    fn advance_to_switch_stops_at_each_switch_and_changes_nothing() {
+        for integrator in [
+            IntegratorChoice::DormandPrince,
+            IntegratorChoice::Exponential,
+        ] {
+            let mut p = Params::default();
+            p.operating_point.pinion_speed = crate::units::rpm_to_rad_s(4000.0);
+            p.solver.integrator = integrator;
+            if integrator == IntegratorChoice::Exponential {
+                p.design.stiffness_model = crate::params::StiffnessModel::Rectangular;
+            }
+            let end = 0.02;
+            let mut plain = Simulator::new(p.clone()).unwrap();
+            plain.record_switches(true);
+            for k in 1..=200 {
+                plain.advance_to(end * k as f64 / 200.0).unwrap();
+            }
+            let located: Vec<f64> = plain
+                .take_switches()
+                .iter()
+                .map(|s| s.time)
+                .filter(|&t| t < end)
+                .collect();
+            assert!(
+                located.len() > 10,
+                "{integrator:?}: {} switches",
+                located.len()
+            );
+
+            let mut stopping = Simulator::new(p).unwrap();
+            let mut stops = vec![];
+            for k in 1..=200 {
+                let target = end * k as f64 / 200.0;
+                while let Some(sw) = stopping.advance_to_switch(target).unwrap() {
+                    assert_eq!(stopping.time(), sw.time);
+                    assert!(sw.time < target);
+                    // The state is the one after the switch: the new contact mode.
+                    assert_eq!(stopping.outputs().contact, sw.to);
+                    stops.push(sw.time);
+                }
+                assert_eq!(stopping.time(), target);
+            }
+            assert_eq!(stops, located, "{integrator:?}");
+            assert_eq!(observed(&stopping), observed(&plain), "{integrator:?}");
+        }
     }
 
     #[test]

@@ -101,7 +101,12 @@ pub(crate) fn check_len<T>(n: usize, what: &str, func: &str) -> Result<(), Failu
 
 /// # Safety
 /// `p` points to `n` readable elements unless `n == 0`.
-pub(crate) unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str, func: &str) -> Result<&'a [T], Failure> {
+pub(crate) unsafe fn slice<'a, T>(
+    p: *const T,
+    n: usize,
+    what: &str,
+    func: &str,
+) -> Result<&'a [T], Failure> {
     if n == 0 {
         Ok(&[])
     } else if p.is_null() {
@@ -134,7 +139,12 @@ pub(crate) unsafe fn slice_mut<'a, T>(
 
 /// Both arrays of a get/set call are checked for NULL before either is read, so that a
 /// NULL value array is reported as such whatever the count.
-pub(crate) fn check_arrays<T, U>(vr: *const T, value: *const U, n: usize, func: &str) -> Result<(), Failure> {
+pub(crate) fn check_arrays<T, U>(
+    vr: *const T,
+    value: *const U,
+    n: usize,
+    func: &str,
+) -> Result<(), Failure> {
     if n > 0 && vr.is_null() {
         return Err(Failure::rejected(format!("{func}: vr[] is NULL")));
     }

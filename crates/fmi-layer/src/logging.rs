@@ -91,7 +91,10 @@ pub(crate) unsafe fn log_to_c3(
     msg: &str,
 ) {
     let text = |s: &str| CString::new(s.replace('\0', "\\0")).unwrap_or_default();
-    let (category, msg) = (text(category), text(&crate::fmi3::instance::fmi3_names(msg)));
+    let (category, msg) = (
+        text(category),
+        text(&crate::fmi3::instance::fmi3_names(msg)),
+    );
     LOGGER_DEPTH.with(|d| d.set(d.get().saturating_add(1)));
     // SAFETY: the strings live until the call returns; the caller vouches for the logger.
     unsafe { logger(env, status.into(), category.as_ptr(), msg.as_ptr()) };

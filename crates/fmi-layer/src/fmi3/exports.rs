@@ -22,6 +22,7 @@
 use super::Model3;
 use super::instance::{Instance3, Mode, Options, mask};
 use super::types::*;
+use crate::Model;
 use crate::exports::{check_arrays, opt_str, panic_message, read_slot, slice, slice_mut};
 use crate::instance::Instance;
 use crate::logging::{Sink, log_to_c3, logger_depth};
@@ -29,7 +30,6 @@ use crate::machine::{Failure, Res};
 use crate::registry::{ForkGuard, Table};
 use crate::types::fmi2Status;
 use crate::uri;
-use crate::Model;
 use std::cell::UnsafeCell;
 use std::ffi::{CStr, CString, c_int};
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -139,11 +139,8 @@ fn with_instance<E: Exported3>(
             }
         };
         if inst.inner.log.calls {
-            inst.inner.log(
-                fmi2Status::Ok,
-                "logCalls",
-                &format!("{func} -> {status:?}"),
-            );
+            inst.inner
+                .log(fmi2Status::Ok, "logCalls", &format!("{func} -> {status:?}"));
         }
         status
     }));
@@ -354,9 +351,8 @@ pub unsafe fn fmi3InstantiateCoSimulation<E: Exported3>(
         let options = Options {
             event_mode_used: eventModeUsed != 0,
             early_return_allowed: earlyReturnAllowed != 0,
-            intermediate_update: intermediateUpdate.map(|callback| {
-                super::instance::IntermediateUpdate { callback, env }
-            }),
+            intermediate_update: intermediateUpdate
+                .map(|callback| super::instance::IntermediateUpdate { callback, env }),
         };
         install_fork_handlers::<E>();
         E::registry().instances.insert(Entry {
@@ -420,7 +416,8 @@ pub unsafe fn fmi3FreeInstance<E: Exported3>(instance: fmi3Instance) {
         if let Ok(mut inst) = entry.inst.try_lock()
             && inst.inner.log.calls
         {
-            inst.inner.log(fmi2Status::Ok, "logCalls", "fmi3FreeInstance");
+            inst.inner
+                .log(fmi2Status::Ok, "logCalls", "fmi3FreeInstance");
         }
         drop(entry);
     }));
@@ -554,7 +551,8 @@ macro_rules! accessor {
                 check_counts(nValueReferences, nValues, F)?;
                 check_arrays(valueReferences, values, nValueReferences, F)?;
                 // SAFETY: FMI calling convention.
-                let vrs = unsafe { slice(valueReferences, nValueReferences, "valueReferences[]", F) }?;
+                let vrs =
+                    unsafe { slice(valueReferences, nValueReferences, "valueReferences[]", F) }?;
                 // SAFETY: FMI calling convention.
                 let vals = unsafe { slice_mut(values, nValues, "values[]", F) }?;
                 i.$method(vrs, vals)
@@ -574,7 +572,8 @@ macro_rules! accessor {
                 check_counts(nValueReferences, nValues, F)?;
                 check_arrays(valueReferences, values, nValueReferences, F)?;
                 // SAFETY: FMI calling convention.
-                let vrs = unsafe { slice(valueReferences, nValueReferences, "valueReferences[]", F) }?;
+                let vrs =
+                    unsafe { slice(valueReferences, nValueReferences, "valueReferences[]", F) }?;
                 // SAFETY: FMI calling convention.
                 let vals = unsafe { slice(values, nValues, "values[]", F) }?;
                 i.$method(vrs, vals)

@@ -12,12 +12,12 @@
 use super::types::{fmi3Boolean, fmi3Float64, fmi3InstanceEnvironment};
 use super::types::{fmi3IntermediateUpdateCallback, fmi3True};
 use super::{Model3, StepEnd};
+use crate::Context;
 use crate::description::{Causality, VarInfo};
 use crate::instance::Instance;
 use crate::logging::Compact;
 use crate::machine::{Failure, Phase, Res};
 use crate::types::fmi2Status;
-use crate::Context;
 use std::borrow::Cow;
 
 /// The modes of the FMI 3.0 Co-Simulation state machine, as bits for the masks below.
@@ -230,8 +230,10 @@ impl<M: Model3> Instance3<M> {
             ));
         }
         self.event_mode = true;
-        self.inner
-            .log_event(&format!("event mode at t = {} s", Compact(self.inner.time())));
+        self.inner.log_event(&format!(
+            "event mode at t = {} s",
+            Compact(self.inner.time())
+        ));
         Ok(fmi2Status::Ok)
     }
 
@@ -390,8 +392,7 @@ impl<M: Model3> Instance3<M> {
                     StepEnd::Event(te) => {
                         events += 1;
                         cx.time = te;
-                        let early =
-                            options.early_return_allowed && te < target;
+                        let early = options.early_return_allowed && te < target;
                         let mut requested = None;
                         if let Some(iu) = options.intermediate_update {
                             callbacks += 1;

@@ -157,7 +157,11 @@ fn render(info: &Fmi3Info, token: &str) -> String {
     );
 
     let _ = writeln!(w, "  <ModelVariables>");
-    let time_unit_attr = if time_unit.is_some() { " unit=\"s\"" } else { "" };
+    let time_unit_attr = if time_unit.is_some() {
+        " unit=\"s\""
+    } else {
+        ""
+    };
     let _ = writeln!(
         w,
         "    <Float64 name=\"time\" valueReference=\"{}\" causality=\"independent\" variability=\"continuous\" description=\"Simulation time\"{time_unit_attr}/>",
