@@ -38,8 +38,45 @@ mod platforms;
 
 type Error = Box<dyn std::error::Error>;
 
+/// The FMI version of an FMU: which functions its binary exports, how it is instantiated
+/// and how its `binaries/` directories are named.
+#[derive(Clone, Copy, PartialEq)]
+enum Fmi {
+    V2,
+    V3,
+}
+
+impl Fmi {
+    fn functions(self) -> &'static [&'static str] {
+        match self {
+            Fmi::V2 => &fmi_layer::FUNCTIONS,
+            Fmi::V3 => &fmi_layer::fmi3::FUNCTIONS,
+        }
+    }
+
+    fn label(self) -> &'static str {
+        match self {
+            Fmi::V2 => "FMI 2.0",
+            Fmi::V3 => "FMI 3.0",
+        }
+    }
+
+    /// The `binaries/` directory of a platform (named as FMI 2.0 names it in
+    /// `platforms::PLATFORMS`); FMI 3.0 uses `<arch>-<os>` tuples.
+    fn platform_dir(self, fmi2_name: &'static str) -> &'static str {
+        match self {
+            Fmi::V2 => fmi2_name,
+            Fmi::V3 => platforms::fmi3_platform(fmi2_name),
+        }
+    }
+}
+
 /// One FMU of the workspace: its crate and the functions of its description.
 struct Fmu {
+    /// The FMU's file name without `.fmu`, and its `--model` name.
+    name: &'static str,
+    fmi: Fmi,
+    /// `modelIdentifier`: the binary is `binaries/<platform>/<identifier>.<so|dll>`.
     identifier: &'static str,
     package: &'static str,
     /// The library target name (the package name with `_` for `-`).
@@ -53,8 +90,10 @@ struct Fmu {
     write_generated: fn(&Path) -> std::io::Result<Vec<PathBuf>>,
 }
 
-const FMUS: [Fmu; 4] = [
+const FMUS: [Fmu; 5] = [
     Fmu {
+        name: "SpurGearPair",
+        fmi: Fmi::V2,
         identifier: "SpurGearPair",
         package: "spur-gear-pair-cdylib",
         lib_target: "spur_gear_pair_cdylib",
@@ -65,6 +104,20 @@ const FMUS: [Fmu; 4] = [
         write_generated: gearpair_fmu::write_generated_files,
     },
     Fmu {
+        name: "SpurGearPair-fmi3",
+        fmi: Fmi::V3,
+        identifier: "SpurGearPair",
+        package: "spur-gear-pair-fmi3-cdylib",
+        lib_target: "spur_gear_pair_fmi3_cdylib",
+        model_description: gearpair_fmu::xml::model_description3,
+        guid: gearpair_fmu::xml::token,
+        index_html: gearpair_fmu::docs::index_html,
+        checked_in: gearpair_fmu::MODEL_DESCRIPTION3_PATH,
+        write_generated: gearpair_fmu::write_generated_files3,
+    },
+    Fmu {
+        name: torsional_shaft_fmu::MODEL_IDENTIFIER,
+        fmi: Fmi::V2,
         identifier: torsional_shaft_fmu::MODEL_IDENTIFIER,
         package: "torsional-shaft-cdylib",
         lib_target: "torsional_shaft_cdylib",
@@ -75,6 +128,8 @@ const FMUS: [Fmu; 4] = [
         write_generated: torsional_shaft_fmu::write_generated_files,
     },
     Fmu {
+        name: motor_fmu::MODEL_IDENTIFIER,
+        fmi: Fmi::V2,
         identifier: motor_fmu::MODEL_IDENTIFIER,
         package: "motor-cdylib",
         lib_target: "motor_cdylib",
@@ -85,6 +140,8 @@ const FMUS: [Fmu; 4] = [
         write_generated: motor_fmu::write_generated_files,
     },
     Fmu {
+        name: load_fmu::MODEL_IDENTIFIER,
+        fmi: Fmi::V2,
         identifier: load_fmu::MODEL_IDENTIFIER,
         package: "load-cdylib",
         lib_target: "load_cdylib",
@@ -192,6 +249,92 @@ fn smoke_test(lib: &Path, guid: &str) -> Result<(), Error> {
     Ok(())
 }
 
+unsafe extern "C" fn print_log3(
+    _env: *mut std::ffi::c_void,
+    status: std::ffi::c_int,
+    category: *const std::ffi::c_char,
+    message: *const std::ffi::c_char,
+) {
+    let s = |p: *const std::ffi::c_char| {
+        if p.is_null() {
+            String::new()
+        } else {
+            // SAFETY: the FMU passes NUL-terminated strings.
+            unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+        }
+    };
+    eprintln!(
+        "fmu-build: FMU says [status {status}] [{}] {}",
+        s(category),
+        s(message)
+    );
+}
+
+/// `fmi3InstantiateCoSimulation` as the standard declares it, with the logger as a
+/// nullable function pointer (fmi-rs's declaration takes a pointer to one); `u8` for
+/// `fmi3Boolean`, C's `bool`.
+type Fmi3InstantiateCoSimulation = unsafe extern "C" fn(
+    *const std::ffi::c_char,
+    *const std::ffi::c_char,
+    *const std::ffi::c_char,
+    u8,
+    u8,
+    u8,
+    u8,
+    *const u32,
+    usize,
+    *mut std::ffi::c_void,
+    Option<
+        unsafe extern "C" fn(
+            *mut std::ffi::c_void,
+            std::ffi::c_int,
+            *const std::ffi::c_char,
+            *const std::ffi::c_char,
+        ),
+    >,
+    *const std::ffi::c_void,
+) -> *mut std::ffi::c_void;
+
+/// Loads an FMI 3.0 library and instantiates it with the model description's token.
+fn smoke_test3(lib: &Path, token: &str) -> Result<(), Error> {
+    // SAFETY: loading our own freshly built FMU binary; the symbol types are the FMI 3.0
+    // signatures.
+    unsafe {
+        let l = libloading::Library::new(lib)?;
+        let version: libloading::Symbol<unsafe extern "C" fn() -> *const std::ffi::c_char> =
+            l.get(b"fmi3GetVersion")?;
+        let v = CStr::from_ptr(version()).to_string_lossy().into_owned();
+        if v != "3.0" {
+            return Err(format!("fmi3GetVersion returned `{v}`").into());
+        }
+        let instantiate: libloading::Symbol<Fmi3InstantiateCoSimulation> =
+            l.get(b"fmi3InstantiateCoSimulation")?;
+        let free: libloading::Symbol<unsafe extern "C" fn(*mut std::ffi::c_void)> =
+            l.get(b"fmi3FreeInstance")?;
+        let name = CString::new("fmu-build")?;
+        let token = CString::new(token)?;
+        let c = instantiate(
+            name.as_ptr(),
+            token.as_ptr(),
+            std::ptr::null(),
+            0,
+            0,
+            0,
+            0,
+            std::ptr::null(),
+            0,
+            std::ptr::null_mut(),
+            Some(print_log3),
+            std::ptr::null(),
+        );
+        if c.is_null() {
+            return Err("the binary refuses the model description's instantiation token: they come from different builds; rerun fmu-build".into());
+        }
+        free(c);
+    }
+    Ok(())
+}
+
 fn write_fmu(
     out: &Path,
     binaries: &[platforms::Binary],
@@ -209,7 +352,12 @@ fn write_fmu(
     )];
     for b in binaries {
         entries.push((
-            format!("binaries/{}/{}{}", b.platform, fmu.identifier, b.extension),
+            format!(
+                "binaries/{}/{}{}",
+                fmu.fmi.platform_dir(b.platform),
+                fmu.identifier,
+                b.extension
+            ),
             std::fs::read(&b.path)?,
             0o755,
         ));
@@ -267,10 +415,7 @@ fn run(args: &[String]) -> Result<(), Error> {
             "-h" | "--help" => {
                 eprintln!(
                     "usage: cargo run --release -p fmu-build [-- [--model ID]... [--out FILE.fmu] [--platforms host|all|P,P...]]\n       cargo run -p fmu-build -- --write-model-description\nmodels: {}\nplatforms: {} (default: host, the build machine's own binary only)",
-                    FMUS.iter()
-                        .map(|f| f.identifier)
-                        .collect::<Vec<_>>()
-                        .join(", "),
+                    FMUS.iter().map(|f| f.name).collect::<Vec<_>>().join(", "),
                     platforms::names_of_all()
                 );
                 return Ok(());
@@ -279,20 +424,17 @@ fn run(args: &[String]) -> Result<(), Error> {
         }
     }
     for id in &only {
-        if !FMUS.iter().any(|f| f.identifier == id) {
+        if !FMUS.iter().any(|f| f.name == id) {
             return Err(format!(
                 "unknown model `{id}` (models: {})",
-                FMUS.iter()
-                    .map(|f| f.identifier)
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                FMUS.iter().map(|f| f.name).collect::<Vec<_>>().join(", ")
             )
             .into());
         }
     }
     let selected: Vec<&Fmu> = FMUS
         .iter()
-        .filter(|f| only.is_empty() || only.iter().any(|id| id == f.identifier))
+        .filter(|f| only.is_empty() || only.iter().any(|id| id == f.name))
         .collect();
     if out.is_some() && selected.len() != 1 {
         return Err("--out names one file: select one FMU with --model".into());
@@ -313,31 +455,38 @@ fn run(args: &[String]) -> Result<(), Error> {
             root: &root,
             package: fmu.package,
             lib_target: fmu.lib_target,
+            functions: fmu.fmi.functions(),
+            standard: fmu.fmi.label(),
         };
         let (binaries, skipped) = platforms::build(&krate, &selection)?;
         let guid = (fmu.guid)();
         for b in binaries.iter().filter(|b| b.runs_here) {
-            smoke_test(&b.path, &guid)?;
+            match fmu.fmi {
+                Fmi::V2 => smoke_test(&b.path, &guid)?,
+                Fmi::V3 => smoke_test3(&b.path, &guid)?,
+            }
             eprintln!(
                 "fmu-build: {} ({}) instantiated with GUID {guid}",
-                fmu.identifier, b.platform
+                fmu.name, b.platform
             );
         }
         for (platform, why) in &skipped {
-            eprintln!("fmu-build: {}: SKIPPED {platform}: {why}", fmu.identifier);
+            eprintln!("fmu-build: {}: SKIPPED {platform}: {why}", fmu.name);
         }
 
         let path = match &out {
             Some(p) => p.clone(),
             None => target_dir(&root)?
                 .join("fmu")
-                .join(format!("{}.fmu", fmu.identifier)),
+                .join(format!("{}.fmu", fmu.name)),
         };
         write_fmu(&path, &binaries, fmu, &model_description)?;
         for b in &binaries {
             eprintln!(
                 "fmu-build: {} holds binaries/{}/ (run {})",
-                fmu.identifier, b.platform, b.run_by
+                fmu.name,
+                fmu.fmi.platform_dir(b.platform),
+                b.run_by
             );
         }
         let digest = Sha256::digest(std::fs::read(&path)?);

@@ -164,6 +164,21 @@ pub struct Crate<'a> {
     pub package: &'a str,
     /// The library target name (the package name with `_` for `-`).
     pub lib_target: &'a str,
+    /// Exactly the functions the binary must export, and the standard's name for messages.
+    pub functions: &'a [&'a str],
+    pub standard: &'a str,
+}
+
+/// FMI 3.0's name of a platform's `binaries/` directory (FMI 2.0's name in, as in
+/// [`PLATFORMS`]).
+pub fn fmi3_platform(fmi2_name: &'static str) -> &'static str {
+    match fmi2_name {
+        "linux64" => "x86_64-linux",
+        "win64" => "x86_64-windows",
+        "linux-aarch64" => "aarch64-linux",
+        "darwin64" => "x86_64-darwin",
+        other => other,
+    }
 }
 
 /// The FMI platform of the build machine (`linux64` on x86-64 Linux).
@@ -180,11 +195,12 @@ pub fn build(krate: &Crate, selection: &Selection) -> Result<(Vec<Binary>, Skipp
     let wanted: Vec<&Platform> = match selection {
         Selection::Host => {
             let lib = build_host(krate)?;
-            let n = check_exports(&lib, None)?;
+            let n = check_exports(&lib, None, krate)?;
             eprintln!(
-                "fmu-build: {}: {} (host build) exports exactly the {n} FMI 2.0 functions",
+                "fmu-build: {}: {} (host build) exports exactly the {n} {} functions",
                 host_platform(),
-                lib.display()
+                lib.display(),
+                krate.standard
             );
             note_glibc(&lib)?;
             return Ok((
@@ -231,7 +247,7 @@ pub fn build(krate: &Crate, selection: &Selection) -> Result<(Vec<Binary>, Skipp
                 continue;
             }
         };
-        check(p, &lib, floor)?;
+        check(p, &lib, floor, krate)?;
         binaries.push(Binary {
             platform: p.name,
             extension: p.extension,
@@ -393,7 +409,12 @@ fn run_cargo_build(mut cmd: Command, krate: &Crate, extension: &str) -> Result<P
 /// Everything checked in a platform's binary before it is packaged: file format and
 /// architecture, the exported functions, the glibc floor, and (Windows) that it needs no
 /// DLL that Windows does not ship.
-fn check(p: &Platform, lib: &Path, glibc_floor: Option<(u32, u32)>) -> Result<(), Error> {
+fn check(
+    p: &Platform,
+    lib: &Path,
+    glibc_floor: Option<(u32, u32)>,
+    krate: &Crate,
+) -> Result<(), Error> {
     let data = std::fs::read(lib)?;
     let file = object::File::parse(&*data)?;
     if file.format() != p.format || file.architecture() != p.architecture {
@@ -408,8 +429,8 @@ fn check(p: &Platform, lib: &Path, glibc_floor: Option<(u32, u32)>) -> Result<()
         )
         .into());
     }
-    let n = check_exports(lib, Some(p))?;
-    let mut line = format!("exports exactly the {n} FMI 2.0 functions");
+    let n = check_exports(lib, Some(p), krate)?;
+    let mut line = format!("exports exactly the {n} {} functions", krate.standard);
     if let Some((major, minor)) = glibc_floor {
         let newest = newest_glibc(&data)?;
         match newest {
@@ -462,9 +483,10 @@ fn check(p: &Platform, lib: &Path, glibc_floor: Option<(u32, u32)>) -> Result<()
     Ok(())
 }
 
-/// Checks that the binary exports exactly the FMI 2.0 functions: all of them, and nothing
-/// else that a master's process could bind to by accident. Returns their number.
-fn check_exports(lib: &Path, p: Option<&Platform>) -> Result<usize, Error> {
+/// Checks that the binary exports exactly the functions of its standard (`krate.functions`):
+/// all of them, and nothing else that a master's process could bind to by accident. Returns
+/// their number.
+fn check_exports(lib: &Path, p: Option<&Platform>, krate: &Crate) -> Result<usize, Error> {
     let data = std::fs::read(lib)?;
     let file = object::File::parse(&*data)?;
     let macho = file.format() == BinaryFormat::MachO;
@@ -481,32 +503,35 @@ fn check_exports(lib: &Path, p: Option<&Platform>) -> Result<usize, Error> {
         })
         .collect();
     let name = p.map_or(host_platform(), |p| p.name);
-    let missing: Vec<&str> = fmi_layer::FUNCTIONS
+    let missing: Vec<&str> = krate
+        .functions
         .iter()
         .copied()
         .filter(|f| !exported.contains(*f))
         .collect();
     if !missing.is_empty() {
         return Err(format!(
-            "{name}: {} does not export {} FMI 2 functions: {}",
+            "{name}: {} does not export {} {} functions: {}",
             lib.display(),
             missing.len(),
+            krate.standard,
             missing.join(", ")
         )
         .into());
     }
     let extra: Vec<&String> = exported
         .iter()
-        .filter(|e| !fmi_layer::FUNCTIONS.contains(&e.as_str()))
+        .filter(|e| !krate.functions.contains(&e.as_str()))
         .collect();
     if !extra.is_empty() {
         return Err(format!(
-            "{name}: {} exports symbols besides the FMI 2 functions: {extra:?}",
-            lib.display()
+            "{name}: {} exports symbols besides the {} functions: {extra:?}",
+            lib.display(),
+            krate.standard
         )
         .into());
     }
-    Ok(fmi_layer::FUNCTIONS.len())
+    Ok(krate.functions.len())
 }
 
 /// Prints the glibc version a host-built Linux binary needs (it is that of the build

@@ -16,6 +16,7 @@
 mod codec;
 pub mod docs;
 pub mod model;
+pub mod model3;
 pub mod variables;
 pub mod xml;
 
@@ -28,11 +29,19 @@ pub mod functions {
     fmi_layer::fmi2_functions!(crate::model::GearPair);
 }
 
+/// The FMI 3.0 functions of this model with ordinary names (in-process tests); the exported
+/// symbols of `SpurGearPair-fmi3.fmu`'s binary are made by `cdylib3/`.
+pub mod functions3 {
+    fmi_layer::fmi3_functions!(crate::model::GearPair);
+}
+
 pub use fmi_layer::FUNCTIONS;
 
 /// Generated files that are checked in, relative to the package root.
 pub const MODEL_DESCRIPTION_PATH: &str = "modelDescription/modelDescription.xml";
 pub const DOCS_PATH: &str = "docs/fmu.md";
+/// The FMI 3.0 model description (`SpurGearPair-fmi3.fmu`).
+pub const MODEL_DESCRIPTION3_PATH: &str = "modelDescription/SpurGearPair-fmi3.xml";
 
 /// Rewrites the checked-in generated files under `root` (the `gearpair` package
 /// directory): `modelDescription/modelDescription.xml` and the table in `docs/fmu.md`.
@@ -44,4 +53,16 @@ pub fn write_generated_files(root: &std::path::Path) -> std::io::Result<Vec<std:
         MODEL_DESCRIPTION_PATH,
         DOCS_PATH,
     )
+}
+
+/// Rewrites the checked-in FMI 3.0 model description under `root` if it is stale. Returns
+/// the paths that changed.
+pub fn write_generated_files3(root: &std::path::Path) -> std::io::Result<Vec<std::path::PathBuf>> {
+    let path = root.join(MODEL_DESCRIPTION3_PATH);
+    let text = xml::model_description3();
+    if std::fs::read_to_string(&path).ok().as_deref() == Some(text.as_str()) {
+        return Ok(vec![]);
+    }
+    std::fs::write(&path, text)?;
+    Ok(vec![path])
 }

@@ -359,54 +359,7 @@ impl fmi_layer::Model for GearPair {
     }
 
     fn do_step(&mut self, target: f64, cx: &Context) -> Result<(), Failure> {
-        const F: &str = "fmi2DoStep";
-        let now = cx.time;
-        let h = target - now;
-        let sim_target = target - cx.start_time;
-        let sim = self
-            .sim
-            .as_mut()
-            .ok_or_else(|| Failure::model(format!("{F}: no simulator")))?;
-        // The core refuses a step over its work limit (`DEFAULT_MAX_STEPS_PER_CALL`: 1e6
-        // integrator steps) and leaves the simulator where it was; the messages say so in
-        // FMU terms.
-        let limit = sim.max_steps_per_call().map_or(f64::INFINITY, |n| n as f64);
-        let largest = sim.largest_step();
-        sim.advance_to(sim_target).map_err(|e| match e {
-            SimError::WorkLimit {
-                estimate,
-                taken: None,
-                ..
-            } => Failure::rejected(format!(
-                "{F}: communicationStepSize = {h} s needs at least {estimate:.3e} integrator steps (largest step {largest:.3e} s, {:.3e} mesh periods); this FMU takes at most {limit:.0e} per call, so that one call cannot block the master for minutes: use a smaller communication step (if the largest step is absurdly small, check the parameters)",
-                h / sim.mesh_period(),
-                h = Compact(h)
-            )),
-            // What happened, in numbers: the steps the integrator actually takes (set by its
-            // error control and the step caps), and what they make of this step.
-            SimError::WorkLimit {
-                estimate,
-                taken: Some(taken),
-                ..
-            } => Failure::rejected(format!(
-                "{F}: refused after {steps} integrator steps of {avg:.2e} s on average (largest allowed {largest:.2e} s) up to t = {reached}: at that rate reaching t + h = {target} takes about {estimate:.2e} steps, more than the {limit:.0e} one call takes at most (so that a call cannot block the master for long); nothing changed: use communication steps up to about {fits:.2e} s",
-                steps = taken.steps,
-                avg = taken.average_step,
-                reached = Compact(taken.reached + cx.start_time),
-                target = Compact(target),
-                fits = limit * taken.average_step,
-            )),
-            e => Failure::model(format!(
-                "{F}: integration from t = {now} to {target} failed: {e}",
-                now = Compact(now),
-                target = Compact(target)
-            )),
-        })?;
-        // Outputs stay lazy (computing them here cost ~7 % of a step for masters that do
-        // not read every step): the core keeps the state finite (a non-finite state is a
-        // failed step), and `outputs` checks what is derived from it on the first get.
-        self.outputs = None;
-        Ok(())
+        advance(self, target, cx, false).map(|_| ())
     }
 
     fn encode(&self, body: &mut Writer) -> u64 {
@@ -489,6 +442,72 @@ impl fmi_layer::Model for GearPair {
         }
         Ok(())
     }
+}
+
+/// One communication step of [`GearPair`] to `target` (the master's clock); with
+/// `stop_at_switch`, it ends early at the first contact switch before `target` and returns
+/// that time (FMI 3.0's early return, see `crate::model3`).
+pub(crate) fn advance(
+    model: &mut GearPair,
+    target: f64,
+    cx: &Context,
+    stop_at_switch: bool,
+) -> Result<Option<f64>, Failure> {
+    // Named as FMI 2.0 calls it; the FMI 3.0 layer words it as fmi3DoStep.
+    const F: &str = "fmi2DoStep";
+    let now = cx.time;
+    let h = target - now;
+    let sim_target = target - cx.start_time;
+    let sim = model
+        .sim
+        .as_mut()
+        .ok_or_else(|| Failure::model(format!("{F}: no simulator")))?;
+    // The core refuses a step over its work limit (`DEFAULT_MAX_STEPS_PER_CALL`: 1e6
+    // integrator steps) and leaves the simulator where it was; the messages say so in
+    // FMU terms.
+    let limit = sim.max_steps_per_call().map_or(f64::INFINITY, |n| n as f64);
+    let largest = sim.largest_step();
+    let stopped = if stop_at_switch {
+        sim.advance_to_switch(sim_target)
+            .map(|switch| switch.map(|sw| sw.time))
+    } else {
+        sim.advance_to(sim_target).map(|()| None)
+    };
+    let stopped = stopped.map_err(|e| match e {
+        SimError::WorkLimit {
+            estimate,
+            taken: None,
+            ..
+        } => Failure::rejected(format!(
+            "{F}: communicationStepSize = {h} s needs at least {estimate:.3e} integrator steps (largest step {largest:.3e} s, {:.3e} mesh periods); this FMU takes at most {limit:.0e} per call, so that one call cannot block the master for minutes: use a smaller communication step (if the largest step is absurdly small, check the parameters)",
+            h / sim.mesh_period(),
+            h = Compact(h)
+        )),
+        // What happened, in numbers: the steps the integrator actually takes (set by its
+        // error control and the step caps), and what they make of this step.
+        SimError::WorkLimit {
+            estimate,
+            taken: Some(taken),
+            ..
+        } => Failure::rejected(format!(
+            "{F}: refused after {steps} integrator steps of {avg:.2e} s on average (largest allowed {largest:.2e} s) up to t = {reached}: at that rate reaching t + h = {target} takes about {estimate:.2e} steps, more than the {limit:.0e} one call takes at most (so that a call cannot block the master for long); nothing changed: use communication steps up to about {fits:.2e} s",
+            steps = taken.steps,
+            avg = taken.average_step,
+            reached = Compact(taken.reached + cx.start_time),
+            target = Compact(target),
+            fits = limit * taken.average_step,
+        )),
+        e => Failure::model(format!(
+            "{F}: integration from t = {now} to {target} failed: {e}",
+            now = Compact(now),
+            target = Compact(target)
+        )),
+    })?;
+    // Outputs stay lazy (computing them here cost ~7 % of a step for masters that do
+    // not read every step): the core keeps the state finite (a non-finite state is a
+    // failed step), and `outputs` checks what is derived from it on the first get.
+    model.outputs = None;
+    Ok(stopped.map(|t| t + cx.start_time))
 }
 
 /// What the model itself never writes, checked after decoding (the layer has checked the

@@ -13,6 +13,16 @@ pub fn guid() -> String {
     crate::variables::info().guid().to_owned()
 }
 
+/// The FMI 3.0 `modelDescription.xml` text (`SpurGearPair-fmi3.fmu`).
+pub fn model_description3() -> String {
+    fmi_layer::fmi3::xml::model_description(crate::model3::fmi3_info())
+}
+
+/// The FMI 3.0 instantiation token of this build.
+pub fn token() -> String {
+    crate::model3::fmi3_info().token().to_owned()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -900,6 +900,122 @@ pub unsafe fn fmi3GetOutputDerivatives<E: Exported3>(
 }
 
 // ---------------------------------------------------------------------------------------
+// Model Exchange: not an interface of this FMU in FMI 3.0. Exported all the same, because
+// masters (fmpy) resolve every function of the standard when they load a binary.
+// ---------------------------------------------------------------------------------------
+
+/// Any Model Exchange call: refused (the instance is a Co-Simulation one).
+fn model_exchange_only(func: &str) -> Res {
+    not_supported(
+        func,
+        "a Model Exchange function; this FMU's FMI 3.0 interface is Co-Simulation only",
+    )
+}
+
+pub unsafe fn fmi3EnterContinuousTimeMode<E: Exported3>(instance: fmi3Instance) -> fmi3Status {
+    with_instance::<E>(instance, "fmi3EnterContinuousTimeMode", mask::ANY, |_| {
+        model_exchange_only("fmi3EnterContinuousTimeMode")
+    })
+}
+
+pub unsafe fn fmi3CompletedIntegratorStep<E: Exported3>(
+    instance: fmi3Instance,
+    _noSetFMUStatePriorToCurrentPoint: fmi3Boolean,
+    _enterEventMode: *mut fmi3Boolean,
+    _terminateSimulation: *mut fmi3Boolean,
+) -> fmi3Status {
+    with_instance::<E>(instance, "fmi3CompletedIntegratorStep", mask::ANY, |_| {
+        model_exchange_only("fmi3CompletedIntegratorStep")
+    })
+}
+
+pub unsafe fn fmi3SetTime<E: Exported3>(instance: fmi3Instance, _time: fmi3Float64) -> fmi3Status {
+    with_instance::<E>(instance, "fmi3SetTime", mask::ANY, |_| {
+        model_exchange_only("fmi3SetTime")
+    })
+}
+
+pub unsafe fn fmi3SetContinuousStates<E: Exported3>(
+    instance: fmi3Instance,
+    _continuousStates: *const fmi3Float64,
+    _nContinuousStates: usize,
+) -> fmi3Status {
+    with_instance::<E>(instance, "fmi3SetContinuousStates", mask::ANY, |_| {
+        model_exchange_only("fmi3SetContinuousStates")
+    })
+}
+
+pub unsafe fn fmi3GetContinuousStateDerivatives<E: Exported3>(
+    instance: fmi3Instance,
+    _derivatives: *mut fmi3Float64,
+    _nContinuousStates: usize,
+) -> fmi3Status {
+    with_instance::<E>(
+        instance,
+        "fmi3GetContinuousStateDerivatives",
+        mask::ANY,
+        |_| model_exchange_only("fmi3GetContinuousStateDerivatives"),
+    )
+}
+
+pub unsafe fn fmi3GetEventIndicators<E: Exported3>(
+    instance: fmi3Instance,
+    _eventIndicators: *mut fmi3Float64,
+    _nEventIndicators: usize,
+) -> fmi3Status {
+    with_instance::<E>(instance, "fmi3GetEventIndicators", mask::ANY, |_| {
+        model_exchange_only("fmi3GetEventIndicators")
+    })
+}
+
+pub unsafe fn fmi3GetContinuousStates<E: Exported3>(
+    instance: fmi3Instance,
+    _continuousStates: *mut fmi3Float64,
+    _nContinuousStates: usize,
+) -> fmi3Status {
+    with_instance::<E>(instance, "fmi3GetContinuousStates", mask::ANY, |_| {
+        model_exchange_only("fmi3GetContinuousStates")
+    })
+}
+
+pub unsafe fn fmi3GetNominalsOfContinuousStates<E: Exported3>(
+    instance: fmi3Instance,
+    _nominals: *mut fmi3Float64,
+    _nContinuousStates: usize,
+) -> fmi3Status {
+    with_instance::<E>(
+        instance,
+        "fmi3GetNominalsOfContinuousStates",
+        mask::ANY,
+        |_| model_exchange_only("fmi3GetNominalsOfContinuousStates"),
+    )
+}
+
+pub unsafe fn fmi3GetNumberOfEventIndicators<E: Exported3>(
+    instance: fmi3Instance,
+    _nEventIndicators: *mut usize,
+) -> fmi3Status {
+    with_instance::<E>(
+        instance,
+        "fmi3GetNumberOfEventIndicators",
+        mask::ANY,
+        |_| model_exchange_only("fmi3GetNumberOfEventIndicators"),
+    )
+}
+
+pub unsafe fn fmi3GetNumberOfContinuousStates<E: Exported3>(
+    instance: fmi3Instance,
+    _nContinuousStates: *mut usize,
+) -> fmi3Status {
+    with_instance::<E>(
+        instance,
+        "fmi3GetNumberOfContinuousStates",
+        mask::ANY,
+        |_| model_exchange_only("fmi3GetNumberOfContinuousStates"),
+    )
+}
+
+// ---------------------------------------------------------------------------------------
 // Stepping
 // ---------------------------------------------------------------------------------------
 

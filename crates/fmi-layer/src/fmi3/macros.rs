@@ -29,7 +29,7 @@ macro_rules! fmi3_functions {
 }
 
 /// The body of [`fmi3_export!`] and [`fmi3_functions!`]: the registry, the marker type and
-/// the 65 functions, each with the given attributes. Not for direct use.
+/// the 75 functions, each with the given attributes. Not for direct use.
 #[doc(hidden)]
 #[macro_export]
 macro_rules! __fmi3_functions_with_attributes {
@@ -734,6 +734,92 @@ macro_rules! __fmi3_functions_with_attributes {
         ) -> $crate::fmi3::types::fmi3Status {
             // SAFETY: the caller's FMI calling convention, forwarded unchanged.
             unsafe { $crate::fmi3::exports::fmi3ActivateModelPartition::<Exports>(instance, clockReference, activationTime) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi3EnterContinuousTimeMode(
+            instance: $crate::fmi3::types::fmi3Instance,
+        ) -> $crate::fmi3::types::fmi3Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::fmi3::exports::fmi3EnterContinuousTimeMode::<Exports>(instance) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi3CompletedIntegratorStep(
+            instance: $crate::fmi3::types::fmi3Instance,
+            noSetFMUStatePriorToCurrentPoint: $crate::fmi3::types::fmi3Boolean,
+            enterEventMode: *mut $crate::fmi3::types::fmi3Boolean,
+            terminateSimulation: *mut $crate::fmi3::types::fmi3Boolean,
+        ) -> $crate::fmi3::types::fmi3Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::fmi3::exports::fmi3CompletedIntegratorStep::<Exports>(instance, noSetFMUStatePriorToCurrentPoint, enterEventMode, terminateSimulation) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi3SetTime(
+            instance: $crate::fmi3::types::fmi3Instance,
+            time: $crate::fmi3::types::fmi3Float64,
+        ) -> $crate::fmi3::types::fmi3Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::fmi3::exports::fmi3SetTime::<Exports>(instance, time) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi3SetContinuousStates(
+            instance: $crate::fmi3::types::fmi3Instance,
+            continuousStates: *const $crate::fmi3::types::fmi3Float64,
+            nContinuousStates: usize,
+        ) -> $crate::fmi3::types::fmi3Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::fmi3::exports::fmi3SetContinuousStates::<Exports>(instance, continuousStates, nContinuousStates) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi3GetContinuousStateDerivatives(
+            instance: $crate::fmi3::types::fmi3Instance,
+            derivatives: *mut $crate::fmi3::types::fmi3Float64,
+            nContinuousStates: usize,
+        ) -> $crate::fmi3::types::fmi3Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::fmi3::exports::fmi3GetContinuousStateDerivatives::<Exports>(instance, derivatives, nContinuousStates) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi3GetEventIndicators(
+            instance: $crate::fmi3::types::fmi3Instance,
+            eventIndicators: *mut $crate::fmi3::types::fmi3Float64,
+            nEventIndicators: usize,
+        ) -> $crate::fmi3::types::fmi3Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::fmi3::exports::fmi3GetEventIndicators::<Exports>(instance, eventIndicators, nEventIndicators) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi3GetContinuousStates(
+            instance: $crate::fmi3::types::fmi3Instance,
+            continuousStates: *mut $crate::fmi3::types::fmi3Float64,
+            nContinuousStates: usize,
+        ) -> $crate::fmi3::types::fmi3Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::fmi3::exports::fmi3GetContinuousStates::<Exports>(instance, continuousStates, nContinuousStates) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi3GetNominalsOfContinuousStates(
+            instance: $crate::fmi3::types::fmi3Instance,
+            nominals: *mut $crate::fmi3::types::fmi3Float64,
+            nContinuousStates: usize,
+        ) -> $crate::fmi3::types::fmi3Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::fmi3::exports::fmi3GetNominalsOfContinuousStates::<Exports>(instance, nominals, nContinuousStates) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi3GetNumberOfEventIndicators(
+            instance: $crate::fmi3::types::fmi3Instance,
+            nEventIndicators: *mut usize,
+        ) -> $crate::fmi3::types::fmi3Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::fmi3::exports::fmi3GetNumberOfEventIndicators::<Exports>(instance, nEventIndicators) }
+        }
+        $(#[$attr])*
+        pub unsafe extern "C" fn fmi3GetNumberOfContinuousStates(
+            instance: $crate::fmi3::types::fmi3Instance,
+            nContinuousStates: *mut usize,
+        ) -> $crate::fmi3::types::fmi3Status {
+            // SAFETY: the caller's FMI calling convention, forwarded unchanged.
+            unsafe { $crate::fmi3::exports::fmi3GetNumberOfContinuousStates::<Exports>(instance, nContinuousStates) }
         }
     };
 }

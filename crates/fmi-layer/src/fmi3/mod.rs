@@ -30,9 +30,11 @@ use crate::machine::Failure;
 use crate::{Context, Model, ModelInfo};
 use std::sync::OnceLock;
 
-/// Every function an FMI 3.0 Co-Simulation FMU exports (the common functions and those of
-/// Co-Simulation; `fmu-build` checks the symbol table of the binary against this list).
-pub const FUNCTIONS: [&str; 65] = [
+/// Every function of the FMI 3.0 API that the binary exports: the common functions, those of
+/// Co-Simulation, and those of Model Exchange and Scheduled Execution, which refuse every
+/// call (masters such as fmpy resolve every function when they load a binary). `fmu-build`
+/// checks the symbol table of the binary against this list.
+pub const FUNCTIONS: [&str; 75] = [
     "fmi3GetVersion",
     "fmi3SetDebugLogging",
     "fmi3InstantiateModelExchange",
@@ -98,6 +100,16 @@ pub const FUNCTIONS: [&str; 65] = [
     "fmi3GetOutputDerivatives",
     "fmi3DoStep",
     "fmi3ActivateModelPartition",
+    "fmi3EnterContinuousTimeMode",
+    "fmi3CompletedIntegratorStep",
+    "fmi3SetTime",
+    "fmi3SetContinuousStates",
+    "fmi3GetContinuousStateDerivatives",
+    "fmi3GetEventIndicators",
+    "fmi3GetContinuousStates",
+    "fmi3GetNominalsOfContinuousStates",
+    "fmi3GetNumberOfEventIndicators",
+    "fmi3GetNumberOfContinuousStates",
 ];
 
 /// One item of an enumeration type: name, value and description.

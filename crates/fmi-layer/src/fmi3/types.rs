@@ -101,3 +101,38 @@ pub type fmi3IntermediateUpdateCallback = unsafe extern "C" fn(
 pub type fmi3DependencyKind = std::ffi::c_int;
 /// `fmi3IntervalQualifier` (clocks; declared for the signatures).
 pub type fmi3IntervalQualifier = std::ffi::c_int;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fmi_rs::fmi3::types as theirs;
+    use std::mem::{align_of, size_of};
+
+    fn same_layout<A, B>() -> bool {
+        size_of::<A>() == size_of::<B>() && align_of::<A>() == align_of::<B>()
+    }
+
+    #[test]
+    fn c_types_match_fmi_rs() {
+        assert!(same_layout::<fmi3Status, theirs::fmi3Status>());
+        assert!(same_layout::<fmi3Boolean, theirs::fmi3Boolean>());
+        assert!(same_layout::<fmi3Float64, theirs::fmi3Float64>());
+        assert!(same_layout::<fmi3Int32, theirs::fmi3Int32>());
+        assert!(same_layout::<fmi3Int64, theirs::fmi3Int64>());
+        assert!(same_layout::<fmi3ValueReference, theirs::fmi3ValueReference>());
+        assert!(same_layout::<
+            fmi3IntermediateUpdateCallback,
+            theirs::fmi3IntermediateUpdateCallback,
+        >());
+        for (ours, theirs) in [
+            (fmi3Status::Ok, theirs::fmi3Status::Ok),
+            (fmi3Status::Warning, theirs::fmi3Status::Warning),
+            (fmi3Status::Discard, theirs::fmi3Status::Discard),
+            (fmi3Status::Error, theirs::fmi3Status::Error),
+            (fmi3Status::Fatal, theirs::fmi3Status::Fatal),
+        ] {
+            assert_eq!(ours as i32, theirs as i32);
+            assert_eq!(format!("{ours:?}"), format!("{theirs:?}"));
+        }
+    }
+}
