@@ -89,7 +89,7 @@ section "build FMU + CLI (release)"
 # linux-aarch64); fmu-build names each platform it skips and why.
 cargo run --release -p fmu-build -- --platforms all
 cargo build --release --bin gearpair
-for fmu in SpurGearPair TorsionalShaft Motor Load; do
+for fmu in SpurGearPair SpurGearPair-fmi3 TorsionalShaft Motor Load; do
     if [ ! -f "target/fmu/$fmu.fmu" ]; then
         echo "test.sh: fmu-build finished but target/fmu/$fmu.fmu does not exist" >&2
         exit 1

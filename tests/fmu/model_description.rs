@@ -39,6 +39,32 @@ fn checked_in_files_are_current() {
     );
 }
 
+/// The FMI 3.0 model description (`SpurGearPair-fmi3.fmu`) is generated from the same table
+/// and checked in too.
+#[test]
+fn checked_in_fmi3_model_description_is_current() {
+    if std::env::var_os("GEARPAIR_WRITE_GENERATED").is_some() {
+        let changed = fmi2::write_generated_files3(root()).unwrap();
+        eprintln!("rewrote {changed:?}");
+    }
+    let on_disk = std::fs::read_to_string(root().join(fmi2::MODEL_DESCRIPTION3_PATH))
+        .unwrap_or_else(|e| panic!("{}: {e}; {HOW}", fmi2::MODEL_DESCRIPTION3_PATH));
+    assert!(
+        on_disk == xml::model_description3(),
+        "{} is stale; {HOW}",
+        fmi2::MODEL_DESCRIPTION3_PATH
+    );
+    // Every FMI 2.0 variable is there with its value reference, plus `time`.
+    for v in variables::VARIABLES.iter() {
+        assert!(
+            on_disk.contains(&format!("name=\"{}\" valueReference=\"{}\"", v.name, v.vr)),
+            "{}",
+            v.name
+        );
+    }
+    assert!(on_disk.contains(r#"name="time" valueReference="0" causality="independent""#));
+}
+
 #[test]
 fn fmi_rs_validation_finds_nothing() {
     let md = ModelDescription::from_string(&xml::model_description()).unwrap();

@@ -37,6 +37,9 @@ PLATFORMS = {
     "linux-aarch64": ("aarch64-unknown-linux-gnu", ".so"),
 }
 FOREIGN = ["win64", "linux-aarch64"]
+# FMI 3.0 names the same platforms' directories as <arch>-<os> tuples.
+FMI3_DIRECTORIES = {"linux64": "x86_64-linux", "win64": "x86_64-windows",
+                    "linux-aarch64": "aarch64-linux"}
 GLIBC_FLOOR = (2, 17)
 # How closely a foreign binary's run must follow the linux64 one, as (steps, relative
 # tolerance) pairs: over the first `steps` steps, and (None) over the whole run.
@@ -80,8 +83,22 @@ def require_platform(platform: str) -> None:
         pytest.skip(f"{platform}: tools missing on this machine: {status}")
 
 
+def description_of(fmu: Path) -> tuple[str, str]:
+    """(fmiVersion, modelIdentifier) of an archive, read from its modelDescription.xml."""
+    text = zipfile.ZipFile(fmu).read("modelDescription.xml").decode()
+    version = re.search(r'fmiVersion="([^"]+)"', text).group(1)
+    identifier = re.search(r'modelIdentifier="([^"]+)"', text).group(1)
+    return version, identifier
+
+
+def is_fmi3(fmu: Path) -> bool:
+    return description_of(fmu)[0].startswith("3")
+
+
 def binary_name(fmu: Path, platform: str) -> str:
-    return f"binaries/{platform}/{fmu.stem}{PLATFORMS[platform][1]}"
+    version, identifier = description_of(fmu)
+    directory = FMI3_DIRECTORIES[platform] if version.startswith("3") else platform
+    return f"binaries/{directory}/{identifier}{PLATFORMS[platform][1]}"
 
 
 @pytest.fixture(scope="module")
@@ -169,14 +186,17 @@ def pe_exports(path: Path) -> set[str]:
 
 @pytest.mark.parametrize("platform", list(PLATFORMS))
 @pytest.mark.parametrize("fmu", fmus(), ids=lambda p: p.stem)
-def test_binary_exports_only_the_fmi2_functions(fmu, platform, extracted):
+def test_binary_exports_only_the_fmi_functions(fmu, platform, extracted):
     lib = extracted[fmu.stem] / binary_name(fmu, platform)
     if not lib.is_file():
         pytest.skip(f"{fmu.name} has no {platform} binary")
     exported = pe_exports(lib) if platform == "win64" else elf_exports(lib)
-    fmi2 = {n for n in exported if n.startswith("fmi2")}
-    assert len(fmi2) == 34, sorted(fmi2)
-    assert exported == fmi2, f"exports besides the FMI functions: {sorted(exported - fmi2)}"
+    # FMI 2.0: the 34 functions of Co-Simulation and the common API; FMI 3.0: all 75
+    # functions of the standard (masters resolve every one, see docs/fmu3.md).
+    prefix, count = ("fmi3", 75) if is_fmi3(fmu) else ("fmi2", 34)
+    fmi = {n for n in exported if n.startswith(prefix)}
+    assert len(fmi) == count, sorted(fmi)
+    assert exported == fmi, f"exports besides the FMI functions: {sorted(exported - fmi)}"
 
 
 def test_unloading_the_linux64_library_leaves_fork_working(extracted, tmp_path):
@@ -276,7 +296,10 @@ SCENARIOS = [
 def scenarios():
     """SCENARIOS, plus a default run of every other FMU in the directory."""
     listed = {s[0] for s in SCENARIOS}
-    extra = [(f.stem, "default", {}, 1000, 1e-4) for f in fmus() if f.stem not in listed]
+    # The driver speaks FMI 2.0: the FMI 3.0 archive's foreign binaries are checked for
+    # format, exports and glibc above, and run natively by tests/python/test_fmi3.py.
+    extra = [(f.stem, "default", {}, 1000, 1e-4) for f in fmus()
+             if f.stem not in listed and not is_fmi3(f)]
     return [s for s in SCENARIOS if (FMU_DIR / f"{s[0]}.fmu").is_file()] + extra
 
 
