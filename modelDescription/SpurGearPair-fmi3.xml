@@ -4,7 +4,7 @@
 <fmiModelDescription
   fmiVersion="3.0"
   modelName="SpurGearPair"
-  instantiationToken="{4b1e7e88-9a7a-8449-9215-cf6031bbab7b}"
+  instantiationToken="{7ec9d939-205b-8266-b8fa-64f3e8c9a0fa}"
   description="6-DOF bending-torsional spur gear pair with fixed or time-varying backlash, time-varying mesh stiffness and mesh damping"
   version="0.1.0"
   license="MIT OR Apache-2.0"
@@ -18,7 +18,7 @@
     canBeInstantiatedOnlyOncePerProcess="false"
     canGetAndSetFMUState="true"
     canSerializeFMUState="true"
-    providesDirectionalDerivatives="false"
+    providesDirectionalDerivatives="true"
     providesAdjointDerivatives="false"
     providesPerElementDependencies="false"
     maxOutputDerivativeOrder="0"

@@ -407,3 +407,50 @@ def test_bad_calls_return_fmi3_error_with_a_message(instance3, vr3):
     assert fmu.getFloat64([vr3["time"]]) == [1e-3]
     # No message names an FMI 2.0 function.
     assert not [m for _, _, m in log.messages if "fmi2" in m]
+
+
+# --- directional derivatives ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("start", [{}, {"backlash_model": 1, "pinion_speed": 3000 * RPM},
+                                   {"drive_mode": 1}],
+                         ids=["fixed", "time_varying", "torque_driven"])
+def test_directional_derivatives_equal_central_differences(instance3, vr3, md3, start):
+    """∂output/∂input at the present state (the outputs' direct dependence on the inputs)
+    against central differences of the outputs after setting the input ± ε at the same time,
+    each from the same FMU state."""
+    fmu, log = instance3()
+    enums = {k: v for k, v in start.items() if k in ("backlash_model", "drive_mode")}
+    for name, value in enums.items():
+        fmu.setInt64([vr3[name]], [value])
+    initialise(fmu, vr3, {k: v for k, v in start.items() if k not in enums})
+    for k in range(37):
+        fmu.doStep(k * 1e-4, 1e-4)
+    outputs = [v.name for v in md3.modelVariables
+               if v.causality == "output" and v.type == "Float64"]
+    inputs = ["pinion_speed", "drive_torque", "load_torque"]
+    state = fmu.getFMUState()
+    checked = 0
+    for u in inputs:
+        (u0,) = fmu.getFloat64([vr3[u]])
+        eps = 1e-6 * max(abs(u0), 1.0)
+        analytic = fmu.getDirectionalDerivative([vr3[o] for o in outputs], [vr3[u]], [1.0])
+        sides = []
+        for x in (u0 + eps, u0 - eps):
+            fmu.setFMUState(state)
+            fmu.setFloat64([vr3[u]], [x])
+            sides.append(np.array(fmu.getFloat64([vr3[o] for o in outputs])))
+        fmu.setFMUState(state)
+        fd = (sides[0] - sides[1]) / (2 * eps)
+        values = np.array(fmu.getFloat64([vr3[o] for o in outputs]))
+        for name, a, d, y in zip(outputs, analytic, fd, values):
+            # Relative to the derivative, or (for derivatives ~0) to the output's own scale
+            # per unit of input: rounding of the differences is ~1e-16 |y| / eps.
+            floor = 1e-9 * max(abs(y), 1e-300) / eps
+            assert abs(a - d) <= 1e-6 * abs(d) + floor, f"∂{name}/∂{u}: {a!r} vs {d!r}"
+            checked += a != 0.0
+    # Not all zero: at least the shaft accelerations depend on the torques (speed-driven,
+    # the mesh force, the mesh torques, dte_rate and the shaft speeds on pinion_speed too).
+    assert checked >= (2 if start.get("drive_mode") == 1 else 8), checked
+    fmu.freeFMUState(state)
+    assert not log.errors()

@@ -597,6 +597,18 @@ impl Simulator {
         }
     }
 
+    /// The analytic Jacobian of the right-hand side and the switch functions' gradients at
+    /// the output time and state, in the contact mode in force there: what derivatives of
+    /// the outputs with respect to the inputs are built from (the FMU's directional
+    /// derivatives).
+    pub fn jacobian(&self) -> (crate::jacobian::Jacobian, crate::jacobian::SwitchGradients) {
+        let s = &self.at_out;
+        (
+            self.model.jacobian(self.t_out, &s.y, &s.seg, s.contact),
+            self.model.switch_gradients(self.t_out, &s.y, &s.seg),
+        )
+    }
+
     /// Makes the integrator's present state the output state.
     fn stop_at_integrator(&mut self) {
         self.at_out = Snapshot {
