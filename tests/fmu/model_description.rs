@@ -63,6 +63,15 @@ fn checked_in_fmi3_model_description_is_current() {
         );
     }
     assert!(on_disk.contains(r#"name="time" valueReference="0" causality="independent""#));
+    let doc = std::fs::read_to_string(root().join(fmi2::DOCS3_PATH)).unwrap();
+    let current =
+        fmi_layer::fmi3::docs::with_current_table(gearpair_fmu::model3::fmi3_info(), &doc)
+            .unwrap_or_else(|| panic!("{} lacks the table markers", fmi2::DOCS3_PATH));
+    assert!(
+        current == doc,
+        "the table in {} is stale; {HOW}",
+        fmi2::DOCS3_PATH
+    );
 }
 
 #[test]

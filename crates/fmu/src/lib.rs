@@ -42,6 +42,8 @@ pub const MODEL_DESCRIPTION_PATH: &str = "modelDescription/modelDescription.xml"
 pub const DOCS_PATH: &str = "docs/fmu.md";
 /// The FMI 3.0 model description (`SpurGearPair-fmi3.fmu`).
 pub const MODEL_DESCRIPTION3_PATH: &str = "modelDescription/SpurGearPair-fmi3.xml";
+/// The FMI 3.0 FMU's page (its enumeration table is generated).
+pub const DOCS3_PATH: &str = "docs/fmu3.md";
 
 /// Rewrites the checked-in generated files under `root` (the `gearpair` package
 /// directory): `modelDescription/modelDescription.xml` and the table in `docs/fmu.md`.
@@ -55,14 +57,26 @@ pub fn write_generated_files(root: &std::path::Path) -> std::io::Result<Vec<std:
     )
 }
 
-/// Rewrites the checked-in FMI 3.0 model description under `root` if it is stale. Returns
-/// the paths that changed.
+/// Rewrites the checked-in FMI 3.0 files under `root` if they are stale: the model
+/// description and the enumeration table of `docs/fmu3.md`. Returns the paths that changed.
 pub fn write_generated_files3(root: &std::path::Path) -> std::io::Result<Vec<std::path::PathBuf>> {
+    let mut changed = vec![];
     let path = root.join(MODEL_DESCRIPTION3_PATH);
     let text = xml::model_description3();
-    if std::fs::read_to_string(&path).ok().as_deref() == Some(text.as_str()) {
-        return Ok(vec![]);
+    if std::fs::read_to_string(&path).ok().as_deref() != Some(text.as_str()) {
+        std::fs::write(&path, text)?;
+        changed.push(path);
     }
-    std::fs::write(&path, text)?;
-    Ok(vec![path])
+    let doc = root.join(DOCS3_PATH);
+    if let Ok(text) = std::fs::read_to_string(&doc) {
+        let new = fmi_layer::fmi3::docs::with_current_table(model3::fmi3_info(), &text)
+            .ok_or_else(|| {
+                std::io::Error::other(format!("{DOCS3_PATH} lacks the table markers"))
+            })?;
+        if new != text {
+            std::fs::write(&doc, new)?;
+            changed.push(doc);
+        }
+    }
+    Ok(changed)
 }

@@ -20,6 +20,7 @@
 //! were written for (`fmi2SetReal: …`); [`instance::fmi3_names`] words them in FMI 3.0's
 //! names before they reach an FMI 3.0 master.
 
+pub mod docs;
 pub mod exports;
 pub mod instance;
 mod macros;
