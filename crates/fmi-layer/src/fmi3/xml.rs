@@ -1,4 +1,4 @@
-//! The FMI 3.0 `modelDescription.xml`, written from the same [`ModelInfo`] as the FMI 2.0
+//! The FMI 3.0 `modelDescription.xml`, written from the same [`crate::ModelInfo`] as the FMI 2.0
 //! one and the enumerations of [`Fmi3Info`], and the instantiation token derived from it
 //! (as the FMI 2.0 GUID is: a hash of the text, see [`crate::xml`]).
 //!
