@@ -4,7 +4,7 @@
 <fmiModelDescription
   fmiVersion="3.0"
   modelName="SpurGearPair"
-  instantiationToken="{7ec9d939-205b-8266-b8fa-64f3e8c9a0fa}"
+  instantiationToken="{90391343-a633-8096-a3af-4445efb4c45e}"
   description="6-DOF bending-torsional spur gear pair with fixed or time-varying backlash, time-varying mesh stiffness and mesh damping"
   version="0.1.0"
   license="MIT OR Apache-2.0"
@@ -118,8 +118,8 @@
   </TypeDefinitions>
   <LogCategories>
     <Category name="logEvents" description="Lifecycle events: initialisation, reset, termination, FMU state restored"/>
-    <Category name="logStatusWarning" description="Messages reported with status fmi2Warning"/>
-    <Category name="logStatusError" description="Messages reported with status fmi2Error (on even when debug logging is off)"/>
+    <Category name="logStatusWarning" description="Messages reported with status fmi3Warning"/>
+    <Category name="logStatusError" description="Messages reported with status fmi3Error (on even when debug logging is off)"/>
     <Category name="logCalls" description="Every FMI function call and its status"/>
   </LogCategories>
   <DefaultExperiment startTime="0.0" stopTime="0.1" stepSize="0.0001"/>

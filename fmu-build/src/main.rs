@@ -111,7 +111,7 @@ const FMUS: [Fmu; 5] = [
         lib_target: "spur_gear_pair_fmi3_cdylib",
         model_description: gearpair_fmu::xml::model_description3,
         guid: gearpair_fmu::xml::token,
-        index_html: gearpair_fmu::docs::index_html,
+        index_html: gearpair_fmu::docs::index_html3,
         checked_in: gearpair_fmu::MODEL_DESCRIPTION3_PATH,
         write_generated: gearpair_fmu::write_generated_files3,
     },
@@ -465,8 +465,12 @@ fn run(args: &[String]) -> Result<(), Error> {
                 Fmi::V2 => smoke_test(&b.path, &guid)?,
                 Fmi::V3 => smoke_test3(&b.path, &guid)?,
             }
+            let what = match fmu.fmi {
+                Fmi::V2 => "GUID",
+                Fmi::V3 => "instantiation token",
+            };
             eprintln!(
-                "fmu-build: {} ({}) instantiated with GUID {guid}",
+                "fmu-build: {} ({}) instantiated with {what} {guid}",
                 fmu.name, b.platform
             );
         }
@@ -482,11 +486,15 @@ fn run(args: &[String]) -> Result<(), Error> {
         };
         write_fmu(&path, &binaries, fmu, &model_description)?;
         for b in &binaries {
+            // The foreign-platform runs (Wine, qemu-user) use an FMI 2.0 driver.
+            let run_by = match fmu.fmi {
+                Fmi::V3 if !b.runs_here => "checked for format, exports and glibc; not run here",
+                _ => b.run_by,
+            };
             eprintln!(
-                "fmu-build: {} holds binaries/{}/ (run {})",
+                "fmu-build: {} holds binaries/{}/ (run {run_by})",
                 fmu.name,
                 fmu.fmi.platform_dir(b.platform),
-                b.run_by
             );
         }
         let digest = Sha256::digest(std::fs::read(&path)?);

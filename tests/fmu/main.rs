@@ -12,6 +12,7 @@ mod fmu_harness;
 mod bad_arguments;
 mod cabi;
 mod conformance;
+mod fmi3_calls;
 mod fmirs;
 mod model_description;
 mod random_sequences;

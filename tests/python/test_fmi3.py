@@ -106,6 +106,20 @@ def test_fmpy_validate_fmu_finds_no_problems(fmu3_path):
     assert problems == [], "\n".join(problems)
 
 
+def test_fmutool_check_is_clean(fmu3_path, fmutool):
+    import subprocess
+
+    proc = subprocess.run([fmutool, "-input", fmu3_path, "-check"], capture_output=True,
+                          text=True, timeout=300)
+    log = proc.stdout + proc.stderr
+    assert proc.returncode == 0, log[-4000:]
+    # The XSD check's line and the semantic check's: absent when a check did not run.
+    assert "compliant with FMI-3.0" in log, log[-4000:]
+    assert "No semantic error against the FMI-3 standard" in log, log[-4000:]
+    errors = [line for line in log.splitlines() if line.startswith(("ERROR", "FATAL", "CRITICAL"))]
+    assert not errors, "\n".join(errors)
+
+
 def test_capabilities_and_the_time_variable(md3, fmu3_path):
     import xml.etree.ElementTree as ET
     import zipfile

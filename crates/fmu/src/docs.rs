@@ -37,6 +37,11 @@ pub fn index_html() -> String {
     layer::index_html(crate::variables::info())
 }
 
+/// `documentation/index.html` of `SpurGearPair-fmi3.fmu`.
+pub fn index_html3() -> String {
+    fmi_layer::fmi3::docs::index_html(crate::model3::fmi3_info())
+}
+
 /// `text` with the generated table replaced by the current one; `None` without markers.
 pub fn with_current_table(text: &str) -> Option<String> {
     layer::with_current_table(crate::variables::info(), text)

@@ -229,4 +229,19 @@ mod tests {
             backlash.vr
         );
     }
+
+    #[test]
+    fn the_documentation_page_is_the_fmi3_one() {
+        let h = crate::docs::index_html3();
+        assert!(h.contains("FMI 3.0 Co-Simulation FMU") && !h.contains("FMI 2.0"));
+        assert!(
+            !h.contains("fmi2"),
+            "FMI 2.0 function names on the FMI 3.0 page"
+        );
+        assert!(h.contains(fmi3_info().token()));
+        assert!(
+            h.contains("<code>BacklashModel</code>") && h.contains("<code>time_varying</code>")
+        );
+        assert!(h.contains("<h2>Log categories</h2>"));
+    }
 }

@@ -47,3 +47,52 @@ pub fn with_current_table(info: &Fmi3Info, text: &str) -> Option<String> {
         &text[e..]
     ))
 }
+
+/// The FMU's `documentation/index.html`: the FMI 2.0 page of the same table
+/// ([`crate::docs::index_html`]) with FMI 3.0's header (version, instantiation token), a
+/// section on the enumerations and FMI 3.0's function names.
+pub fn index_html(info: &Fmi3Info) -> String {
+    use crate::xml::escape;
+    let base = info.base;
+    let fmi2_header = format!(
+        "<p>FMI 2.0 Co-Simulation FMU, version {}, GUID <code>{}</code>.</p>\n",
+        escape(base.version),
+        escape(base.guid())
+    );
+    let header = format!(
+        "<p>FMI 3.0 Co-Simulation FMU, version {}, instantiation token <code>{}</code>. The independent variable <code>time</code> has value reference {}; the switches are Enumerations (below), read and written with fmi3GetInt64/fmi3SetInt64.</p>\n",
+        escape(base.version),
+        escape(info.token()),
+        info.time_vr
+    );
+    let mut enums = String::from(
+        "<h2>Enumerations</h2>\n<table>\n<tr><th>Variable</th><th>Type</th><th>Items</th></tr>\n",
+    );
+    for e in &info.enumerations {
+        let name = base.by_vr(e.vr).map_or("", |v| v.name);
+        let items: Vec<String> = e
+            .items
+            .iter()
+            .map(|i| {
+                format!(
+                    "{} <code>{}</code>: {}",
+                    i.value,
+                    escape(i.name),
+                    escape(i.description)
+                )
+            })
+            .collect();
+        enums.push_str(&format!(
+            "<tr><td><code>{}</code></td><td><code>{}</code></td><td>{}</td></tr>\n",
+            escape(name),
+            escape(e.type_name),
+            items.join("<br>")
+        ));
+    }
+    enums.push_str("</table>\n<h2>Log categories</h2>");
+    let html = crate::docs::index_html(base)
+        .replacen(&fmi2_header, &header, 1)
+        .replacen("<h2>Log categories</h2>", &enums, 1);
+    // The model's summary names the FMI 2.0 functions (fmi2DoStep …).
+    super::instance::fmi3_names(&html).into_owned()
+}

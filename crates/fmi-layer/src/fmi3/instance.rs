@@ -69,7 +69,7 @@ pub mod mask {
 /// FMI 3.0 functions a master calls instead (the accessors by the types the FMI 2.0 ones
 /// serve: Real is Float64, Integer Int32; enumerations, which are Int64 in FMI 3.0, are
 /// checked by this layer before the model sees them).
-const RENAMES: [(&str, &str); 13] = [
+const RENAMES: [(&str, &str); 16] = [
     ("fmi2GetReal", "fmi3GetFloat64"),
     ("fmi2SetReal", "fmi3SetFloat64"),
     ("fmi2GetInteger", "fmi3GetInt32"),
@@ -82,6 +82,9 @@ const RENAMES: [(&str, &str); 13] = [
     ("fmi2DoStep", "fmi3DoStep"),
     ("fmi2Reset", "fmi3Reset"),
     ("fmi2Error", "fmi3Error"),
+    ("fmi2Warning", "fmi3Warning"),
+    ("fmi2OK", "fmi3OK"),
+    ("fmi2Fatal", "fmi3Fatal"),
     ("fmi2FreeInstance", "fmi3FreeInstance"),
 ];
 

@@ -143,7 +143,7 @@ fn render(info: &Fmi3Info, token: &str) -> String {
         let _ = writeln!(
             w,
             "    <Category name=\"{name}\" description=\"{}\"/>",
-            escape(description)
+            escape(&super::instance::fmi3_names(description))
         );
     }
     let _ = writeln!(w, "  </LogCategories>");
