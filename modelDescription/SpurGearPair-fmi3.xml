@@ -4,7 +4,7 @@
 <fmiModelDescription
   fmiVersion="3.0"
   modelName="SpurGearPair"
-  instantiationToken="{90391343-a633-8096-a3af-4445efb4c45e}"
+  instantiationToken="{80a3ee01-e2a5-8ad7-b505-1a16b1175324}"
   description="6-DOF bending-torsional spur gear pair with fixed or time-varying backlash, time-varying mesh stiffness and mesh damping"
   version="0.1.0"
   license="MIT OR Apache-2.0"
@@ -175,17 +175,17 @@
     <Float64 name="bearing_stiffness_pinion_y" valueReference="48" causality="parameter" variability="fixed" initial="exact" description="Pinion bearing stiffness in y" unit="N/m" displayUnit="N/um" start="100000000.0"/>
     <Float64 name="bearing_stiffness_gear_x" valueReference="49" causality="parameter" variability="fixed" initial="exact" description="Gear bearing stiffness in x" unit="N/m" displayUnit="N/um" start="100000000.0"/>
     <Float64 name="bearing_stiffness_gear_y" valueReference="50" causality="parameter" variability="fixed" initial="exact" description="Gear bearing stiffness in y" unit="N/m" displayUnit="N/um" start="100000000.0"/>
-    <Float64 name="bearing_damping_ratio" valueReference="51" causality="parameter" variability="fixed" initial="exact" description="Bearing damping ratio ζ_b: c = 2 ζ_b √(k m) per direction" start="0.02"/>
+    <Float64 name="bearing_damping_ratio" valueReference="51" causality="parameter" variability="tunable" initial="exact" description="Bearing damping ratio ζ_b: c = 2 ζ_b √(k m) per direction" start="0.02"/>
     <Boolean name="bearings_locked" valueReference="52" causality="parameter" variability="fixed" initial="exact" description="Lock the four bearing degrees of freedom (torsional-only model, fixed centre distance)" start="false"/>
     <Enumeration name="stiffness_model" valueReference="53" causality="parameter" variability="fixed" initial="exact" description="Mesh stiffness model: 0 potential_energy, 1 rectangular, 2 harmonic, 3 constant" declaredType="StiffnessModel" start="0"/>
     <Float64 name="mesh_stiffness_mean" valueReference="54" causality="parameter" variability="fixed" initial="exact" description="Mean mesh stiffness k̄ of the harmonic and constant models; 0 = mean of the potential-energy curve" unit="N/m" displayUnit="N/um" start="0.0"/>
     <Float64 name="mesh_stiffness_harmonic_ratio" valueReference="55" causality="parameter" variability="fixed" initial="exact" description="Relative amplitude κ of the harmonic stiffness model" start="0.2"/>
     <Float64 name="mesh_stiffness_single" valueReference="56" causality="parameter" variability="fixed" initial="exact" description="Single-pair stiffness of the rectangular model; 0 = zone mean of the potential-energy curve" unit="N/m" displayUnit="N/um" start="0.0"/>
     <Float64 name="mesh_stiffness_double" valueReference="57" causality="parameter" variability="fixed" initial="exact" description="Double-pair stiffness of the rectangular model; 0 = zone mean of the potential-energy curve" unit="N/m" displayUnit="N/um" start="0.0"/>
-    <Float64 name="mesh_damping_ratio" valueReference="58" causality="parameter" variability="fixed" initial="exact" description="Mesh damping ratio ξ_m: c_m = 2 ξ_m √(k̄ m_e) (Table 1)" start="0.25"/>
+    <Float64 name="mesh_damping_ratio" valueReference="58" causality="parameter" variability="tunable" initial="exact" description="Mesh damping ratio ξ_m: c_m = 2 ξ_m √(k̄ m_e) (Table 1)" start="0.25"/>
     <Enumeration name="backlash_model" valueReference="59" causality="parameter" variability="fixed" initial="exact" description="Backlash model: 0 fixed, 1 time_varying, 2 time_varying_consistent" declaredType="BacklashModel" start="0"/>
-    <Float64 name="backlash_nominal" valueReference="60" causality="parameter" variability="fixed" initial="exact" description="Half backlash b0 along the line of action, at most one module (Table 1)" unit="m" displayUnit="um" start="0.0001"/>
-    <Float64 name="transmission_error_amplitude" valueReference="61" causality="parameter" variability="fixed" initial="exact" description="Amplitude e_a of the static transmission error e(t) = e_a sin 2πφ (|e_a| at most one module)" unit="m" displayUnit="um" start="1e-5"/>
+    <Float64 name="backlash_nominal" valueReference="60" causality="parameter" variability="tunable" initial="exact" description="Half backlash b0 along the line of action, at most one module (Table 1)" unit="m" displayUnit="um" start="0.0001"/>
+    <Float64 name="transmission_error_amplitude" valueReference="61" causality="parameter" variability="tunable" initial="exact" description="Amplitude e_a of the static transmission error e(t) = e_a sin 2πφ (|e_a| at most one module)" unit="m" displayUnit="um" start="1e-5"/>
     <Enumeration name="initial_state" valueReference="62" causality="parameter" variability="fixed" initial="exact" description="Initial state: 0 equilibrium, 1 rest" declaredType="InitialState" start="0"/>
     <Float64 name="rel_tol" valueReference="63" causality="parameter" variability="fixed" initial="exact" description="Relative tolerance of the adaptive integrator" start="1e-6"/>
     <Float64 name="abs_tol" valueReference="64" causality="parameter" variability="fixed" initial="exact" description="Absolute tolerance on displacements (angles scaled by the base radius, velocities by 2π times the lowest natural frequency)" unit="m" start="1e-9"/>
@@ -228,15 +228,15 @@
     <Float64 name="mesh_stiffness_mean_used" valueReference="101" causality="calculatedParameter" variability="fixed" initial="calculated" description="k̄, mean over one mesh period, of the selected stiffness model" unit="N/m"/>
     <Float64 name="mesh_stiffness_single_pair" valueReference="102" causality="calculatedParameter" variability="fixed" initial="calculated" description="mean stiffness of the single-contact zone [ε − 1, 1) of a mesh period" unit="N/m"/>
     <Float64 name="mesh_stiffness_double_pair" valueReference="103" causality="calculatedParameter" variability="fixed" initial="calculated" description="mean stiffness of the double-contact zone [0, ε − 1) of a mesh period" unit="N/m"/>
-    <Float64 name="mesh_damping" valueReference="104" causality="calculatedParameter" variability="fixed" initial="calculated" description="c_m = 2 ξ_m √(k̄ m_e)" unit="N.s/m"/>
-    <Float64 name="bearing_damping_pinion_x" valueReference="105" causality="calculatedParameter" variability="fixed" initial="calculated" description="2 ζ_b √(k m_p)" unit="N.s/m"/>
-    <Float64 name="bearing_damping_pinion_y" valueReference="106" causality="calculatedParameter" variability="fixed" initial="calculated" description="2 ζ_b √(k m_p)" unit="N.s/m"/>
-    <Float64 name="bearing_damping_gear_x" valueReference="107" causality="calculatedParameter" variability="fixed" initial="calculated" description="2 ζ_b √(k m_g)" unit="N.s/m"/>
-    <Float64 name="bearing_damping_gear_y" valueReference="108" causality="calculatedParameter" variability="fixed" initial="calculated" description="2 ζ_b √(k m_g)" unit="N.s/m"/>
+    <Float64 name="mesh_damping" valueReference="104" causality="calculatedParameter" variability="tunable" initial="calculated" description="c_m = 2 ξ_m √(k̄ m_e)" unit="N.s/m"/>
+    <Float64 name="bearing_damping_pinion_x" valueReference="105" causality="calculatedParameter" variability="tunable" initial="calculated" description="2 ζ_b √(k m_p)" unit="N.s/m"/>
+    <Float64 name="bearing_damping_pinion_y" valueReference="106" causality="calculatedParameter" variability="tunable" initial="calculated" description="2 ζ_b √(k m_p)" unit="N.s/m"/>
+    <Float64 name="bearing_damping_gear_x" valueReference="107" causality="calculatedParameter" variability="tunable" initial="calculated" description="2 ζ_b √(k m_g)" unit="N.s/m"/>
+    <Float64 name="bearing_damping_gear_y" valueReference="108" causality="calculatedParameter" variability="tunable" initial="calculated" description="2 ζ_b √(k m_g)" unit="N.s/m"/>
     <Float64 name="load_torque_balanced" valueReference="109" causality="calculatedParameter" variability="fixed" initial="calculated" description="T_p r_bg / r_bp: the load torque that balances drive_torque" unit="N.m"/>
     <Float64 name="load_torque_used" valueReference="110" causality="calculatedParameter" variability="fixed" initial="calculated" description="load torque on the gear at the start (load_torque, or the balanced one)" unit="N.m"/>
     <Float64 name="static_mesh_force" valueReference="111" causality="calculatedParameter" variability="fixed" initial="calculated" description="T_p / r_bp" unit="N"/>
-    <Float64 name="static_dte" valueReference="112" causality="calculatedParameter" variability="fixed" initial="calculated" description="δ = b0 + F/k̄ at equilibrium" unit="m"/>
+    <Float64 name="static_dte" valueReference="112" causality="calculatedParameter" variability="tunable" initial="calculated" description="δ = b0 + F/k̄ at equilibrium" unit="m"/>
     <Float64 name="mesh_frequency" valueReference="113" causality="calculatedParameter" variability="fixed" initial="calculated" description="z_p Ω_p / 2π at pinion_speed" unit="Hz"/>
     <Float64 name="natural_frequency_1" valueReference="114" causality="calculatedParameter" variability="fixed" initial="calculated" description="lowest natural frequency: linearised, teeth in contact, mean stiffness, undamped (the backlash model&apos;s own equations about the static equilibrium)" unit="Hz"/>
     <Float64 name="natural_frequency_2" valueReference="115" causality="calculatedParameter" variability="fixed" initial="calculated" description="second natural frequency (as natural_frequency_1; 0 if the model has fewer modes)" unit="Hz"/>
