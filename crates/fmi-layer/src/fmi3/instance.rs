@@ -487,7 +487,8 @@ impl<M: Model3> Instance3<M> {
             }
         }
         let (model, cx) = self.inner.model_and_context();
-        model.directional_derivative(unknowns, knowns, seed, sensitivity, &cx)?;
+        // Named by trait: an FMI 2.0 `Model` may have a method of the same name.
+        Model3::directional_derivative(model, unknowns, knowns, seed, sensitivity, &cx)?;
         Ok(fmi2Status::Ok)
     }
 
