@@ -164,9 +164,21 @@ pub struct Crate<'a> {
     pub package: &'a str,
     /// The library target name (the package name with `_` for `-`).
     pub lib_target: &'a str,
-    /// The functions its binary must export, and nothing else
-    /// (`fmi_layer::exported_functions`).
-    pub functions: &'a [&'static str],
+    /// Exactly the functions the binary must export, and the standard's name for messages.
+    pub functions: &'a [&'a str],
+    pub standard: &'a str,
+}
+
+/// FMI 3.0's name of a platform's `binaries/` directory (FMI 2.0's name in, as in
+/// [`PLATFORMS`]).
+pub fn fmi3_platform(fmi2_name: &'static str) -> &'static str {
+    match fmi2_name {
+        "linux64" => "x86_64-linux",
+        "win64" => "x86_64-windows",
+        "linux-aarch64" => "aarch64-linux",
+        "darwin64" => "x86_64-darwin",
+        other => other,
+    }
 }
 
 /// The FMI platform of the build machine (`linux64` on x86-64 Linux).
@@ -183,11 +195,12 @@ pub fn build(krate: &Crate, selection: &Selection) -> Result<(Vec<Binary>, Skipp
     let wanted: Vec<&Platform> = match selection {
         Selection::Host => {
             let lib = build_host(krate)?;
-            let n = check_exports(&lib, None, krate.functions)?;
+            let n = check_exports(&lib, None, krate)?;
             eprintln!(
-                "fmu-build: {}: {} (host build) exports exactly the {n} FMI 2.0 functions",
+                "fmu-build: {}: {} (host build) exports exactly the {n} {} functions",
                 host_platform(),
-                lib.display()
+                lib.display(),
+                krate.standard
             );
             note_glibc(&lib)?;
             return Ok((
@@ -234,7 +247,7 @@ pub fn build(krate: &Crate, selection: &Selection) -> Result<(Vec<Binary>, Skipp
                 continue;
             }
         };
-        check(p, &lib, floor, krate.functions)?;
+        check(p, &lib, floor, krate)?;
         binaries.push(Binary {
             platform: p.name,
             extension: p.extension,
@@ -400,7 +413,7 @@ fn check(
     p: &Platform,
     lib: &Path,
     glibc_floor: Option<(u32, u32)>,
-    functions: &[&str],
+    krate: &Crate,
 ) -> Result<(), Error> {
     let data = std::fs::read(lib)?;
     let file = object::File::parse(&*data)?;
@@ -416,8 +429,8 @@ fn check(
         )
         .into());
     }
-    let n = check_exports(lib, Some(p), functions)?;
-    let mut line = format!("exports exactly the {n} FMI 2.0 functions");
+    let n = check_exports(lib, Some(p), krate)?;
+    let mut line = format!("exports exactly the {n} {} functions", krate.standard);
     if let Some((major, minor)) = glibc_floor {
         let newest = newest_glibc(&data)?;
         match newest {
@@ -470,10 +483,10 @@ fn check(
     Ok(())
 }
 
-/// Checks that the binary exports exactly the FMI 2.0 functions of its interfaces
-/// (`functions`): all of them, and nothing else that a master's process could bind to by
-/// accident. Returns their number.
-fn check_exports(lib: &Path, p: Option<&Platform>, functions: &[&str]) -> Result<usize, Error> {
+/// Checks that the binary exports exactly the functions of its standard (`krate.functions`):
+/// all of them, and nothing else that a master's process could bind to by accident. Returns
+/// their number.
+fn check_exports(lib: &Path, p: Option<&Platform>, krate: &Crate) -> Result<usize, Error> {
     let data = std::fs::read(lib)?;
     let file = object::File::parse(&*data)?;
     let macho = file.format() == BinaryFormat::MachO;
@@ -490,32 +503,35 @@ fn check_exports(lib: &Path, p: Option<&Platform>, functions: &[&str]) -> Result
         })
         .collect();
     let name = p.map_or(host_platform(), |p| p.name);
-    let missing: Vec<&str> = functions
+    let missing: Vec<&str> = krate
+        .functions
         .iter()
         .copied()
         .filter(|f| !exported.contains(*f))
         .collect();
     if !missing.is_empty() {
         return Err(format!(
-            "{name}: {} does not export {} FMI 2 functions: {}",
+            "{name}: {} does not export {} {} functions: {}",
             lib.display(),
             missing.len(),
+            krate.standard,
             missing.join(", ")
         )
         .into());
     }
     let extra: Vec<&String> = exported
         .iter()
-        .filter(|e| !functions.contains(&e.as_str()))
+        .filter(|e| !krate.functions.contains(&e.as_str()))
         .collect();
     if !extra.is_empty() {
         return Err(format!(
-            "{name}: {} exports symbols besides the FMI 2 functions: {extra:?}",
-            lib.display()
+            "{name}: {} exports symbols besides the {} functions: {extra:?}",
+            lib.display(),
+            krate.standard
         )
         .into());
     }
-    Ok(functions.len())
+    Ok(krate.functions.len())
 }
 
 /// Prints the glibc version a host-built Linux binary needs (it is that of the build
