@@ -18,6 +18,7 @@ pub mod simulator;
 pub mod solver;
 pub mod stiffness;
 pub mod units;
+pub mod variational;
 
 // What a user of the library imports: the simulator with its parameters, inputs, outputs and
 // errors, the parameter and output tables and the unit conversions. The modules stay public
@@ -35,3 +36,4 @@ pub use simulator::{
 };
 pub use solver::{Counters, SolverOptions, SwitchEvent};
 pub use units::{Unit, rad_s_to_rpm, rpm_to_rad_s};
+pub use variational::{Flow, FlowError, FlowSetup};
