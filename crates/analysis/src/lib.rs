@@ -8,6 +8,7 @@ pub mod contact;
 pub mod lyapunov;
 pub mod maxima;
 pub mod output;
+pub mod periodic;
 pub mod poincare;
 pub mod runup;
 pub mod spectrum;

@@ -272,7 +272,9 @@ fn state_jacobian(model: &Model, t: f64, y: &State, seg: &Segment, contact: Cont
     // side, scaled per component.
     let mut j = Matrix12::zeros();
     for c in 0..N_MECH {
-        let h = 1e-7 * y[c].abs().max(if c < 6 { 1e-6 } else { 1e-3 });
+        // The right-hand side is affine in the state but for the time-varying geometry,
+        // whose curvature scale is the centre distance: a large step keeps rounding small.
+        let h = 1e-3 * y[c].abs().max(if c < 6 { 1e-6 } else { 1e-2 });
         let (mut yp, mut ym) = (*y, *y);
         yp[c] += h;
         ym[c] -= h;
