@@ -3,6 +3,7 @@
 //! - `gearpair params`: the inputs and every derived quantity, with units (text or JSON);
 //! - `gearpair simulate`: a time series as CSV, optionally the PNG sheet;
 //! - `gearpair bifurcation`: speed sweeps, fixed vs time-varying backlash (paper Fig. 3);
+//! - `gearpair continue`: periodic orbits followed in a parameter, with their bifurcations;
 //! - `gearpair runup`: a motor run-up through resonance and back on the torque-driven model.
 //!
 //! Exit codes: 0 success, 1 the run failed (integration or I/O error while writing),
@@ -10,6 +11,7 @@
 //! See `docs/cli.md`.
 
 mod bifurcation;
+mod continue_cmd;
 mod params_cmd;
 mod plot;
 mod plot_campbell;
@@ -46,6 +48,10 @@ enum Command {
     /// Sweep the pinion speed: bifurcation diagrams (CSV, summary, PNG) for fixed and
     /// time-varying backlash side by side (the paper's Fig. 3).
     Bifurcation(bifurcation::BifurcationArgs),
+    /// Follow periodic orbits in a parameter (default: the pinion speed) by pseudo-arclength
+    /// continuation: stable and unstable branches, folds, period doublings, Neimark–Sacker
+    /// and grazing points (CSV, JSON, PNG over the sweep's diagram).
+    Continue(continue_cmd::ContinueArgs),
     /// Run a motor up through the mesh resonance and back down on the torque-driven model:
     /// samples (CSV), DTE and mesh force against the speed, Campbell diagrams (PNG).
     Runup(runup::RunUpArgs),
@@ -179,6 +185,7 @@ fn main() -> ExitCode {
         Command::Params(args) => params_cmd::run(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::Bifurcation(args) => bifurcation::run(&args),
+        Command::Continue(args) => continue_cmd::run(&args),
         Command::Runup(args) => runup::run(&args),
     };
     match result {

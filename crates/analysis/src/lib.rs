@@ -5,6 +5,7 @@
 pub mod bifurcation;
 pub mod cluster;
 pub mod contact;
+pub mod continuation;
 pub mod lyapunov;
 pub mod maxima;
 pub mod output;

@@ -108,6 +108,11 @@ impl ReducedMap {
         self.metric.lift(&a)
     }
 
+    /// The mechanical state the map reaches from z, without the sensitivity.
+    pub fn end_state(&self, z: &ReducedPoint) -> Result<[f64; N_MECH], OrbitError> {
+        Ok(self.setup.map_only(&self.lift(z), self.periods)?.end)
+    }
+
     pub fn eval(&self, z: &ReducedPoint) -> Result<MapValue, OrbitError> {
         let flow = self.setup.flow(&self.lift(z), self.periods)?;
         let image = self.reduce(&flow.end);

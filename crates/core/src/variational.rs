@@ -193,6 +193,21 @@ impl FlowSetup {
     /// Integrates the mechanical state `y0` (at t = 0, mesh phase 0) over `periods` mesh
     /// periods together with its sensitivity (see the module note).
     pub fn flow(&self, y0: &[f64; N_MECH], periods: u32) -> Result<Flow, FlowError> {
+        self.integrate(y0, periods, true)
+    }
+
+    /// [`FlowSetup::flow`] without the sensitivity (`monodromy` is the identity): the map
+    /// alone, at a fraction of the cost (finite differences in a parameter).
+    pub fn map_only(&self, y0: &[f64; N_MECH], periods: u32) -> Result<Flow, FlowError> {
+        self.integrate(y0, periods, false)
+    }
+
+    fn integrate(
+        &self,
+        y0: &[f64; N_MECH],
+        periods: u32,
+        sensitivity: bool,
+    ) -> Result<Flow, FlowError> {
         if periods == 0 {
             return Err(FlowError::NoPeriods);
         }
@@ -226,7 +241,9 @@ impl FlowSetup {
                 debug_assert!(dense.t0 == t0 && dense.t_end == integ.t);
                 let (t_end, seg_step, mode) = (dense.t_end, dense.seg, dense.contact);
                 let at = |t: f64| dense.eval(t);
-                phi = magnus_step(model, &seg_step, mode, t0, t_end, &at) * phi;
+                if sensitivity {
+                    phi = magnus_step(model, &seg_step, mode, t0, t_end, &at) * phi;
+                }
                 acc.add_step(model, &seg_step, t0, t_end, &at);
             }
             if integ.contact != contact0 {
@@ -238,7 +255,9 @@ impl FlowSetup {
                     contact0,
                     integ.contact,
                 );
-                phi = s * phi;
+                if sensitivity {
+                    phi = s * phi;
+                }
                 events.push(FlowEvent {
                     time: integ.t,
                     from: contact0,

@@ -6,6 +6,7 @@
 //! other front ends get the same files.
 
 pub mod atomic;
+pub mod continuation;
 pub mod memory;
 pub mod number;
 pub mod sweep;
