@@ -141,6 +141,13 @@ impl ContinuationConfig {
         if !self.to.is_finite() || self.to == self.from {
             return bad("to", self.to, "must be finite and differ from `from`");
         }
+        if self.parameter.name == "pinion_speed" && self.from.min(self.to) <= 0.0 {
+            return bad(
+                "from",
+                self.from.min(self.to),
+                "pinion_speed must stay > 0 over the range (the map is over mesh periods)",
+            );
+        }
         if self.periods == 0 || self.periods > 64 {
             return bad("periods", self.periods as f64, "must be in [1, 64]");
         }
@@ -792,4 +799,139 @@ pub fn continuation(
         branches,
         map_evaluations: runner.evaluations,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bifurcation::{Direction, SweepConfig, detect_jumps, linspace, sweep};
+    use crate::variables::variable;
+    use gearpair_core::BacklashModel;
+    use gearpair_core::units::{rad_s_to_rpm, rpm_to_rad_s};
+
+    fn rpm(p: f64) -> f64 {
+        rad_s_to_rpm(p)
+    }
+
+    /// Fixed backlash, 3700–4600 rpm: the resonance where the teeth start to separate.
+    /// The continuation's folds are where the up and down sweeps jump, its first grazing
+    /// is where the sweep first sees a contact loss, and the multipliers at the located
+    /// points are on the unit circle where the point's kind says.
+    #[test]
+    fn folds_and_grazing_are_where_the_sweeps_jump_and_first_lose_contact() {
+        let params = Params::default();
+        assert_eq!(params.design.backlash_model, BacklashModel::Fixed);
+        let cfg = ContinuationConfig::new(
+            params.clone(),
+            "pinion_speed",
+            rpm_to_rad_s(3700.0),
+            rpm_to_rad_s(4600.0),
+        )
+        .unwrap();
+        let run = continuation(&cfg, &|_| {}, &AtomicBool::new(false)).unwrap();
+        let special = &run.branches[0].special;
+        let of = |kind: PointKind| -> Vec<&SpecialPoint> {
+            special.iter().filter(|s| s.kind == kind).collect()
+        };
+        let folds = of(PointKind::Fold);
+        assert_eq!(folds.len(), 2, "a hysteresis loop: {special:?}");
+        let (fold_lo, fold_hi) = (
+            rpm(folds[0].parameter.min(folds[1].parameter)),
+            rpm(folds[0].parameter.max(folds[1].parameter)),
+        );
+        for f in &folds {
+            let (re, im) = f.multiplier.unwrap();
+            assert!(
+                (re - 1.0).abs() < 0.02 && im == 0.0,
+                "fold multiplier {re} {im}"
+            );
+        }
+        for s in of(PointKind::NeimarkSacker) {
+            let (re, im) = s.multiplier.unwrap();
+            assert!(
+                ((re * re + im * im).sqrt() - 1.0).abs() < 0.01,
+                "NS multiplier {re} {im}"
+            );
+        }
+        let grazing = rpm(of(PointKind::Grazing)[0].parameter);
+
+        // The sweep: up and down continuation sweeps, 10 rpm apart.
+        let spacing = 10.0;
+        let mut sc = SweepConfig::new(params, *variable("dte").unwrap());
+        sc.models = vec![BacklashModel::Fixed];
+        sc.speeds_rpm = linspace(3700.0, 4600.0, 91);
+        sc.mode = crate::bifurcation::SweepMode::Continuation;
+        let results = sweep(&sc, &|| {}, &AtomicBool::new(false)).unwrap();
+        let jumps = detect_jumps(&results, 0.1);
+        let brackets = |dir: Direction, speed: f64| {
+            jumps.iter().any(|j| {
+                let (lo, hi) = (j.from_rpm.min(j.to_rpm), j.from_rpm.max(j.to_rpm));
+                j.direction == dir && j.kind == "amplitude" && lo <= speed && speed <= hi
+            })
+        };
+        assert!(
+            brackets(Direction::Up, fold_hi),
+            "the up sweep jumps at the upper fold {fold_hi} rpm: {jumps:?}"
+        );
+        assert!(
+            brackets(Direction::Down, fold_lo),
+            "the down sweep jumps at the lower fold {fold_lo} rpm: {jumps:?}"
+        );
+        let first_loss = results
+            .iter()
+            .filter(|r| r.direction == Direction::Up && r.contact_losses_per_period > 0.0)
+            .map(|r| r.pinion_speed_rpm)
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            first_loss - spacing < grazing && grazing <= first_loss,
+            "grazing {grazing} rpm, the sweep's first contact loss at {first_loss} rpm"
+        );
+    }
+
+    #[test]
+    fn bad_settings_are_refused_with_their_name() {
+        let p = Params::default();
+        let err = |r: Result<ContinuationConfig, ContinuationError>| r.unwrap_err().to_string();
+        assert!(err(ContinuationConfig::new(p.clone(), "no_such", 1.0, 2.0)).contains("no_such"));
+        assert!(
+            err(ContinuationConfig::new(
+                p.clone(),
+                "backlash_model",
+                0.0,
+                1.0
+            ))
+            .contains("not a real number")
+        );
+        let good = ContinuationConfig::new(p.clone(), "pinion_speed", 100.0, 200.0).unwrap();
+        let mut c = good.clone();
+        c.to = c.from;
+        assert!(c.validate().unwrap_err().to_string().contains("`to`"));
+        let mut c = good.clone();
+        c.periods = 0;
+        assert!(c.validate().unwrap_err().to_string().contains("`periods`"));
+        let mut c = good.clone();
+        c.from = -5.0;
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("pinion_speed")
+        );
+        let mut c = good.clone();
+        c.max_step = f64::NAN;
+        assert!(c.validate().unwrap_err().to_string().contains("max_step"));
+        let mut c = good.clone();
+        c.parameter = parameter("mesh_damping_ratio").unwrap();
+        (c.from, c.to) = (-0.1, 0.2);
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("mesh_damping_ratio")
+        );
+        let mut c = good;
+        c.params.design.drive_mode = gearpair_core::DriveMode::Torque;
+        let e = continuation(&c, &|_| {}, &AtomicBool::new(false)).unwrap_err();
+        assert!(e.to_string().contains("speed-driven"), "{e}");
+    }
 }

@@ -285,27 +285,14 @@ impl FlowSetup {
 }
 
 /// ∂f/∂y of the right-hand side's 12 mechanical rows over the 12 mechanical states, at
-/// (t, y) in contact mode `contact`.
+/// (t, y) in contact mode `contact` (the core's analytic Jacobian; the two quadrature states
+/// neither feed back into the mechanics nor are part of the map).
 fn state_jacobian(model: &Model, t: f64, y: &State, seg: &Segment, contact: Contact) -> Matrix12 {
-    // Stand-in until the analytic Jacobian lands: central differences of the right-hand
-    // side, scaled per component.
-    let mut j = Matrix12::zeros();
-    for c in 0..N_MECH {
-        // The right-hand side is affine in the state but for the time-varying geometry,
-        // whose curvature scale is the centre distance: a large step keeps rounding small.
-        let h = 1e-3 * y[c].abs().max(if c < 6 { 1e-6 } else { 1e-2 });
-        let (mut yp, mut ym) = (*y, *y);
-        yp[c] += h;
-        ym[c] -= h;
-        let (fp, fm) = (
-            model.rhs(t, &yp, seg, contact),
-            model.rhs(t, &ym, seg, contact),
-        );
-        for r in 0..N_MECH {
-            j[(r, c)] = (fp[r] - fm[r]) / (2.0 * h);
-        }
-    }
-    j
+    model
+        .jacobian(t, y, seg, contact)
+        .state
+        .fixed_view::<N_MECH, N_MECH>(0, 0)
+        .into_owned()
 }
 
 /// The fourth-order Magnus propagator of Φ̇ = J(t) Φ over [t0, t1], J on the trajectory
@@ -355,7 +342,8 @@ fn saltation(
 }
 
 /// ∇g over the 12 mechanical states and ġ at (t, y) for the switch function
-/// g = δ − b_t (`back` false) or δ + b_t (`back` true).
+/// g = δ − b_t (`back` false) or δ + b_t (`back` true), from the core's analytic switch
+/// gradients.
 fn switch_gradient(
     model: &Model,
     t: f64,
@@ -363,24 +351,10 @@ fn switch_gradient(
     seg: &Segment,
     back: bool,
 ) -> ([f64; N_MECH], f64) {
-    // Stand-in until the analytic switch gradients land: δ̇ and ḃ_t are the exact
-    // gradients of δ and b_t dotted with the velocities (docs/model.md §4), so unit
-    // velocities give the gradient; g does not depend on the velocities.
+    let sw = model.switch_gradients(t, y, seg);
     let sign = if back { 1.0 } else { -1.0 };
-    let rate_at = |v: &State| {
-        let k = model.kinematics(t, v, seg);
-        k.delta_rate + sign * k.backlash_rate
-    };
-    let mut still = *y;
-    still[6..N_MECH].fill(0.0);
-    let base = rate_at(&still);
-    let mut grad = [0.0; N_MECH];
-    for (j, gj) in grad.iter_mut().take(6).enumerate() {
-        let mut v = still;
-        v[6 + j] = 1.0;
-        *gj = rate_at(&v) - base;
-    }
-    (grad, rate_at(y))
+    let grad = std::array::from_fn(|j| sw.delta_state[j] + sign * sw.backlash_state[j]);
+    (grad, sw.delta_rate + sign * sw.backlash_rate)
 }
 
 /// Running measures of δ and the switch distances (see [`FlowMeasures`]).
