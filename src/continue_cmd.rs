@@ -157,7 +157,7 @@ pub(crate) fn run(args: &ContinueArgs) -> Result<(), CliError> {
     let count = std::sync::atomic::AtomicUsize::new(0);
     let progress = |point: &gearpair_analysis::continuation::BranchPoint| {
         let n = count.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-        if n % 25 == 0 {
+        if n.is_multiple_of(25) {
             eprintln!(
                 "gearpair: {n} points, {} = {}",
                 p.name,
@@ -293,14 +293,14 @@ fn draw_continuation(
     let all_x = run
         .branches
         .iter()
-        .flat_map(|b| branch_xy(b))
+        .flat_map(&branch_xy)
         .map(|p| p.0)
         .chain(diagram.iter().map(|p| p.0));
     let x_range = padded_range(all_x, 0.02).ok_or_else(|| PlotError::Data("no points".into()))?;
     let all_y = run
         .branches
         .iter()
-        .flat_map(|b| branch_xy(b))
+        .flat_map(&branch_xy)
         .map(|p| p.1)
         .chain(diagram.iter().map(|p| p.1 * um));
     let y_range = padded_range(all_y, 0.04).ok_or_else(|| PlotError::Data("no points".into()))?;

@@ -1,10 +1,11 @@
-//! The `gearpair` binary end to end, in one test binary: `params`, `simulate` and
+//! The `gearpair` binary end to end, in one test binary: `params`, `simulate`, `continue` and
 //! `bifurcation` (their files, messages, exit codes and Ctrl-C).
 
 #[path = "../cli_common/mod.rs"]
 mod cli_common;
 
 mod bifurcation;
+mod continuation;
 mod params;
 mod runup;
 mod simulate;

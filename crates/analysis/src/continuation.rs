@@ -14,7 +14,9 @@
 //! of the map (relative step 1e-6; it only steers the corrector and the tangent, the orbits
 //! themselves satisfy P(z) = z to the shooting tolerance). The tangent at the new point is
 //! the null vector of the 10 × 11 block, oriented along τ_k. The step grows by 1.5 after
-//! a corrector that needed at most 3 iterations, and halves after one that failed.
+//! a corrector that needed at most 3 iterations, and halves after one that failed, or that
+//! ended farther from the predictor than Δs or with a tangent turned by more than 45° (a
+//! jump along a tightly winding branch).
 //!
 //! **Detection.** Between consecutive points, a sign change of a test function marks a
 //! special point, which is then located by bisection of the arclength step (each trial a
@@ -480,6 +482,17 @@ impl Runner<'_> {
                 branch.end = "the tangent could not be computed (singular system)".into();
                 return Ok(branch);
             };
+            // A corrector that went farther from the predictor than the step itself, or a
+            // tangent turned by more than 45°, may have jumped to another part of the
+            // branch (where the orbit's point at phase 0 winds quickly with the parameter,
+            // as the ringing after each contact-zone change does at low speed): retry
+            // with half the step.
+            let jumped =
+                (c.x - pred).norm() > ds || tangent.dot(&t0) < std::f64::consts::FRAC_1_SQRT_2;
+            if jumped && ds > 2.0 * self.cfg.min_step {
+                ds *= 0.5;
+                continue;
+            }
             let iterations = c.iterations;
             let arclength = last.arclength + ds;
             let point = match self.point_from(c, tangent, arclength) {
