@@ -110,6 +110,12 @@ pub(crate) fn run(args: &ContinueArgs) -> Result<(), CliError> {
             args.param
         ))
     })?;
+    if !matches!(p.kind, gearpair_core::params::Kind::Real) {
+        return Err(usage(format!(
+            "--param {}: parameter `{}` is not a real number and cannot be continued",
+            args.param, p.name
+        )));
+    }
     let is_speed = p.name == "pinion_speed";
     let text = |opt: &Option<String>, default: &str, option: &str| match opt {
         Some(t) => Ok(t.clone()),
