@@ -667,8 +667,7 @@ impl Runner<'_> {
         }
         let x0 = self.scaled(&near.orbit.point, near.parameter);
         // The orbit of the 2n-map at the start is the n-orbit taken twice.
-        let (f, jac, value, map) = self.evaluate(&x0, periods).ok()?;
-        let _ = (f, jac);
+        let (_, _, value, map) = self.evaluate(&x0, periods).ok()?;
         let orbit = orbit_from(&map, near.orbit.point, value, 0).ok()?;
         let start = BranchPoint {
             parameter: near.parameter,
@@ -676,13 +675,42 @@ impl Runner<'_> {
             orbit,
             tangent,
         };
-        Some(Branch {
-            periods,
-            points: vec![start],
-            special: Vec::new(),
-            parent: Some((parent_index, special_index)),
-            end: String::new(),
-        })
+        // The first step decides the branch: the hyperplane across v also cuts the
+        // period-n branch (taken twice), on which the corrector may land, notably near a
+        // fold. Each direction ±v is tried with growing steps, and the first point that is
+        // not a fixed point of the n-map is kept.
+        let min_offset = 1e-3 * self.cfg.backlash() * self.cfg.initial_step;
+        for scale in [1.0, 4.0, 16.0] {
+            for sign in [1.0, -1.0] {
+                let ds = scale * self.cfg.initial_step;
+                let t = tangent * sign;
+                let Some(c) = self.correct(&(x0 + t * ds), &t, periods) else {
+                    continue;
+                };
+                let (z, p) = self.unscale(&c.x);
+                let single = self
+                    .map_at(p, parent.periods)
+                    .and_then(|m| Ok(m.reduce(&m.end_state(&z)?)));
+                let Ok(image) = single else { continue };
+                if (image - z).norm() <= min_offset {
+                    continue; // the period-n orbit again
+                }
+                let Some(t1) = Self::tangent(&c.jacobian, &t) else {
+                    continue;
+                };
+                let Ok(first) = self.point_from(c, t1, ds) else {
+                    continue;
+                };
+                return Some(Branch {
+                    periods,
+                    points: vec![start, first],
+                    special: Vec::new(),
+                    parent: Some((parent_index, special_index)),
+                    end: String::new(),
+                });
+            }
+        }
+        None
     }
 }
 
