@@ -976,3 +976,63 @@ mod tests {
         assert!(e.to_string().contains("speed-driven"), "{e}");
     }
 }
+
+#[cfg(test)]
+mod switching_tests {
+    use super::*;
+    use gearpair_core::units::{rad_s_to_rpm, rpm_to_rad_s};
+
+    /// A lightly damped mesh (ξ_m = 0.05) at 3850–4000 rpm: the period-1 orbit doubles its
+    /// period at 3865 rpm. The branch started there is a genuine period-2 orbit (not the
+    /// period-1 orbit taken twice), starts at the period doubling, and the multiplier that
+    /// crossed is −1.
+    #[test]
+    fn a_period_doubling_starts_a_genuine_period_two_branch() {
+        let mut params = Params::default();
+        params.design.mesh_damping_ratio = 0.05;
+        let mut cfg = ContinuationConfig::new(
+            params,
+            "pinion_speed",
+            rpm_to_rad_s(3850.0),
+            rpm_to_rad_s(4000.0),
+        )
+        .unwrap();
+        cfg.max_points = 160;
+        let run = continuation(&cfg, &|_| {}, &AtomicBool::new(false)).unwrap();
+        let main = &run.branches[0];
+        let (index, pd) = main
+            .special
+            .iter()
+            .enumerate()
+            .find(|(_, s)| s.kind == PointKind::PeriodDoubling)
+            .expect("a period doubling on the period-1 branch");
+        let (re, im) = pd.multiplier.unwrap();
+        assert!((re + 1.0).abs() < 0.02 && im == 0.0, "multiplier {re} {im}");
+        let child = &run.branches[pd.child_branch.expect("a period-2 branch was started")];
+        assert_eq!(child.periods, 2);
+        assert_eq!(child.parent, Some((0, index)));
+        assert!(child.points.len() > 10, "{}", child.end);
+        let first = &child.points[1];
+        assert!(
+            (rad_s_to_rpm(first.parameter) - rad_s_to_rpm(pd.parameter)).abs() < 2.0,
+            "starts at the period doubling: {} vs {} rpm",
+            rad_s_to_rpm(first.parameter),
+            rad_s_to_rpm(pd.parameter)
+        );
+        // Not fixed points of the one-period map: the one-period image is elsewhere.
+        for p in [&child.points[1], &child.points[child.points.len() / 2]] {
+            let map = ReducedMap::new(&cfg.params_at(p.parameter).unwrap(), 1).unwrap();
+            let image = map.reduce(&map.end_state(&p.orbit.point).unwrap());
+            let offset = (image - p.orbit.point).norm();
+            assert!(
+                offset > 1e-9,
+                "a period-1 orbit at {} rpm ({offset:e} m)",
+                rad_s_to_rpm(p.parameter)
+            );
+            assert!(
+                p.orbit.residual <= cfg.shooting.tolerance,
+                "but a period-2 one"
+            );
+        }
+    }
+}
