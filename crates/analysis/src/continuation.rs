@@ -26,8 +26,9 @@
 //! - period doubling: det(M_r + I) = Π (μ + 1) (a real multiplier through −1; complex
 //!   pairs contribute |μ + 1|² > 0); from it a branch of period-2n orbits is started along
 //!   the eigenvector of that multiplier (the pitchfork of the 2n-period map);
-//! - Neimark–Sacker: the number of complex multipliers outside the unit circle changes (a
-//!   pair through it: a torus is born or dies), located by bisection on that count;
+//! - Neimark–Sacker: two more or fewer multipliers outside the unit circle, the real ones
+//!   outside unchanged (a complex pair through it: a torus is born or dies), located by
+//!   bisection on that count;
 //! - grazing: min over the orbit of δ − b_t (a contact loss appears or vanishes), and of
 //!   δ + b_t (a back-flank impact appears or vanishes).
 
@@ -536,17 +537,15 @@ impl Runner<'_> {
         let mut out = Vec::new();
         for kind in PointKind::ALL {
             if kind == PointKind::NeimarkSacker {
-                // The number of complex multipliers outside the unit circle: a change is a
-                // pair crossing it. (A product of |μ|² − 1 over the pairs would also change
-                // sign where two real multipliers merge into a pair.)
-                let count_a = complex_outside(a);
-                if complex_outside(b) != count_a {
+                // A complex pair through the unit circle: two more (or fewer) multipliers
+                // outside it, none of them real. (The number of complex ones outside alone
+                // also changes where a pair outside meets on the real axis, and a product
+                // of |μ|² − 1 over the pairs where two real ones merge into a pair.)
+                let (total_a, real_a) = outside(a);
+                let (total_b, real_b) = outside(b);
+                if real_a == real_b && total_a.abs_diff(total_b) == 2 {
                     let same = move |p: &BranchPoint| {
-                        Some(if complex_outside(p) == count_a {
-                            1.0
-                        } else {
-                            -1.0
-                        })
+                        Some(if outside(p).0 == total_a { 1.0 } else { -1.0 })
                     };
                     out.push(self.locate(kind, &same, a, b, 1.0, -1.0, ds, periods));
                 }
@@ -752,13 +751,11 @@ fn crossing_multiplier(kind: PointKind, mu: &[Complex<f64>]) -> Option<Complex<f
     }
 }
 
-/// Complex multipliers outside the unit circle (both of each pair).
-fn complex_outside(p: &BranchPoint) -> usize {
-    p.orbit
-        .multipliers
-        .iter()
-        .filter(|m| m.im.abs() > 1e-12 && m.norm() > 1.0)
-        .count()
+/// Multipliers outside the unit circle: all of them, and the real ones.
+fn outside(p: &BranchPoint) -> (usize, usize) {
+    let out = p.orbit.multipliers.iter().filter(|m| m.norm() > 1.0);
+    let real = out.clone().filter(|m| m.im.abs() <= 1e-12).count();
+    (out.count(), real)
 }
 
 /// Runs the continuation: the first orbit at `from` by simulation and shooting, its branch,
@@ -1019,6 +1016,19 @@ mod switching_tests {
             rad_s_to_rpm(first.parameter),
             rad_s_to_rpm(pd.parameter)
         );
+        for s in child
+            .special
+            .iter()
+            .filter(|s| s.kind == PointKind::NeimarkSacker)
+        {
+            let (re, im) = s.multiplier.unwrap();
+            let r = (re * re + im * im).sqrt();
+            assert!(
+                (r - 1.0).abs() < 0.02,
+                "NS at {} rpm: |μ| = {r}",
+                rad_s_to_rpm(s.parameter)
+            );
+        }
         // Not fixed points of the one-period map: the one-period image is elsewhere.
         for p in [&child.points[1], &child.points[child.points.len() / 2]] {
             let map = ReducedMap::new(&cfg.params_at(p.parameter).unwrap(), 1).unwrap();
