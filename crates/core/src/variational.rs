@@ -43,8 +43,8 @@ pub type Matrix12 = SMatrix<f64, N_MECH, N_MECH>;
 
 /// Relative tolerance of the trajectory under the sensitivity.
 pub const FLOW_REL_TOL: f64 = 1e-11;
-/// Absolute tolerance (m) of the trajectory: 1e-7 of the default backlash, 1e-9 of the
-/// static tooth deflection.
+/// Absolute tolerance (m) of the trajectory: 1e-10 of the default backlash b0, ~6e-9 of the
+/// static tooth deflection at the default torque (1.7 µm).
 pub const FLOW_ABS_TOL: f64 = 1e-14;
 /// Tolerance (s) on the time of a contact switch: a switch time off by dt moves Φ by about
 /// dt |f⁺ − f⁻| / |ġ| per unit, ~1e-10 here.
