@@ -5,9 +5,11 @@
 pub mod bifurcation;
 pub mod cluster;
 pub mod contact;
+pub mod continuation;
 pub mod lyapunov;
 pub mod maxima;
 pub mod output;
+pub mod periodic;
 pub mod poincare;
 pub mod runup;
 pub mod spectrum;
