@@ -398,3 +398,32 @@ def test_model_exchange_fmu_state_round_trip(model_factory):
     assert np.array_equal(m.states(), x)
     m.fmu.freeFMUstate(state)
     m.fmu.freeFMUstate(restored)
+
+
+def test_tunable_parameters_change_in_event_mode_only(model_factory):
+    from fmpy.fmi1 import FMICallException
+
+    m = model_factory("tune_me")
+    vr = m.vr["mesh_damping_ratio"]
+    # Off the equilibrium (where δ̇ = 0 and no damping force acts): the pinion vibrates.
+    x = m.states()
+    x[8] += 1.0  # θ̇_p, rad/s
+    m.set_states(x)
+    before = m.derivatives()
+    # Continuous-time mode: refused, nothing changed.
+    with pytest.raises(FMICallException):
+        m.fmu.setReal([vr], [0.05])
+    assert any("event mode" in e for e in m.errors()), m.errors()
+    assert m.fmu.getReal([vr])[0] == 0.25
+    assert np.array_equal(m.derivatives(), before)
+    # Event mode: taken; the derivatives follow the new damping, the states do not move.
+    x = m.states()
+    m.fmu.enterEventMode()
+    m.fmu.setReal([vr], [0.05])
+    m.fmu.newDiscreteStates()
+    m.fmu.enterContinuousTimeMode()
+    assert m.fmu.getReal([vr])[0] == 0.05
+    assert np.array_equal(m.states(), x)
+    after = m.derivatives()
+    assert np.array_equal(after[:6], before[:6]), "positions' rates are the velocities"
+    assert not np.array_equal(after[6:12], before[6:12]), "the mesh damping force changed"
