@@ -39,6 +39,11 @@ section() {
 }
 on_exit() {
     local rc=$?
+    if [ -n "${setup_pid:-}" ]; then
+        # A check failed while the setup was running: let apt and pip finish rather than
+        # leave a half-installed package behind.
+        wait "$setup_pid" || true
+    fi
     if [ -n "$current" ]; then
         timings+=("$(printf '%-28s %5d s' "$current" $((SECONDS - t_section)))")
     fi
@@ -55,18 +60,40 @@ trap on_exit EXIT
 # Keep cargo's output plain in CI logs; both cores are used by default.
 export CARGO_TERM_COLOR=${CARGO_TERM_COLOR:-never}
 
-section "system packages (libtbb12)"
-scripts/ensure_libtbb12.sh
+# The setup: the system package, the venv, the cross toolchains. ensure_cross_toolchains.sh
+# installs what it can and writes target/cross-toolchains.txt; a platform it cannot set up is
+# named in its output, skipped by fmu-build with the reason, and skipped by the platform tests.
+# All three wait on the network and the disk (apt, pip, rustup), not on the processor, so they
+# run in the background of fmt, clippy and cargo doc, which need none of them; their output
+# is printed, in order, once they are done. (They run one after the other: apt holds a lock.)
+setup() {
+    echo "--- system packages (libtbb12)"
+    scripts/ensure_libtbb12.sh
+    echo "--- python venv"
+    scripts/setup_venv.sh .venv requirements-test.txt
+    echo "--- cross toolchains (win64, linux-aarch64, glibc 2.17)"
+    scripts/ensure_cross_toolchains.sh .venv
+}
+setup_pid=""
+finish_setup() {
+    local rc=0
+    wait "$setup_pid" || rc=$?
+    setup_pid=""
+    cat target/setup.log
+    if [ "$rc" -ne 0 ]; then
+        echo "test.sh: the setup failed (exit code $rc); its output is above" >&2
+        exit "$rc"
+    fi
+}
 
-section "python venv"
-scripts/setup_venv.sh .venv requirements-test.txt
+if [ "${SKIP_RUST_CHECKS:-0}" = 1 ]; then
+    section "setup (libtbb12, python venv, cross toolchains)"
+    setup
+else
+    mkdir -p target
+    setup > target/setup.log 2>&1 &
+    setup_pid=$!
 
-section "cross toolchains (win64, linux-aarch64, glibc 2.17)"
-# Installs what it can and writes target/cross-toolchains.txt; a platform it cannot set up
-# is named here, skipped by fmu-build with the reason, and skipped by the platform tests.
-scripts/ensure_cross_toolchains.sh .venv
-
-if [ "${SKIP_RUST_CHECKS:-0}" != 1 ]; then
     section "cargo fmt --check"
     # rustfmt colours its diff even into a pipe; keep CI logs free of escape codes.
     fmt_color=never
@@ -81,6 +108,9 @@ if [ "${SKIP_RUST_CHECKS:-0}" != 1 ]; then
     # clippy just above, so the dependencies' metadata is reused; a --release doc build would
     # check every dependency again.
     RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
+
+    section "setup (libtbb12, python venv, cross toolchains; ran in the background)"
+    finish_setup
 fi
 
 section "cargo build (release: binaries, tests, examples)"
@@ -113,4 +143,7 @@ if [ "${SKIP_RUST_CHECKS:-0}" != 1 ]; then
 fi
 
 section "pytest tests/python"
-.venv/bin/python -m pytest tests/python "${pytest_args[@]}"
+# Two workers (pytest-xdist), a test file each at a time: most tests wait on one process (an
+# FMU in fmpy, Wine, qemu, the CLI) and leave the second core idle. `--dist loadfile` keeps a
+# file's tests and its module fixtures (one Wine prefix, one Dask cluster) on one worker.
+.venv/bin/python -m pytest tests/python -n 2 --dist loadfile "${pytest_args[@]}"

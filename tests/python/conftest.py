@@ -4,11 +4,22 @@ copy, and the native CLI."""
 from __future__ import annotations
 
 import shutil
+import signal
 import subprocess
 
 import pytest
 
 from fmu_support import CLI_BUILD_CMD, CLI_PATH, FMU_BUILD_CMD, FMU_PATH, Slave
+
+# The Ctrl-C tests (test_dask_sweep.py, test_dask_atlas.py) send SIGINT to the tools they start
+# and to stand-ins of gearpair, which must take it as a terminal's Ctrl-C. A shell without job
+# control starts a background command (`./test.sh &`, nohup) with SIGINT ignored, and an
+# ignored signal stays ignored through fork and exec: the tools would then never see the
+# Ctrl-C and the stand-ins would wait forever. A handled signal is reset to the default by
+# exec, so giving this process (each xdist worker imports this file) Python's own handler
+# gives every process the tests start the disposition of a foreground run.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(scope="session")
