@@ -304,7 +304,8 @@ fn energy_is_balanced_over_a_run_with_impacts() {
     // integral, so the balance holds to rounding. The same with the harmonic model at κ = 0
     // (the time-varying propagation; Dormand–Prince, whose D is not under error control,
     // takes the rest of a zone after each switch, and D at a switch inside a Magnus sub-step
-    // is Hermite-interpolated) at rel_tol 1e-9: measured 7.2e-7 of the work, Dormand–Prince
+    // comes from the same Magnus step on Van Loan's block exponent) at rel_tol 1e-9: measured
+    // 7.2e-7 of the work, Dormand–Prince
     // alone 9.9e-7 (at the default tolerances 3.7e-4 and 4.6e-4).
     for p in constant_stiffness_variants() {
         energy_balance(p);
@@ -582,8 +583,8 @@ fn grazing_separations_in_the_contact_loss_band_are_found() {
 fn time_varying_stiffness_the_dte_agrees_with_tight_dormand_prince() {
     for k in VARYING_STIFFNESS {
         // In contact throughout: the Magnus propagators are held to a tenth of the
-        // tolerances per sample, a priori; measured 2.3e-13 m (potential energy) and
-        // 2.8e-13 m (harmonic) against Dormand–Prince's own 1.8e-9 and 1.4e-9 m.
+        // tolerances per sample, a priori; measured 8.7e-14 m (potential energy) and
+        // 6.4e-14 m (harmonic) against Dormand–Prince's own 1.8e-9 and 1.4e-9 m.
         let p = params(k, IntegratorChoice::Exponential);
         let (err, losses, ref_losses) =
             dte_difference(p.clone(), tight_dormand_prince(&p), 0.05, 1e-5);

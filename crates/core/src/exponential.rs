@@ -46,6 +46,7 @@ use nalgebra::{SMatrix, SVector};
 use std::f64::consts::PI;
 use std::sync::Arc;
 
+mod expm;
 mod varying;
 
 /// Components of the augmented state z: y[0..13] (displacements, velocities, W_T), then

@@ -13,14 +13,17 @@
 //! exponential Runge–Kutta method must interpolate across the stiff mode's oscillation; the
 //! system is linear, so its flow over a sample is a matrix that can be computed once, to
 //! the tolerance, before any state is known. Over each sample (the parent's spacing: at
-//! most the zone's step cap) the propagator is the fourth-order Magnus integrator with two
-//! Gauss points (Iserles & Nørsett 1999; Blanes, Casas, Oteo & Ros, "The Magnus expansion
-//! and some of its applications", Phys. Rep. 470, 2009, eq. 4.20),
-//! Ω = h/2 (L₋ + L₊) + √3 h²/12 [L₊, L₋], applied in q equal sub-steps, where q is
-//! the smallest power of two whose propagators agree with those of 2q sub-steps to a tenth
-//! of the tolerances on every sample of the zone (an a-priori test, state-independent:
-//! chunking and serialised states cannot change it). Because L is affine in k_m,
-//! [L₊, L₋] = (k₊ − k₋) [L₁, L₀]: one commutator per key.
+//! most the zone's step cap) the propagator is the sixth-order Magnus integrator with three
+//! Gauss points (Blanes, Casas & Ros 2000; Blanes, Casas, Oteo & Ros, "The Magnus expansion
+//! and some of its applications", Phys. Rep. 470, 2009, §4.3; see `omega6_weights`),
+//! applied in q equal sub-steps, where q is the smallest power of two from 2 whose
+//! propagators agree with those of 2q sub-steps to a tenth of the tolerances on the zone's
+//! first, middle and last sample (an a-priori test, state-independent: chunking and
+//! serialised states cannot change it). Because L is affine in k_m, every bracket of the
+//! exponent is a combination of ten matrices fixed per key (`Basis`): forming Ω is ten
+//! scaled additions. Sixth order rather than the fourth, because each sub-step's block
+//! exponential is the cost (`expm.rs`): at the defaults q = 4 (q = 2 misses the bound by
+//! 6×), where the fourth-order version took 8.
 //!
 //! The dissipated energy D rides along as in the parent (Van Loan's block matrix
 //! [[−Lᵀ, Q], [0, L]], whose Magnus propagator carries ∫ zᵀ Q z); Q does not depend on
@@ -30,14 +33,15 @@
 //! zone, so that their propagators are products of the per-sample ones (precomputed per
 //! step of the grid). The switch functions are checked at every half sample from
 //! precomputed rows, with the parent's Hermite dip check between them. The state inside a
-//! step (dense output, switch location) comes from the node before it and a fourth-order
-//! Magnus step over the rest, its exponential applied to the state by a Taylor series (no
-//! matrix exponential per call); D inside a sample by the cubic Hermite interpolant of its
-//! values and rates at the sample's ends. After a contact switch inside a zone (or from an
+//! step (dense output, switch location) comes from the sub-step node before it and a
+//! sixth-order Magnus step over the rest, its exponential applied to the state by a Taylor
+//! series (no matrix exponential per call); D there by the same series on Van Loan's block
+//! exponent applied to (β, ζ) (no interpolation: a sub-step spans a quarter sample at the
+//! defaults, too long for a cubic in D). After a contact switch inside a zone (or from an
 //! input change, which restarts the integrator mid-zone) the rest of the zone is off the
 //! grid: Dormand–Prince takes it, and the next zone starts on the grid again.
 
-use super::{Blocks, Exponential, Key, M, MAX_SAMPLES, N, ONE, V};
+use super::{Blocks, Exponential, Key, M, MAX_SAMPLES, N, ONE, V, expm};
 use super::{
     affine_columns, augmented_rhs_at, dissipation_form, scales, scan_for_switch, step_record,
 };
@@ -52,15 +56,97 @@ type Big = SMatrix<f64, { 2 * N }, { 2 * N }>;
 const DISSIPATED: usize = 13;
 /// Components of z under the a-priori accuracy test (the mechanical states).
 const CONTROLLED: usize = 12;
-/// Magnus sub-steps per sample at most (2⁶; the defaults take 8): beyond, the zone is
+/// Magnus sub-steps per sample at most (2⁶; the defaults take 2): beyond, the zone is
 /// declined (Dormand–Prince), as it is where rounding keeps the test from passing.
 const MAX_SUBSTEPS: usize = 64;
+/// Magnus sub-steps per sample at least: 2, so that the half sample, where the switch rows
+/// are taken, is a sub-step node, and the dense output's Magnus step spans at most half a
+/// sample.
+const MIN_SUBSTEPS: usize = 2;
 /// Fraction of the tolerances the sample propagators are held to (per sample).
 const PROPAGATOR_SHARE: f64 = 0.1;
-/// Gauss–Legendre nodes on [0, 1]: ½ ∓ √3/6.
-const GAUSS_OFFSET: f64 = 0.288_675_134_594_812_9;
-/// √3 / 12.
-const MAGNUS_COMMUTATOR: f64 = 0.144_337_567_297_406_43;
+/// Gauss–Legendre nodes on [0, 1] for three points: ½ − √15/10, ½, ½ + √15/10.
+const GAUSS_OFFSET: f64 = 0.387_298_334_620_741_7;
+/// √15 / 3 (α₂ of the sixth-order step).
+const SQRT15_OVER_3: f64 = 1.290_994_448_735_805_6;
+/// The dense output's Taylor series is applied in pieces of ‖Ω‖_F at most this (e^Ω =
+/// (e^{Ω/m})^m): its largest term, ‖Ω‖^k / k!, stays below 8⁸/8! ≈ 400, so that rounding
+/// loses less than three digits, and 60 terms reach 1e-17.
+const TAYLOR_PIECE: f64 = 8.0;
+
+/// The ten matrices the sixth-order Magnus exponent of an affine L(τ) = L₀ + k(τ) L₁ is a
+/// combination of: L₀, L₁, C = [L₁, L₀], D₀ = [L₀, C], D₁ = [L₁, C], T₀₀ = [L₀, D₀],
+/// T₀₁ = [L₁, D₀] (= [L₀, D₁] by Jacobi's identity), T₁₁ = [L₁, D₁], U₀ = [C, D₀],
+/// U₁ = [C, D₁] (see `omega6_weights`). Precomputed once per key, so that forming Ω of a
+/// step is ten scaled matrix additions instead of six matrix products.
+#[derive(Debug, Clone)]
+struct Basis<const D: usize> {
+    m: [SMatrix<f64, D, D>; 10],
+}
+
+impl<const D: usize> Basis<D> {
+    fn new(l0: &SMatrix<f64, D, D>, l1: &SMatrix<f64, D, D>) -> Basis<D> {
+        let bracket = |x: &SMatrix<f64, D, D>, y: &SMatrix<f64, D, D>| x * y - y * x;
+        let c = bracket(l1, l0);
+        let (d0, d1) = (bracket(l0, &c), bracket(l1, &c));
+        Basis {
+            m: [
+                *l0,
+                *l1,
+                c,
+                d0,
+                d1,
+                bracket(l0, &d0),
+                bracket(l1, &d0),
+                bracket(l1, &d1),
+                bracket(&c, &d0),
+                bracket(&c, &d1),
+            ],
+        }
+    }
+
+    fn combine(&self, w: &[f64; 10]) -> SMatrix<f64, D, D> {
+        let mut sum = self.m[0] * w[0];
+        for (m, &c) in self.m.iter().zip(w).skip(1) {
+            sum += m * c;
+        }
+        sum
+    }
+}
+
+/// The weights of `Basis` in the sixth-order Magnus exponent with three Gauss–Legendre
+/// points over a step of length s (Blanes, Casas & Ros, BIT 40, 2000; Blanes, Casas, Oteo
+/// & Ros, Phys. Rep. 470, 2009, §4.3), with A_i = L₀ + k_i L₁ at the nodes ½ − √15/10,
+/// ½, ½ + √15/10:
+///
+///   α₁ = s A₂,  α₂ = (√15/3) s (A₃ − A₁),  α₃ = (10/3) s (A₃ − 2A₂ + A₁),
+///   C₁ = [α₁, α₂],  C₂ = −(1/60) [α₁, 2α₃ + C₁],
+///   Ω = α₁ + α₃/12 + (1/240) [−20α₁ − α₃ + C₁, α₂ + C₂].
+///
+/// With P = L₀ + k₂ L₁, α₂ = a L₁ and α₃ = b L₁ (a = (√15/3) s (k₃ − k₁),
+/// b = (10/3) s (k₃ − 2k₂ + k₁)), [P, L₁] = −C and [P, C] = D₀ + k₂ D₁, so
+/// C₁ = −s a C, C₂ = (s b/30) C + (s² a/60)(D₀ + k₂ D₁), and expanding the last bracket
+/// gives the weights below (the unit test `the_basis_reproduces_the_commutator_formula`
+/// checks them against the formula itself).
+fn omega6_weights(s: f64, k: [f64; 3]) -> [f64; 10] {
+    let a = SQRT15_OVER_3 * s * (k[2] - k[0]);
+    let b = 10.0 / 3.0 * s * (k[2] - 2.0 * k[1] + k[0]);
+    let k2 = k[1];
+    let (s2, s3) = (s * s, s * s * s);
+    let r = 1.0 / 240.0;
+    [
+        s,
+        s * k2 + b / 12.0,
+        s * a / 12.0,
+        -r * (2.0 / 3.0) * s2 * b,
+        r * (-(2.0 / 3.0) * s2 * b * k2 - b * b * s / 30.0 + s * a * a),
+        -r * s3 * a / 3.0,
+        -r * (2.0 / 3.0 * s3 * a * k2 + s2 * a * b / 60.0),
+        -r * (s3 * a * k2 * k2 / 3.0 + s2 * a * b * k2 / 60.0),
+        -r * s3 * a * a / 60.0,
+        -r * s3 * a * a * k2 / 60.0,
+    ]
+}
 
 /// Everything precomputed for one zone, contact mode and inputs (see the module comment),
 /// in the parent's scaled coordinates ζ = S⁻¹ z.
@@ -78,10 +164,11 @@ pub(super) struct Propagator {
     /// The propagators from each sample's start to its interior sub-step nodes (q − 1 per
     /// sample): the state inside a sample starts from the sub-step node before it.
     sub: Vec<Blocks>,
-    /// L = L₀ + k L₁, their commutator [L₁, L₀], and Q (scaled).
-    l0: M,
-    l1: M,
-    comm: M,
+    /// The sixth-order Magnus exponent's basis for L = L₀ + k L₁ (16 × 16) and the
+    /// upper right blocks of that of Van Loan's block matrix (the exponent's block that
+    /// carries D; its diagonal blocks are −Ωᵀ and Ω), and Q (scaled).
+    basis: Basis<N>,
+    upper: Basis<N>,
     /// Products of the sample propagators from the start of each grid step: `cum[i]` takes
     /// (β, ζ) from the start of the step that contains sample i to the end of sample i.
     cum: Vec<Blocks>,
@@ -89,7 +176,6 @@ pub(super) struct Propagator {
     /// step's start row is `w_delta`/`w_rate`), and at the step start.
     delta_rows: Vec<V>,
     rate_rows: Vec<V>,
-    q: M,
     backlash: f64,
 }
 
@@ -118,45 +204,70 @@ impl Propagator {
             .at(phase.max(zone.phase0 + 1e-12).min(zone.zone_end - 1e-12))
     }
 
-    /// Ω of the fourth-order Magnus step over [τ, τ + s] (16 × 16, scaled).
+    /// The stiffness at the three Gauss nodes of [τ, τ + s].
+    fn gauss_stiffness(&self, model: &Model, tau: f64, s: f64) -> [f64; 3] {
+        [
+            self.stiffness(model, tau + s * (0.5 - GAUSS_OFFSET)),
+            self.stiffness(model, tau + 0.5 * s),
+            self.stiffness(model, tau + s * (0.5 + GAUSS_OFFSET)),
+        ]
+    }
+
+    /// Ω of the sixth-order Magnus step over [τ, τ + s] (16 × 16, scaled).
     fn omega(&self, model: &Model, tau: f64, s: f64) -> M {
-        let km = self.stiffness(model, tau + s * (0.5 - GAUSS_OFFSET));
-        let kp = self.stiffness(model, tau + s * (0.5 + GAUSS_OFFSET));
-        self.l0 * s
-            + self.l1 * (0.5 * s * (km + kp))
-            + self.comm * (MAGNUS_COMMUTATOR * s * s * (kp - km))
+        self.basis
+            .combine(&omega6_weights(s, self.gauss_stiffness(model, tau, s)))
     }
 
-    /// e^Ω of the same step on Van Loan's block matrix (β, ζ).
-    fn big_step(
-        &self,
-        model: &Model,
-        tau: f64,
-        s: f64,
-        big0: &Big,
-        big1: &Big,
-        big_comm: &Big,
-    ) -> Blocks {
-        let km = self.stiffness(model, tau + s * (0.5 - GAUSS_OFFSET));
-        let kp = self.stiffness(model, tau + s * (0.5 + GAUSS_OFFSET));
-        let omega = big0 * s
-            + big1 * (0.5 * s * (km + kp))
-            + big_comm * (MAGNUS_COMMUTATOR * s * s * (kp - km));
-        Blocks::of(&omega.exp())
-    }
-
-    /// ζ moved on by e^Ω (Taylor series: ‖Ω‖ is at most a few units, the terms fall below
-    /// rounding within 40).
+    /// ζ moved on by e^Ω: Taylor series, in pieces of ‖Ω‖_F ≤ `TAYLOR_PIECE` (at the
+    /// defaults a dense-output step spans at most half a sample, ‖Ω‖_F ≤ 6: one piece).
     fn apply_exp(omega: &M, zeta: &V) -> V {
-        let (mut sum, mut term) = (*zeta, *zeta);
-        for k in 1..=40 {
-            term = (omega * term) / k as f64;
-            sum += term;
-            if term.amax() <= 1e-17 * sum.amax() {
-                break;
+        let pieces = (omega.norm() / TAYLOR_PIECE).ceil().max(1.0);
+        let omega = omega / pieces;
+        let mut zeta = *zeta;
+        for _ in 0..pieces as usize {
+            let (mut sum, mut term) = (zeta, zeta);
+            for k in 1..=60 {
+                term = (omega * term) / k as f64;
+                sum += term;
+                if term.amax() <= 1e-17 * sum.amax() {
+                    break;
+                }
             }
+            zeta = sum;
         }
-        sum
+        zeta
+    }
+
+    /// (β, ζ) moved on by the exponential of Van Loan's block exponent
+    /// [[−Ωᵀ, W], [0, Ω]], by the same Taylor series: ζ's terms and sum are those of
+    /// `apply_exp` bit for bit (the state at a located switch is the one the switch search
+    /// evaluated), β's series runs until its own terms fall below rounding.
+    fn apply_big_exp(omega: &M, upper: &M, (beta, zeta): (V, V)) -> (V, V) {
+        let pieces = (omega.norm() / TAYLOR_PIECE).ceil().max(1.0);
+        let (omega, upper) = (omega / pieces, upper / pieces);
+        let (mut beta, mut zeta) = (beta, zeta);
+        for _ in 0..pieces as usize {
+            let (mut sum_b, mut term_b) = (beta, beta);
+            let (mut sum_z, mut term_z) = (zeta, zeta);
+            let mut zeta_done = false;
+            for k in 1..=60 {
+                let next_b = (upper * term_z - omega.tr_mul(&term_b)) / k as f64;
+                term_z = (omega * term_z) / k as f64;
+                term_b = next_b;
+                sum_b += term_b;
+                if !zeta_done {
+                    sum_z += term_z;
+                    zeta_done = term_z.amax() <= 1e-17 * sum_z.amax();
+                }
+                if zeta_done && term_b.amax() <= 1e-17 * sum_b.amax() {
+                    break;
+                }
+            }
+            beta = sum_b;
+            zeta = sum_z;
+        }
+        (beta, zeta)
     }
 
     pub(super) fn build(
@@ -209,8 +320,22 @@ impl Propagator {
         let scale = scales(model, &l_mid, cap);
         let scaled = |m: &M| M::from_fn(|i, j| m[(i, j)] * scale[j] / scale[i]);
         let (l0, l1) = (scaled(&l0_si), scaled(&l1_si));
-        let comm = l1 * l0 - l0 * l1;
         let q = M::from_fn(|i, j| q_si[(i, j)] * scale[i] * scale[j]);
+        // Van Loan's block matrices of L₀ (with Q, which does not depend on k_m) and L₁:
+        // the block exponent of a Magnus step is the same combination of their brackets.
+        let mut big0 = Big::zeros();
+        big0.fixed_view_mut::<N, N>(0, 0)
+            .copy_from(&(-l0.transpose()));
+        big0.fixed_view_mut::<N, N>(0, N).copy_from(&q);
+        big0.fixed_view_mut::<N, N>(N, N).copy_from(&l0);
+        let mut big1 = Big::zeros();
+        big1.fixed_view_mut::<N, N>(0, 0)
+            .copy_from(&(-l1.transpose()));
+        big1.fixed_view_mut::<N, N>(N, N).copy_from(&l1);
+        let big_basis = Basis::new(&big0, &big1);
+        let upper = Basis {
+            m: big_basis.m.map(|b| b.fixed_view::<N, N>(0, N).into_owned()),
+        };
         let kin_row = |rate: bool| {
             let rows = affine_columns(|z: &V| {
                 let mut y = [0.0; N_STATE];
@@ -228,13 +353,11 @@ impl Propagator {
             samples,
             substeps: 1,
             sub: Vec::new(),
-            l0,
-            l1,
-            comm,
+            basis: Basis::new(&l0, &l1),
+            upper,
             cum: Vec::new(),
             delta_rows: Vec::new(),
             rate_rows: Vec::new(),
-            q,
             backlash: model.params.design.backlash_nominal,
         };
 
@@ -260,47 +383,46 @@ impl Propagator {
             let s = span / substeps as f64;
             (0..substeps).fold(M::identity(), |acc, j| {
                 let omega = p.omega(model, tau + j as f64 * s, s);
-                let e = omega.exp();
+                let e = expm::exp(&omega);
                 e * acc
             })
         };
-        // From the sub-step count that brings ‖s L̃‖_F to 1.5 (8 at the defaults, where it
-        // passes): Magnus' terms beyond the fourth order grow with the powers of s L̃, and the
-        // sub-steps also bound D's Hermite interpolation inside a sample, which a zone of
-        // constant stiffness (exact for any count) needs as well. Tested on the first,
-        // middle and last sample (the stiffness curve is smooth in a zone, the error
+        // From `MIN_SUBSTEPS` (2 at the defaults, where it passes), doubling; tested on the
+        // first, middle and last sample (the stiffness curve is smooth in a zone, the error
         // varies slowly along it).
-        let size = h * (l0 + l1 * ka.max(kb)).norm();
-        let mut substeps = ((size / 1.5).ceil().max(1.0) as usize).next_power_of_two();
+        let mut substeps = MIN_SUBSTEPS;
+        let tested = [0, samples / 2, samples - 1];
+        // A round's propagators at 2q are the next round's at q: kept, not recomputed.
+        let mut finer: [Option<M>; 3] = [None; 3];
         loop {
-            let tested = [0, samples / 2, samples - 1].into_iter();
-            let passes = substeps > MAX_SUBSTEPS
-                || tested.clone().all(|i| {
-                    let tau = i as f64 * h;
-                    let diff = sample_exp(tau, h, substeps) - sample_exp(tau, h, 2 * substeps);
-                    (0..CONTROLLED).all(|r| {
-                        let e: f64 = (0..N).map(|j| diff[(r, j)].abs() * weight[j]).sum();
-                        e <= tol[r]
-                    })
-                });
             if substeps > MAX_SUBSTEPS {
                 return Err(Declined);
+            }
+            let mut passes = true;
+            for (slot, &i) in finer.iter_mut().zip(&tested) {
+                if !passes {
+                    *slot = None;
+                    continue;
+                }
+                let tau = i as f64 * h;
+                let coarse = slot.take().unwrap_or_else(|| sample_exp(tau, h, substeps));
+                let fine = sample_exp(tau, h, 2 * substeps);
+                *slot = Some(fine);
+                let diff = coarse - fine;
+                passes = (0..CONTROLLED).all(|r| {
+                    let e: f64 = (0..N).map(|j| diff[(r, j)].abs() * weight[j]).sum();
+                    e <= tol[r]
+                });
             }
             if passes {
                 break;
             }
             substeps *= 2;
         }
-        let mut big0 = Big::zeros();
-        big0.fixed_view_mut::<N, N>(0, 0)
-            .copy_from(&(-l0.transpose()));
-        big0.fixed_view_mut::<N, N>(0, N).copy_from(&q);
-        big0.fixed_view_mut::<N, N>(N, N).copy_from(&l0);
-        let mut big1 = Big::zeros();
-        big1.fixed_view_mut::<N, N>(0, 0)
-            .copy_from(&(-l1.transpose()));
-        big1.fixed_view_mut::<N, N>(N, N).copy_from(&l1);
-        let big_comm = big1 * big0 - big0 * big1;
+        let big_step = |tau: f64, s: f64| -> Blocks {
+            let w = omega6_weights(s, p.gauss_stiffness(model, tau, s));
+            expm::exp_van_loan(&p.basis.combine(&w), &p.upper.combine(&w))
+        };
         let identity = Blocks {
             a: M::identity(),
             b: M::zeros(),
@@ -322,19 +444,13 @@ impl Propagator {
                 if j > 0 {
                     sub.push(sample);
                 }
-                if 2 * j == substeps.max(2) {
+                if 2 * j == substeps {
                     // Half sample (q ≥ 2 is even): the state there, for the switch rows.
                     let at_half = sample.e * from_step_start.e;
                     delta_rows.push(at_half.transpose() * w_delta);
                     rate_rows.push(at_half.transpose() * w_rate);
                 }
-                sample =
-                    sample.then(&p.big_step(model, tau + j as f64 * s, s, &big0, &big1, &big_comm));
-            }
-            if substeps == 1 {
-                let half = sample_exp(tau, 0.5 * h, 1) * from_step_start.e;
-                delta_rows.push(half.transpose() * w_delta);
-                rate_rows.push(half.transpose() * w_rate);
+                sample = sample.then(&big_step(tau + j as f64 * s, s));
             }
             from_step_start = from_step_start.then(&sample);
             delta_rows.push(from_step_start.e.transpose() * w_delta);
@@ -416,8 +532,9 @@ impl Propagator {
         }
     }
 
-    /// The state and D at τ after the start of grid step `step`: D inside a Magnus sub-step
-    /// by the Hermite cubic of its values and rates (ζᵀ Q ζ) at the sub-step's ends.
+    /// The state and D at τ after the start of grid step `step`: as `state_in_step`, with β
+    /// carried along by the same Magnus step on Van Loan's block exponent (D = d0 + ζ·β, no
+    /// interpolation: a sub-step spans up to half a sample, too long for a cubic in D).
     fn full_state_in_step(
         &self,
         model: &Model,
@@ -434,28 +551,25 @@ impl Propagator {
         if rest <= 0.0 || k >= count {
             return self.to_state(&node.1, d_of(&node));
         }
+        // The sub-step node before, as in `within_sample`.
         let i = first + k;
         let q = self.substeps;
         let s = self.h / q as f64;
         let j = ((rest / s) as usize).min(q - 1);
-        let sub_node = |j: usize| {
-            if j == 0 {
-                node
-            } else if j == q {
-                self.at_node(first, k + 1, zeta0)
-            } else {
-                self.sub[i * (q - 1) + j - 1].apply(node)
-            }
+        let at = if j > 0 {
+            self.sub[i * (q - 1) + j - 1].apply(node)
+        } else {
+            node
         };
-        let (a, b) = (sub_node(j), sub_node(j + 1));
-        let rate = |z: &V| z.dot(&(self.q * z));
-        let th = (rest - j as f64 * s) / s;
-        let d = (1.0 + 2.0 * th) * (1.0 - th) * (1.0 - th) * d_of(&a)
-            + th * (1.0 - th) * (1.0 - th) * s * rate(&a.1)
-            + th * th * (3.0 - 2.0 * th) * d_of(&b)
-            + th * th * (th - 1.0) * s * rate(&b.1);
-        let zeta = self.within_sample(model, i, &node.1, rest);
-        self.to_state(&zeta, d)
+        let rest = rest - j as f64 * s;
+        let at = if rest > 0.0 {
+            let tau = i as f64 * self.h + j as f64 * s;
+            let w = omega6_weights(rest, self.gauss_stiffness(model, tau, rest));
+            Self::apply_big_exp(&self.basis.combine(&w), &self.upper.combine(&w), at)
+        } else {
+            at
+        };
+        self.to_state(&at.1, d_of(&at))
     }
 
     fn switch_values(&self, delta: f64, rate: f64) -> SwitchValues {
@@ -633,4 +747,142 @@ impl Exponential {
 /// end and the next step's start are the same bits).
 fn node_time(p: &Propagator, seg: &Segment, i: usize) -> f64 {
     seg.t0 + i as f64 * p.h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::{BacklashModel, Params, StiffnessModel};
+    use crate::simulator::Simulator;
+
+    /// The drive-flank propagator of the zone containing mesh phase 0.3 at the defaults
+    /// (fixed backlash, 1500 rpm), with the model and the tolerances.
+    fn propagator(stiffness: StiffnessModel) -> (Model, SolverOptions, Propagator) {
+        let mut params = Params::default();
+        params.design.backlash_model = BacklashModel::Fixed;
+        params.design.stiffness_model = stiffness;
+        let sim = Simulator::new(params.clone()).unwrap();
+        let model = sim.model().clone();
+        let opts = *sim.solver_options();
+        let seg = model.segment(
+            0.0,
+            0.3,
+            0.0,
+            params.operating_point.pinion_speed,
+            params.operating_point.drive_torque,
+            model.default_load_torque(),
+        );
+        let p = Propagator::build(&model, &opts, &seg, Contact::Drive).unwrap();
+        (model, opts, p)
+    }
+
+    fn bracket<const D: usize>(
+        x: &SMatrix<f64, D, D>,
+        y: &SMatrix<f64, D, D>,
+    ) -> SMatrix<f64, D, D> {
+        x * y - y * x
+    }
+
+    /// The sixth-order exponent by its defining formula (general commutators, no use of
+    /// the affine structure).
+    fn omega6_by_formula<const D: usize>(
+        l0: &SMatrix<f64, D, D>,
+        l1: &SMatrix<f64, D, D>,
+        s: f64,
+        k: [f64; 3],
+    ) -> SMatrix<f64, D, D> {
+        let a = |i: usize| l0 + l1 * k[i];
+        let alpha1 = a(1) * s;
+        let alpha2 = (a(2) - a(0)) * (15f64.sqrt() / 3.0 * s);
+        let alpha3 = (a(2) - a(1) * 2.0 + a(0)) * (10.0 / 3.0 * s);
+        let c1 = bracket(&alpha1, &alpha2);
+        let c2 = bracket(&alpha1, &(alpha3 * 2.0 + c1)) * (-1.0 / 60.0);
+        alpha1 + alpha3 / 12.0 + bracket(&(-alpha1 * 20.0 - alpha3 + c1), &(alpha2 + c2)) / 240.0
+    }
+
+    #[test]
+    fn the_basis_reproduces_the_commutator_formula() {
+        for stiffness in [StiffnessModel::PotentialEnergy, StiffnessModel::Harmonic] {
+            let (model, _, p) = propagator(stiffness);
+            let (l0, l1) = (p.basis.m[0], p.basis.m[1]);
+            // Van Loan's block matrices, rebuilt from the blocks the propagator keeps.
+            let mut big0 = Big::zeros();
+            big0.fixed_view_mut::<N, N>(0, 0)
+                .copy_from(&(-l0.transpose()));
+            big0.fixed_view_mut::<N, N>(0, N).copy_from(&p.upper.m[0]);
+            big0.fixed_view_mut::<N, N>(N, N).copy_from(&l0);
+            let mut big1 = Big::zeros();
+            big1.fixed_view_mut::<N, N>(0, 0)
+                .copy_from(&(-l1.transpose()));
+            big1.fixed_view_mut::<N, N>(N, N).copy_from(&l1);
+            for (tau, span) in [(0.0, p.h), (0.3 * p.h, 0.5 * p.h), (p.h, 3.0 * p.h)] {
+                let k = p.gauss_stiffness(&model, tau, span);
+                let w = omega6_weights(span, k);
+                let direct = omega6_by_formula(&l0, &l1, span, k);
+                let by_basis = p.basis.combine(&w);
+                let err = (direct - by_basis).amax() / direct.amax();
+                assert!(err < 1e-13, "{stiffness:?}: Ω {err:e}");
+                let big = omega6_by_formula(&big0, &big1, span, k);
+                let upper = big.fixed_view::<N, N>(0, N).into_owned();
+                let err = (upper - p.upper.combine(&w)).amax() / upper.amax();
+                assert!(err < 1e-13, "{stiffness:?}: upper block {err:e}");
+                // The diagonal blocks of the block exponent are −Ωᵀ and Ω.
+                let lower = big.fixed_view::<N, N>(N, N).into_owned();
+                assert!((lower - direct).amax() <= 1e-13 * direct.amax());
+                let first = big.fixed_view::<N, N>(0, 0).into_owned();
+                assert!((first + direct.transpose()).amax() <= 1e-13 * direct.amax());
+            }
+        }
+    }
+
+    /// The exponential of the real block exponents (a sub-step of every sample, a whole
+    /// sample, half of one) against nalgebra's, to rounding.
+    #[test]
+    fn the_block_exponential_agrees_with_nalgebra_on_the_propagators_exponents() {
+        for stiffness in [StiffnessModel::PotentialEnergy, StiffnessModel::Harmonic] {
+            let (model, _, p) = propagator(stiffness);
+            let s = p.h / p.substeps as f64;
+            for i in 0..p.samples {
+                for span in [s, p.h, 0.5 * p.h] {
+                    let tau = i as f64 * p.h;
+                    let w = omega6_weights(span, p.gauss_stiffness(&model, tau, span));
+                    let (omega, upper) = (p.basis.combine(&w), p.upper.combine(&w));
+                    let err = super::super::expm::tests::van_loan_error(&omega, &upper);
+                    assert!(
+                        err < 1e-13,
+                        "{stiffness:?} sample {i}, span {span:e}: {err:e}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// E over `span` from τ by q equal sixth-order steps.
+    fn propagate(p: &Propagator, model: &Model, tau: f64, span: f64, q: usize) -> M {
+        let s = span / q as f64;
+        (0..q).fold(M::identity(), |acc, j| {
+            expm::exp(&p.omega(model, tau + j as f64 * s, s)) * acc
+        })
+    }
+
+    /// The sample propagator's error against a 512-sub-step reference falls by 2⁶ when the
+    /// sub-steps double (potential-energy stiffness, whose curvature varies along the
+    /// zone). From 2 sub-steps: one step over a whole sample is still pre-asymptotic
+    /// (‖hL̃‖_F ≈ 12), and beyond 16 the error (≈ 1e-13) meets rounding.
+    #[test]
+    fn the_magnus_step_converges_with_the_sixth_order() {
+        let (model, _, p) = propagator(StiffnessModel::PotentialEnergy);
+        let last = (p.samples - 1) as f64 * p.h;
+        for tau in [0.0, 0.5 * p.h, last] {
+            let reference = propagate(&p, &model, tau, p.h, 512);
+            let errors: Vec<f64> = [2, 4, 8, 16]
+                .iter()
+                .map(|&q| (propagate(&p, &model, tau, p.h, q) - reference).amax())
+                .collect();
+            for pair in errors.windows(2) {
+                let order = (pair[0] / pair[1]).log2();
+                assert!((5.6..6.6).contains(&order), "order {order} from {errors:?}");
+            }
+        }
+    }
 }
