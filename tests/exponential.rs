@@ -583,8 +583,8 @@ fn grazing_separations_in_the_contact_loss_band_are_found() {
 fn time_varying_stiffness_the_dte_agrees_with_tight_dormand_prince() {
     for k in VARYING_STIFFNESS {
         // In contact throughout: the Magnus propagators are held to a tenth of the
-        // tolerances per sample, a priori; measured 8.7e-14 m (potential energy) and
-        // 6.4e-14 m (harmonic) against Dormand–Prince's own 1.8e-9 and 1.4e-9 m.
+        // tolerances per sample, a priori; measured 5.5e-13 m (potential energy) and
+        // 3.6e-13 m (harmonic) against Dormand–Prince's own 1.8e-9 and 1.4e-9 m.
         let p = params(k, IntegratorChoice::Exponential);
         let (err, losses, ref_losses) =
             dte_difference(p.clone(), tight_dormand_prince(&p), 0.05, 1e-5);

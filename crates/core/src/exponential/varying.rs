@@ -16,13 +16,13 @@
 //! most the zone's step cap) the propagator is the sixth-order Magnus integrator with three
 //! Gauss points (Blanes, Casas & Ros 2000; Blanes, Casas, Oteo & Ros, "The Magnus expansion
 //! and some of its applications", Phys. Rep. 470, 2009, §4.3; see `omega6_weights`),
-//! applied in q equal sub-steps, where q is the smallest power of two from 2 whose
+//! applied in q equal sub-steps, where q is the first of 2, 3, 4, 6, 8, … whose
 //! propagators agree with those of 2q sub-steps to a tenth of the tolerances on the zone's
 //! first, middle and last sample (an a-priori test, state-independent: chunking and
 //! serialised states cannot change it). Because L is affine in k_m, every bracket of the
 //! exponent is a combination of ten matrices fixed per key (`Basis`): forming Ω is ten
 //! scaled additions. Sixth order rather than the fourth, because each sub-step's block
-//! exponential is the cost (`expm.rs`): at the defaults q = 4 (q = 2 misses the bound by
+//! exponential is the cost (`expm.rs`): at the defaults q = 3 (q = 2 misses the bound by
 //! 6×), where the fourth-order version took 8.
 //!
 //! The dissipated energy D rides along as in the parent (Van Loan's block matrix
@@ -36,8 +36,8 @@
 //! step (dense output, switch location) comes from the sub-step node before it and a
 //! sixth-order Magnus step over the rest, its exponential applied to the state by a Taylor
 //! series (no matrix exponential per call); D there by the same series on Van Loan's block
-//! exponent applied to (β, ζ) (no interpolation: a sub-step spans a quarter sample at the
-//! defaults, too long for a cubic in D). After a contact switch inside a zone (or from an
+//! exponent applied to (β, ζ) (no interpolation: a sub-step spans a third of a sample at
+//! the defaults, too long for a cubic in D). After a contact switch inside a zone (or from an
 //! input change, which restarts the integrator mid-zone) the rest of the zone is off the
 //! grid: Dormand–Prince takes it, and the next zone starts on the grid again.
 
@@ -56,13 +56,22 @@ type Big = SMatrix<f64, { 2 * N }, { 2 * N }>;
 const DISSIPATED: usize = 13;
 /// Components of z under the a-priori accuracy test (the mechanical states).
 const CONTROLLED: usize = 12;
-/// Magnus sub-steps per sample at most (2⁶; the defaults take 2): beyond, the zone is
+/// Magnus sub-steps per sample at most (the defaults take 3): beyond, the zone is
 /// declined (Dormand–Prince), as it is where rounding keeps the test from passing.
 const MAX_SUBSTEPS: usize = 64;
-/// Magnus sub-steps per sample at least: 2, so that the half sample, where the switch rows
-/// are taken, is a sub-step node, and the dense output's Magnus step spans at most half a
-/// sample.
+/// Magnus sub-steps per sample at least: 2, so that the dense output's Magnus step spans
+/// at most half a sample (one step over a whole sample is still pre-asymptotic).
 const MIN_SUBSTEPS: usize = 2;
+
+/// The sub-step counts tried in turn: 2, 3, 4, 6, 8, 12, … (steps of 3/2 and 4/3: at the
+/// sixth order a factor 3/2 cuts the error 11-fold, so the count need not overshoot by 2).
+fn next_substeps(q: usize) -> usize {
+    if q.is_power_of_two() {
+        q / 2 * 3
+    } else {
+        q / 3 * 4
+    }
+}
 /// Fraction of the tolerances the sample propagators are held to (per sample).
 const PROPAGATOR_SHARE: f64 = 0.1;
 /// Gauss–Legendre nodes on [0, 1] for three points: ½ − √15/10, ½, ½ + √15/10.
@@ -392,32 +401,32 @@ impl Propagator {
         // varies slowly along it).
         let mut substeps = MIN_SUBSTEPS;
         let tested = [0, samples / 2, samples - 1];
-        // A round's propagators at 2q are the next round's at q: kept, not recomputed.
-        let mut finer: [Option<M>; 3] = [None; 3];
+        // The propagators computed so far (sample, sub-steps, E): a round's 2q ones are a
+        // later round's q ones (2q of 2 is 4, tried two rounds on).
+        let mut known: Vec<(usize, usize, M)> = Vec::new();
+        let mut propagator_of = |i: usize, q: usize| -> M {
+            if let Some((_, _, e)) = known.iter().find(|(j, r, _)| (*j, *r) == (i, q)) {
+                return *e;
+            }
+            let e = sample_exp(i as f64 * h, h, q);
+            known.push((i, q, e));
+            e
+        };
         loop {
             if substeps > MAX_SUBSTEPS {
                 return Err(Declined);
             }
-            let mut passes = true;
-            for (slot, &i) in finer.iter_mut().zip(&tested) {
-                if !passes {
-                    *slot = None;
-                    continue;
-                }
-                let tau = i as f64 * h;
-                let coarse = slot.take().unwrap_or_else(|| sample_exp(tau, h, substeps));
-                let fine = sample_exp(tau, h, 2 * substeps);
-                *slot = Some(fine);
-                let diff = coarse - fine;
-                passes = (0..CONTROLLED).all(|r| {
+            let passes = tested.iter().all(|&i| {
+                let diff = propagator_of(i, substeps) - propagator_of(i, 2 * substeps);
+                (0..CONTROLLED).all(|r| {
                     let e: f64 = (0..N).map(|j| diff[(r, j)].abs() * weight[j]).sum();
                     e <= tol[r]
-                });
-            }
+                })
+            });
             if passes {
                 break;
             }
-            substeps *= 2;
+            substeps = next_substeps(substeps);
         }
         let big_step = |tau: f64, s: f64| -> Blocks {
             let w = omega6_weights(s, p.gauss_stiffness(model, tau, s));
@@ -444,9 +453,16 @@ impl Propagator {
                 if j > 0 {
                     sub.push(sample);
                 }
-                if 2 * j == substeps {
-                    // Half sample (q ≥ 2 is even): the state there, for the switch rows.
-                    let at_half = sample.e * from_step_start.e;
+                if j == substeps / 2 {
+                    // The half sample, for the switch rows: a sub-step node for even q, else
+                    // a Magnus step on from the node before it.
+                    let half = if 2 * j == substeps {
+                        sample.e
+                    } else {
+                        let rest = 0.5 * h - j as f64 * s;
+                        expm::exp(&p.omega(model, tau + j as f64 * s, rest)) * sample.e
+                    };
+                    let at_half = half * from_step_start.e;
                     delta_rows.push(at_half.transpose() * w_delta);
                     rate_rows.push(at_half.transpose() * w_rate);
                 }
