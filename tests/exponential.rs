@@ -304,7 +304,7 @@ fn energy_is_balanced_over_a_run_with_impacts() {
     // integral, so the balance holds to rounding. The same with the harmonic model at κ = 0
     // (the time-varying propagation; Dormand–Prince, whose D is not under error control,
     // takes the rest of a zone after each switch, and D at a switch inside a Magnus sub-step
-    // comes from the same Magnus step on Van Loan's block exponent) at rel_tol 1e-9: measured
+    // is the quintic Hermite interpolant of D, Ḋ and D̈ at its ends) at rel_tol 1e-9: measured
     // 7.2e-7 of the work, Dormand–Prince
     // alone 9.9e-7 (at the default tolerances 3.7e-4 and 4.6e-4).
     for p in constant_stiffness_variants() {

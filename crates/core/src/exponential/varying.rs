@@ -185,6 +185,8 @@ pub(super) struct Propagator {
     /// step's start row is `w_delta`/`w_rate`), and at the step start.
     delta_rows: Vec<V>,
     rate_rows: Vec<V>,
+    /// Q̃ (for D's rates at the sub-step nodes).
+    q: M,
     backlash: f64,
 }
 
@@ -248,10 +250,12 @@ impl Propagator {
         zeta
     }
 
-    /// (β, ζ) moved on by the exponential of Van Loan's block exponent
+    /// (β, ζ) moved on by the exponential of Van Loan's block exponent (the reference for
+    /// D inside a sub-step in the tests)
     /// [[−Ωᵀ, W], [0, Ω]], by the same Taylor series: ζ's terms and sum are those of
     /// `apply_exp` bit for bit (the state at a located switch is the one the switch search
     /// evaluated), β's series runs until its own terms fall below rounding.
+    #[cfg(test)]
     fn apply_big_exp(omega: &M, upper: &M, (beta, zeta): (V, V)) -> (V, V) {
         let pieces = (omega.norm() / TAYLOR_PIECE).ceil().max(1.0);
         let (omega, upper) = (omega / pieces, upper / pieces);
@@ -367,6 +371,7 @@ impl Propagator {
             cum: Vec::new(),
             delta_rows: Vec::new(),
             rate_rows: Vec::new(),
+            q,
             backlash: model.params.design.backlash_nominal,
         };
 
@@ -548,9 +553,17 @@ impl Propagator {
         }
     }
 
-    /// The state and D at τ after the start of grid step `step`: as `state_in_step`, with β
-    /// carried along by the same Magnus step on Van Loan's block exponent (D = d0 + ζ·β, no
-    /// interpolation: a sub-step spans up to half a sample, too long for a cubic in D).
+    /// The state and D at τ after the start of grid step `step`: ζ as `state_in_step`; D
+    /// inside a sub-step by the quintic Hermite interpolant of D, Ḋ = ζᵀQζ and
+    /// D̈ = ζᵀ(Q + Qᵀ)ζ̇ (ζ̇ = L(τ)ζ) at the sub-step's ends, whose D are exact
+    /// (ζ·β of Van Loan's propagators). Quintic, not cubic: at the defaults a sub-step spans
+    /// a third of a sample (the stiff mode's phase advances ≈ 0.9 rad, D's rate oscillates
+    /// at twice that), against an eighth with the fourth-order propagators of before. Not
+    /// the Magnus step on the block exponent (to the tolerances): its series costs three
+    /// times the state's, which dense sampling pays at every point (a 60-speed sweep took
+    /// 1.8× as long). Within 3.4e-4 of it, relative to D's increment over the sample
+    /// (test `d_inside_a_sub_step_follows_the_block_magnus_step`); D is not under error
+    /// control, and its values at the nodes are exact.
     fn full_state_in_step(
         &self,
         model: &Model,
@@ -567,25 +580,45 @@ impl Propagator {
         if rest <= 0.0 || k >= count {
             return self.to_state(&node.1, d_of(&node));
         }
-        // The sub-step node before, as in `within_sample`.
         let i = first + k;
         let q = self.substeps;
         let s = self.h / q as f64;
         let j = ((rest / s) as usize).min(q - 1);
-        let at = if j > 0 {
-            self.sub[i * (q - 1) + j - 1].apply(node)
-        } else {
-            node
+        let sub_node = |j: usize| {
+            if j == 0 {
+                node
+            } else if j == q {
+                self.at_node(first, k + 1, zeta0)
+            } else {
+                self.sub[i * (q - 1) + j - 1].apply(node)
+            }
         };
-        let rest = rest - j as f64 * s;
-        let at = if rest > 0.0 {
+        // D, s Ḋ and s² D̈ at the node j of sample i.
+        let jets = |j: usize| {
+            let at = sub_node(j);
+            let zeta = at.1;
             let tau = i as f64 * self.h + j as f64 * s;
-            let w = omega6_weights(rest, self.gauss_stiffness(model, tau, rest));
-            Self::apply_big_exp(&self.basis.combine(&w), &self.upper.combine(&w), at)
-        } else {
-            at
+            let basis = &self.basis.m;
+            let rate = basis[0] * zeta + basis[1] * (zeta * self.stiffness(model, tau));
+            let (q_zeta, qt_zeta) = (self.q * zeta, self.q.tr_mul(&zeta));
+            (
+                d_of(&at),
+                s * zeta.dot(&q_zeta),
+                s * s * (q_zeta + qt_zeta).dot(&rate),
+            )
         };
-        self.to_state(&at.1, d_of(&at))
+        let (a, b) = (jets(j), jets(j + 1));
+        let th = (rest - j as f64 * s) / s;
+        let (t2, t3) = (th * th, th * th * th);
+        let (t4, t5) = (t3 * th, t3 * t2);
+        let d = (1.0 - 10.0 * t3 + 15.0 * t4 - 6.0 * t5) * a.0
+            + (th - 6.0 * t3 + 8.0 * t4 - 3.0 * t5) * a.1
+            + 0.5 * (t2 - 3.0 * t3 + 3.0 * t4 - t5) * a.2
+            + (10.0 * t3 - 15.0 * t4 + 6.0 * t5) * b.0
+            + (-4.0 * t3 + 7.0 * t4 - 3.0 * t5) * b.1
+            + 0.5 * (t3 - 2.0 * t4 + t5) * b.2;
+        let zeta = self.within_sample(model, i, &node.1, rest);
+        self.to_state(&zeta, d)
     }
 
     fn switch_values(&self, delta: f64, rate: f64) -> SwitchValues {
@@ -899,6 +932,53 @@ mod tests {
                 let order = (pair[0] / pair[1]).log2();
                 assert!((5.6..6.6).contains(&order), "order {order} from {errors:?}");
             }
+        }
+    }
+
+    /// D inside a sub-step (the quintic Hermite interpolant) against the sixth-order Magnus
+    /// step on Van Loan's block exponent from the node before, relative to D's increment
+    /// over the sample, at points across the first samples, from a state off the
+    /// equilibrium (so that D's rate oscillates with the modes).
+    #[test]
+    fn d_inside_a_sub_step_follows_the_block_magnus_step() {
+        for stiffness in [StiffnessModel::PotentialEnergy, StiffnessModel::Harmonic] {
+            let (model, _, p) = propagator(stiffness);
+            let mut y = model.equilibrium(&p.zone);
+            for (i, v) in y.iter_mut().enumerate().take(12) {
+                *v *= 1.0 + 0.3 * ((i as f64) * 1.7).sin();
+            }
+            y[6] += 1e-3;
+            y[8] -= 1e-2;
+            let zeta0 = p.to_scaled(&model, &p.zone, 0.0, &y);
+            let s = p.h / p.substeps as f64;
+            let mut worst: f64 = 0.0;
+            for sample in 0..3 {
+                let (beta_h, zeta_h) = p.cum[sample].apply((V::zeros(), zeta0));
+                let (beta_0, zeta_0) = p.at_node(0, sample, &zeta0);
+                let increment = zeta_h.dot(&beta_h) - zeta_0.dot(&beta_0);
+                for n in 1..40 {
+                    let tau = (sample as f64 + n as f64 / 40.0) * p.h;
+                    let ours = p.full_state_in_step(&model, 0, &zeta0, 0.0, tau)[DISSIPATED];
+                    let rest = tau - sample as f64 * p.h;
+                    let j = ((rest / s) as usize).min(p.substeps - 1);
+                    let node = if j == 0 {
+                        (beta_0, zeta_0)
+                    } else {
+                        p.sub[sample * (p.substeps - 1) + j - 1].apply((beta_0, zeta_0))
+                    };
+                    let r = rest - j as f64 * s;
+                    let t = sample as f64 * p.h + j as f64 * s;
+                    let w = omega6_weights(r, p.gauss_stiffness(&model, t, r));
+                    let (beta, zeta) =
+                        Propagator::apply_big_exp(&p.basis.combine(&w), &p.upper.combine(&w), node);
+                    let reference = zeta.dot(&beta);
+                    worst = worst.max((ours - reference).abs() / increment.abs());
+                }
+            }
+            eprintln!(
+                "{stiffness:?}: D inside sub-steps within {worst:e} of the sample's increment"
+            );
+            assert!(worst < 1e-3, "{stiffness:?}: {worst:e}");
         }
     }
 }
