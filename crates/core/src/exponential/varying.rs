@@ -234,6 +234,11 @@ impl Propagator {
     /// defaults a dense-output step spans at most half a sample, ‖Ω‖_F ≤ 6: one piece).
     fn apply_exp(omega: &M, zeta: &V) -> V {
         let pieces = (omega.norm() / TAYLOR_PIECE).ceil().max(1.0);
+        if !pieces.is_finite() {
+            // A non-finite exponent (never from finite parameters): a non-finite state,
+            // which the step reports, rather than endless pieces.
+            return V::from_element(f64::NAN);
+        }
         let omega = omega / pieces;
         let mut zeta = *zeta;
         for _ in 0..pieces as usize {
@@ -980,5 +985,23 @@ mod tests {
             );
             assert!(worst < 1e-3, "{stiffness:?}: {worst:e}");
         }
+    }
+
+    #[test]
+    fn a_non_finite_exponent_gives_a_non_finite_state() {
+        let mut omega = M::identity();
+        omega[(0, 1)] = f64::INFINITY;
+        let zeta = V::from_element(1.0);
+        assert!(
+            Propagator::apply_exp(&omega, &zeta)
+                .iter()
+                .any(|v| !v.is_finite())
+        );
+        omega[(0, 1)] = f64::NAN;
+        assert!(
+            Propagator::apply_exp(&omega, &zeta)
+                .iter()
+                .any(|v| !v.is_finite())
+        );
     }
 }
