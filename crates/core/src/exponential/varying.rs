@@ -566,7 +566,7 @@ impl Propagator {
     /// at twice that), against an eighth with the fourth-order propagators of before. Not
     /// the Magnus step on the block exponent (to the tolerances): its series costs three
     /// times the state's, which dense sampling pays at every point (a 60-speed sweep took
-    /// 1.8× as long). Within 3.4e-4 of it, relative to D's increment over the sample
+    /// 1.3× as long). Within 3.4e-4 of it, relative to D's increment over the sample
     /// (test `d_inside_a_sub_step_follows_the_block_magnus_step`); D is not under error
     /// control, and its values at the nodes are exact.
     fn full_state_in_step(
