@@ -105,13 +105,26 @@ fn the_exponential_integrator_is_selected_where_it_applies() {
             "{k:?}"
         );
     }
-    // Not linear between switches: Dormand–Prince, with the same bits as asked directly.
+    // Time-varying backlash with a stiffness constant in each zone: the semilinear
+    // propagation.
+    for b in TIME_VARYING_BACKLASH {
+        for k in LINEAR_STIFFNESS {
+            let sim =
+                Simulator::new(with_backlash(params(k, IntegratorChoice::Exponential), b)).unwrap();
+            assert_eq!(
+                sim.integrator_in_use(),
+                IntegratorChoice::Exponential,
+                "{b:?} {k:?}"
+            );
+        }
+    }
+    // Time-varying backlash with a stiffness varying in a zone: Dormand–Prince, with the
+    // same bits as asked directly.
     for (b, k) in [
         (BacklashModel::TimeVarying, StiffnessModel::PotentialEnergy),
-        (BacklashModel::TimeVarying, StiffnessModel::Rectangular),
         (
             BacklashModel::TimeVaryingConsistent,
-            StiffnessModel::Constant,
+            StiffnessModel::Harmonic,
         ),
     ] {
         let mut p = params(k, IntegratorChoice::Exponential);
@@ -649,5 +662,263 @@ fn time_varying_stiffness_switch_times_agree_with_tight_dormand_prince_within_1e
             worst < 1e-9,
             "{k:?}: switch times differ by up to {worst:e} s"
         );
+    }
+}
+
+/// The time-varying backlash models with a stiffness constant in each zone: the semilinear
+/// propagation (docs/model.md §8a, "Time-varying backlash").
+const TIME_VARYING_BACKLASH: [BacklashModel; 2] = [
+    BacklashModel::TimeVarying,
+    BacklashModel::TimeVaryingConsistent,
+];
+
+fn with_backlash(mut p: Params, b: BacklashModel) -> Params {
+    p.design.backlash_model = b;
+    p
+}
+
+#[test]
+fn time_varying_backlash_the_dte_agrees_with_tight_dormand_prince() {
+    for b in TIME_VARYING_BACKLASH {
+        for k in LINEAR_STIFFNESS {
+            // In contact throughout: one ETD2 step per grid step, its defect held to the
+            // tolerances; measured 1.1e-12 to 9.7e-12 m against Dormand–Prince's own
+            // 1.4e-9 to 1.9e-9 m.
+            let p = with_backlash(params(k, IntegratorChoice::Exponential), b);
+            let (err, losses, ref_losses) =
+                dte_difference(p.clone(), tight_dormand_prince(&p), 0.05, 1e-5);
+            assert_eq!((losses, ref_losses), (0, 0), "{b:?} {k:?}");
+            assert!(err < 1e-10, "{b:?} {k:?}: max |ΔDTE| = {err:e} m");
+            let mut dp = p.clone();
+            dp.solver.integrator = IntegratorChoice::DormandPrince;
+            let (err_dp, _, _) = dte_difference(dp.clone(), tight_dormand_prince(&p), 0.05, 1e-5);
+            assert!(
+                err_dp > 100.0 * err,
+                "{b:?} {k:?}: DP {err_dp:e} vs exponential {err:e}"
+            );
+            // The propagation is in use: three steps per mesh period (rectangular; two
+            // with a constant stiffness), not Dormand–Prince's ≈ 50.
+            let (mut a, mut c) = (simulator(p.clone()), simulator(dp));
+            a.advance_to(0.05).unwrap();
+            c.advance_to(0.05).unwrap();
+            assert!(
+                10 * a.counters().steps < c.counters().steps,
+                "{b:?} {k:?}: {} steps against {}",
+                a.counters().steps,
+                c.counters().steps
+            );
+
+            // Contact loss every mesh period: Dormand–Prince takes the rest of a zone after
+            // each switch, so the error is of its size (the motion is chaotic: both errors
+            // grow over the window; measured 2.4e-7 to 1.0e-6 m against 2.2e-7 to 2.0e-6 m).
+            let p = with_backlash(impacting(k, IntegratorChoice::Exponential), b);
+            let (err, losses, ref_losses) =
+                dte_difference(p.clone(), tight_dormand_prince(&p), CHAOS_WINDOW, 1e-5);
+            let mut dp = p.clone();
+            dp.solver.integrator = IntegratorChoice::DormandPrince;
+            let (err_dp, _, _) = dte_difference(dp, tight_dormand_prince(&p), CHAOS_WINDOW, 1e-5);
+            assert!(losses > 10, "{b:?} {k:?}: {losses} contact losses");
+            assert_eq!(losses, ref_losses, "{b:?} {k:?}: max |ΔDTE| = {err:e} m");
+            assert!(
+                err < 3.0 * err_dp && err < 3e-6,
+                "{b:?} {k:?}: max |ΔDTE| = {err:e} m with contact loss (DP {err_dp:e} m)"
+            );
+            // At rel_tol 1e-10 both parts follow the tolerance.
+            let mut fine = p.clone();
+            fine.solver.rel_tol = 1e-10;
+            fine.solver.abs_tol = 1e-13;
+            let (err_fine, _, _) =
+                dte_difference(fine, tight_dormand_prince(&p), CHAOS_WINDOW, 1e-5);
+            assert!(
+                err_fine < 1e-9,
+                "{b:?} {k:?}: {err_fine:e} m at rel_tol 1e-10"
+            );
+        }
+    }
+}
+
+#[test]
+fn time_varying_backlash_switch_times_agree_with_tight_dormand_prince_within_1e_9_s() {
+    for b in TIME_VARYING_BACKLASH {
+        for k in LINEAR_STIFFNESS {
+            // At rel_tol 1e-11 (abs_tol 1e-14 m): at 1e-10 the consistent variant with
+            // rectangular stiffness is 1.4e-9 s off, Dormand–Prince alone 1.6e-9 s; at 1e-11
+            // 9.9e-11 s (both parts follow the tolerance).
+            let mut p = with_backlash(impacting(k, IntegratorChoice::Exponential), b);
+            p.solver.rel_tol = 1e-11;
+            p.solver.abs_tol = 1e-14;
+            let ours = switches(p.clone(), CHAOS_WINDOW);
+            let reference = switches(tight_dormand_prince(&p), CHAOS_WINDOW);
+            assert!(ours.len() > 20, "{b:?} {k:?}: {} switches", ours.len());
+            assert_eq!(ours.len(), reference.len(), "{b:?} {k:?}");
+            let worst = ours
+                .iter()
+                .zip(&reference)
+                .map(|(a, r)| {
+                    assert_eq!((a.from, a.to), (r.from, r.to), "{b:?} {k:?} at {}", a.time);
+                    (a.time - r.time).abs()
+                })
+                .fold(0.0, f64::max);
+            assert!(
+                worst < 1e-9,
+                "{b:?} {k:?}: switch times differ by up to {worst:e} s"
+            );
+        }
+    }
+}
+
+#[test]
+fn time_varying_backlash_chunking_and_state_round_trips_change_no_bit() {
+    for b in TIME_VARYING_BACKLASH {
+        for k in LINEAR_STIFFNESS {
+            // In contact (the exponential steps only) and with contact loss (Dormand–Prince
+            // after each switch, the exponential steps from each zone start).
+            for p in [
+                with_backlash(params(k, IntegratorChoice::Exponential), b),
+                with_backlash(impacting(k, IntegratorChoice::Exponential), b),
+            ] {
+                let t_end = 0.01;
+                let mut one = simulator(p.clone());
+                one.advance_to(t_end).unwrap();
+                for n in [7usize, 1000] {
+                    let mut many = simulator(p.clone());
+                    for i in 1..=n {
+                        many.advance_to(t_end * i as f64 / n as f64).unwrap();
+                    }
+                    many.advance_to(t_end).unwrap();
+                    assert_eq!(bits(&many), bits(&one), "{b:?} {k:?}, {n} chunks");
+                }
+                let mut sim = simulator(p.clone());
+                sim.advance_to(0.003_123_4).unwrap();
+                let saved = sim.serialize_state();
+                sim.advance_to(t_end).unwrap();
+                let first = bits(&sim);
+                sim.restore_state(&saved).unwrap();
+                sim.advance_to(t_end).unwrap();
+                assert_eq!(bits(&sim), first, "{b:?} {k:?}: restore → advance");
+                let mut other = simulator(p.clone());
+                other.restore_state(&saved).unwrap();
+                assert_eq!(other.serialize_state(), saved);
+                other.advance_to(t_end).unwrap();
+                assert_eq!(bits(&other), first, "{b:?} {k:?}: in a fresh simulator");
+                assert_eq!(bits(&one), first, "{b:?} {k:?}: against one call");
+            }
+        }
+    }
+}
+
+#[test]
+fn time_varying_backlash_static_equilibrium_from_rest() {
+    // From rest with the gap open: the torques close it, the teeth rebound and settle on
+    // the drive flank, where the mesh force carries the torque and δ − b_t = F / k_m (b_t
+    // at the settled bearing deflections).
+    for b in TIME_VARYING_BACKLASH {
+        let mut p = with_backlash(
+            params(StiffnessModel::Constant, IntegratorChoice::Exponential),
+            b,
+        );
+        p.design.mesh_stiffness_mean = 1.8e8;
+        p.design.transmission_error_amplitude = 0.0;
+        p.initial.initial_state = InitialState::Rest;
+        let mut sim = simulator(p.clone());
+        sim.advance_to(0.4).unwrap();
+        let o = sim.outputs();
+        let force = p.operating_point.drive_torque / sim.model().geom.r_bp;
+        assert_eq!(o.contact, Contact::Drive, "{b:?}");
+        assert!(o.contact_losses > 0, "{b:?}: no rebound");
+        assert!(
+            ((o.mesh_force - force) / force).abs() < 1e-9,
+            "{b:?}: {} vs {force}",
+            o.mesh_force
+        );
+        let f = o.dte - o.backlash;
+        let expected = force / 1.8e8;
+        assert!(
+            (f - expected).abs() < 1e-9 * expected,
+            "{b:?}: {f} vs {expected}"
+        );
+    }
+}
+
+#[test]
+fn time_varying_backlash_energy_balance_and_dissipation() {
+    // The consistent variant conserves KE + V − W_T + D (docs/model.md §6): without mesh
+    // damping (its radial part takes |F_m|), constant stiffness, no transmission error,
+    // from rest through rebounds. The imbalance is integration error (Dormand–Prince's
+    // stretches after the switches and the exponential steps' defect): it shrinks with the
+    // tolerance.
+    let run = |b: BacklashModel, mesh_damping: f64, rel_tol: f64, integrator| {
+        let mut p = with_backlash(params(StiffnessModel::Constant, integrator), b);
+        p.design.transmission_error_amplitude = 0.0;
+        p.design.mesh_damping_ratio = mesh_damping;
+        p.initial.initial_state = InitialState::Rest;
+        p.operating_point.drive_torque = 20.0;
+        p.solver.rel_tol = rel_tol;
+        p.solver.abs_tol = rel_tol * 1e-6;
+        let mut sim = simulator(p);
+        let energy = |o: &Outputs| o.energy_kinetic + o.energy_elastic;
+        let e0 = energy(&sim.outputs());
+        sim.advance_to(0.05).unwrap();
+        let o = sim.outputs();
+        let imbalance = (energy(&o) - e0) - (o.work_torques - o.energy_dissipated);
+        (
+            imbalance,
+            o.work_torques.abs().max(o.energy_dissipated),
+            o.contact_losses,
+        )
+    };
+    let exp = IntegratorChoice::Exponential;
+    let consistent = BacklashModel::TimeVaryingConsistent;
+    let (coarse, scale, losses) = run(consistent, 0.0, 1e-9, exp);
+    let (fine, _, _) = run(consistent, 0.0, 1e-11, exp);
+    assert!(losses >= 5, "{losses} rebounds");
+    assert!(coarse.abs() < 1e-6 * scale, "{coarse:e} J of {scale:e} J");
+    assert!(fine.abs() < coarse.abs() / 20.0, "{fine:e} vs {coarse:e}");
+    // The paper's form is not conservative (10 % of the work): a property of the model,
+    // which the exponential integrator reproduces.
+    let paper = BacklashModel::TimeVarying;
+    let (ours, scale, _) = run(paper, 0.0, 1e-9, exp);
+    let (reference, _, _) = run(paper, 0.0, 1e-11, IntegratorChoice::DormandPrince);
+    assert!(
+        reference.abs() > 1e-2 * scale,
+        "{reference:e} J of {scale:e} J"
+    );
+    assert!(
+        (ours - reference).abs() < 1e-4 * reference.abs(),
+        "{ours:e} vs {reference:e}"
+    );
+    // The dissipated energy with mesh damping (Van Loan's part exact, the rest by the
+    // trapezoidal rule on the half samples), in contact at 1500 rpm, against tight
+    // Dormand–Prince: measured 2.8e-6 relative, where Dormand–Prince at the defaults (D is
+    // not under its error control) is 4.7e-2 off.
+    for b in TIME_VARYING_BACKLASH {
+        let p = with_backlash(params(StiffnessModel::Rectangular, exp), b);
+        let mut dp = p.clone();
+        dp.solver.integrator = IntegratorChoice::DormandPrince;
+        let (mut a, mut c) = (simulator(p.clone()), simulator(dp));
+        let mut r = simulator(tight_dormand_prince(&p));
+        for sim in [&mut a, &mut c, &mut r] {
+            sim.advance_to(0.05).unwrap();
+        }
+        let d_ref = r.outputs().energy_dissipated;
+        let rel = |sim: &Simulator| (sim.outputs().energy_dissipated - d_ref) / d_ref;
+        assert!(
+            rel(&a).abs() < 1e-5 && rel(&a).abs() < 1e-3 * rel(&c).abs(),
+            "{b:?}: D off by {:e} (Dormand–Prince {:e})",
+            rel(&a),
+            rel(&c)
+        );
+    }
+}
+
+#[test]
+fn time_varying_backlash_free_vibration_frequencies_match_the_eigen_analysis() {
+    for b in TIME_VARYING_BACKLASH {
+        let mut p = with_backlash(
+            params(StiffnessModel::Constant, IntegratorChoice::Exponential),
+            b,
+        );
+        p.design.mesh_stiffness_mean = 1.8e8;
+        free_vibration(p);
     }
 }

@@ -46,6 +46,7 @@ use nalgebra::{SMatrix, SVector};
 use std::f64::consts::PI;
 use std::sync::Arc;
 
+mod semilinear;
 mod varying;
 
 /// Components of the augmented state z: y[0..13] (displacements, velocities, W_T), then
@@ -77,7 +78,9 @@ type Big = SMatrix<f64, { 2 * N }, { 2 * N }>;
 /// and adaptive steps.
 pub(crate) fn supports(model: &Model, opts: &SolverOptions) -> bool {
     let d = &model.params.design;
-    !model.torque_driven && d.backlash_model == BacklashModel::Fixed && opts.fixed_step == 0.0
+    !model.torque_driven
+        && (d.backlash_model == BacklashModel::Fixed || semilinear::applies(model))
+        && opts.fixed_step == 0.0
 }
 
 /// Whether the stiffness varies inside a zone (potential energy, harmonic): then the
@@ -175,6 +178,9 @@ pub(crate) struct Exponential {
     entries: Vec<Arc<Propagator>>,
     /// The time-varying propagators (None: the zone is declined, see `varying::Declined`).
     varying: Vec<(Key, Option<Arc<varying::Propagator>>)>,
+    /// The time-varying backlash propagators (`semilinear.rs`) and the last step's data.
+    semilinear: Vec<Arc<semilinear::Propagator>>,
+    semilinear_last: Option<Arc<semilinear::StepData>>,
 }
 
 impl std::fmt::Debug for Exponential {
@@ -527,6 +533,12 @@ impl Exponential {
             }
             return dense.eval(t);
         }
+        if semilinear::applies(model) {
+            if let Some(y) = self.semilinear_eval(model, opts, dense, t) {
+                return y;
+            }
+            return dense.eval(t);
+        }
         let p = self.propagator(model, opts, &dense.seg, dense.contact);
         let y0 = &dense.rc[0];
         let zeta0 = p.to_scaled(model, &dense.seg, dense.t0, y0);
@@ -546,6 +558,9 @@ impl Exponential {
     ) -> Result<(), StepError> {
         if varies_in_zone(model) {
             return self.varying_step(it, model, opts);
+        }
+        if semilinear::applies(model) {
+            return self.semilinear_step(it, model, opts);
         }
         let t_zone = it.seg.zone_end_time();
         let room = t_zone - it.t;
