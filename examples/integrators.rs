@@ -7,7 +7,9 @@
 //! First the cost of building the propagators: one zone and mode of the rectangular
 //! stiffness (exact), and all of one run at 1500 rpm for the potential-energy and harmonic
 //! stiffness (Magnus, `exponential/varying.rs`), with the cost of 10 simulated seconds, over
-//! which the build is amortised.
+//! which the build is amortised; the same, with the steps per simulated second, for the
+//! time-varying backlash models with rectangular and constant stiffness (the semilinear
+//! ETD2 propagation, `exponential/semilinear.rs`).
 //!
 //! For each backlash and stiffness model at 1500 rpm, default tolerances: one simulated
 //! second in one `advance_to`, and the same second advanced in chunks of h = 1e-4 s and
@@ -135,6 +137,65 @@ fn main() {
             ten_dp / ten_ex,
             median(steps_ex)
         );
+    }
+    // The time-varying backlash models with a stiffness constant in a zone (the semilinear
+    // ETD2 propagation, `exponential/semilinear.rs`): the first mesh period (the drive
+    // mode's propagators built), one fresh second and 10 s in one call, and the steps per
+    // simulated second, against Dormand–Prince, alternating.
+    for b in [
+        BacklashModel::TimeVarying,
+        BacklashModel::TimeVaryingConsistent,
+    ] {
+        for k in [StiffnessModel::Rectangular, StiffnessModel::Constant] {
+            let mut fresh = [
+                IntegratorChoice::DormandPrince,
+                IntegratorChoice::Exponential,
+            ]
+            .map(|i| Simulator::new(params(b, k, i)).unwrap());
+            for s in fresh.iter_mut() {
+                s.set_max_steps_per_call(None);
+            }
+            let (mut build, mut one, mut ten, mut steps) = (
+                Vec::new(),
+                [Vec::new(), Vec::new()],
+                [Vec::new(), Vec::new()],
+                [Vec::new(), Vec::new()],
+            );
+            for _ in 0..rounds.max(3) {
+                let mut s = fresh[1].clone();
+                let t0 = Instant::now();
+                s.advance_to(1.5e-3).unwrap();
+                build.push(t0.elapsed().as_secs_f64());
+                for i in 0..2 {
+                    let mut s = fresh[i].clone();
+                    let t0 = Instant::now();
+                    s.advance_to(1.0).unwrap();
+                    one[i].push(t0.elapsed().as_secs_f64());
+                    let mut s = fresh[i].clone();
+                    let t0 = Instant::now();
+                    s.advance_to(10.0).unwrap();
+                    ten[i].push(t0.elapsed().as_secs_f64());
+                    steps[i].push(s.counters().steps as f64 / 10.0);
+                }
+            }
+            let [one_dp, one_ex] = one.map(median);
+            let [ten_dp, ten_ex] = ten.map(median);
+            let [steps_dp, steps_ex] = steps.map(median);
+            println!(
+                "{}, {}: first mesh period {:.2} ms; 1 s: DP {:.1} / exp {:.1} ms ({:.2}x); 10 s: DP {:.1} / exp {:.1} ms ({:.2}x); steps per s: DP {:.0}, exp {:.0}",
+                b.name(),
+                k.name(),
+                median(build) * 1e3,
+                one_dp * 1e3,
+                one_ex * 1e3,
+                one_dp / one_ex,
+                ten_dp * 1e3,
+                ten_ex * 1e3,
+                ten_dp / ten_ex,
+                steps_dp,
+                steps_ex
+            );
+        }
     }
     println!(
         "median of {rounds} rounds, DP and exponential alternating; 1 s at 1500 rpm, default tolerances"

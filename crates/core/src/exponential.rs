@@ -32,9 +32,11 @@
 //! Nothing is approximated but rounding, so the tolerances do not enter (`event_tol` does,
 //! for the switch times). The potential-energy and harmonic stiffness (linear, but not
 //! constant in a zone) are propagated by Magnus propagators held to the tolerances
-//! (`varying.rs`). Everything else — the time-varying backlash models (not linear in a
-//! zone), the torque-driven mode and `fixed_step` — is integrated by Dormand–Prince
-//! (`solver.rs`), which the simulator then uses instead (`supports`).
+//! (`varying.rs`); the time-varying backlash models with a stiffness constant in a zone
+//! (nearly linear) by ETD2 on each zone's Taylor model, its defect held to the tolerances
+//! (`semilinear.rs`). Everything else — the time-varying backlash models with a stiffness
+//! varying in a zone, the torque-driven mode and `fixed_step` — is integrated by
+//! Dormand–Prince (`solver.rs`), which the simulator then uses instead (`supports`).
 
 use crate::model::{Contact, Model, N_STATE, Segment, State};
 use crate::params::{BacklashModel, StiffnessModel};
@@ -73,7 +75,8 @@ type M = SMatrix<f64, N, N>;
 type Big = SMatrix<f64, { 2 * N }, { 2 * N }>;
 
 /// Whether the exponential integrator handles this model: equations linear between the
-/// switches (fixed backlash, a stiffness constant in each zone), a mesh phase that is a
+/// switches (fixed backlash) or nearly so (time-varying backlash with a stiffness constant
+/// in each zone, `semilinear.rs`), a mesh phase that is a
 /// function of time (speed-driven: torque-driven, the zone ends are events of the state)
 /// and adaptive steps.
 pub(crate) fn supports(model: &Model, opts: &SolverOptions) -> bool {

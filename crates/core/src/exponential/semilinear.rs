@@ -45,7 +45,7 @@ use crate::model::{Contact, Model, N_STATE, Segment, State};
 use crate::params::{BacklashModel, StiffnessModel};
 use crate::solver::{Dense, Integrator, SolverOptions, StepError, SwitchValues, ZONE_SLIVER};
 use nalgebra::{SMatrix, SVector};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 /// First of the six acceleration rows of z (where N is nonzero).
 const ACC: usize = 6;
@@ -126,6 +126,9 @@ pub(super) struct Propagator {
     rungs: Vec<Blocks>,
     /// e^{k h M}, k = 0…MAX_SAMPLES.
     powers: Vec<Blocks>,
+    /// The z rows of E(j h/2), j = 0…2·MAX_SAMPLES: the state at every half sample from the
+    /// extended start state by one 16 × 28 product (the parent's switch rows, for all of z).
+    half_rows: Vec<SMatrix<f64, N, NE>>,
 }
 
 /// The zone containing `seg` as a segment starting at t = 0 at the zone start: the
@@ -299,11 +302,20 @@ impl Propagator {
             let next = powers[k - 1].then(&step);
             powers.push(next);
         }
+        let half = rungs[0].e;
+        let half_rows = powers
+            .iter()
+            .flat_map(|p| {
+                let whole = p.e.fixed_rows::<N>(0).into_owned();
+                [whole, (half * p.e).fixed_rows::<N>(0).into_owned()]
+            })
+            .collect();
         Propagator {
             key,
             scale,
             h,
             samples: samples as usize,
+            half_rows,
             l_si,
             q_si,
             l,
@@ -340,20 +352,17 @@ impl Propagator {
     ) -> (SVector<f64, FORCED>, f64, SwitchValues) {
         let y = state_of(z);
         let (d, kin) = model.rhs_with_ste(t, &y, seg, contact, (z[SIN], z[COS]));
-        let lz = self.l_si * z;
-        let n = SVector::<f64, FORCED>::from_fn(|i, _| d[ACC + i] - lz[ACC + i]);
+        let lz = self.l_si.fixed_rows::<FORCED>(ACC) * z;
+        let n = SVector::<f64, FORCED>::from_fn(|i, _| d[ACC + i] - lz[i]);
         let r = d[DISSIPATED] - z.dot(&(self.q_si * z));
         (n, r, SwitchValues::of(&kin))
     }
 
-    /// (β, ζ) at τ ≥ 0 from ζ0 (β0 = 0), as the parent's `advance`.
-    fn advance(&self, zeta0: &VE, tau: f64) -> (VE, VE) {
-        let k = ((tau / self.h) as usize).min(MAX_SAMPLES);
-        let mut rest = tau - k as f64 * self.h;
-        let p = &self.powers[k];
-        let mut state = (p.b * zeta0, p.e * zeta0);
-        let mut size = 0.5 * self.h;
-        for rung in &self.rungs {
+    /// (β, ζ) moved on by `rest` < h/2 (≤ 0: unchanged): the rungs below half a sample of
+    /// its binary expansion, then the Taylor series of M below the finest rung.
+    fn advance_within(&self, mut state: (VE, VE), mut rest: f64) -> (VE, VE) {
+        let mut size = 0.25 * self.h;
+        for rung in &self.rungs[1..] {
             if rest >= size {
                 state = rung.apply(state);
                 rest -= size;
@@ -399,6 +408,9 @@ pub(super) struct StepData {
     r_integral: Vec<f64>,
     /// The largest ratio of the propagated defect to abs_tol + rel_tol |y| (accept ≤ 1).
     error: f64,
+    /// (β, ζ) at the half samples, for the states inside the step (made at the first need:
+    /// a step without dense output or switch does not pay for them).
+    nodes: OnceLock<Vec<(VE, VE)>>,
 }
 
 impl StepData {
@@ -426,11 +438,12 @@ impl StepData {
         // Predictor: exponential Euler (the remainder held at N0), N at its end.
         let predicted = p.unscaled(&(p.powers[count].e * ext));
         let (n1, _, _) = p.remainders(model, seg, contact, t0 + big_h, &predicted);
+        let slope = (n1 - n0) / big_h;
         for i in 0..FORCED {
-            ext[SLOPE + i] = (n1[i] - n0[i]) / big_h / p.scale[SLOPE + i];
+            ext[SLOPE + i] = slope[i] / p.scale[SLOPE + i];
         }
         let halves = 2 * count;
-        let half = &p.rungs[0].e;
+        let half = p.rungs[0].e.fixed_rows::<N>(0).into_owned();
         let mut switch = Vec::with_capacity(halves + 1);
         let mut r = Vec::with_capacity(halves + 1);
         let mut r_integral = Vec::with_capacity(halves + 1);
@@ -440,33 +453,25 @@ impl StepData {
         r_integral.push(0.0);
         defect.push(SVector::<f64, FORCED>::zeros());
         let mut error: f64 = 0.0;
-        let mut propagated = VE::zeros();
+        let mut propagated = V::zeros();
         let weight = |y: &V, i: usize| opts.abs_tol[i] + opts.rel_tol * y[i].abs();
         for j in 1..=halves {
-            let state = if j % 2 == 0 {
-                p.powers[j / 2].e * ext
-            } else {
-                half * (p.powers[j / 2].e * ext)
-            };
+            let zeta = p.half_rows[j] * ext;
             let tau = j as f64 * 0.5 * p.h;
-            let z = p.unscaled(&state);
+            let z = V::from_fn(|i, _| zeta[i] * p.scale[i]);
             let (n, rj, sw) = p.remainders(model, seg, contact, t0 + tau, &z);
             // The defect of the dense solution: its remainder line minus the true remainder.
-            let d = SVector::<f64, FORCED>::from_fn(|i, _| {
-                state[FORCE + i] * p.scale[FORCE + i] - n[i]
-            });
+            let d = SVector::<f64, FORCED>::from_fn(|i, _| n0[i] + slope[i] * tau - n[i]);
             // Its effect, ∫ e^{(τ−s)L} P d(s) ds, over the last half sample (d linear there).
             let prev = defect[j - 1];
-            let mut input = propagated;
+            let mut input = VE::zeros();
+            input.fixed_rows_mut::<N>(0).copy_from(&propagated);
             for i in 0..FORCED {
                 input[FORCE + i] = prev[i] / p.scale[FORCE + i];
                 input[SLOPE + i] = (d[i] - prev[i]) / (0.5 * p.h) / p.scale[SLOPE + i];
             }
             propagated = half * input;
-            for i in N..NE {
-                propagated[i] = 0.0;
-            }
-            let err = p.unscaled(&propagated);
+            let err = V::from_fn(|i, _| propagated[i] * p.scale[i]);
             for i in 0..CONTROLLED {
                 error = error.max(err[i].abs() / weight(&z, i));
             }
@@ -485,12 +490,34 @@ impl StepData {
             r,
             r_integral,
             error,
+            nodes: OnceLock::new(),
         }
+    }
+
+    /// (β, ζ) at τ in the step: from the half sample before τ, then the finer rungs of the
+    /// rest's binary expansion and the Taylor series below the finest (as `advance`, with
+    /// fewer rungs).
+    fn at(&self, p: &Propagator, tau: f64) -> (VE, VE) {
+        let nodes = self.nodes.get_or_init(|| {
+            (0..=2 * self.count)
+                .map(|j| {
+                    let whole = p.powers[j / 2].apply((VE::zeros(), self.ext0));
+                    if j % 2 == 0 {
+                        whole
+                    } else {
+                        p.rungs[0].apply(whole)
+                    }
+                })
+                .collect()
+        });
+        let j = ((tau / (0.5 * p.h)) as usize).min(2 * self.count);
+        let rest = tau - j as f64 * 0.5 * p.h;
+        p.advance_within(nodes[j], rest)
     }
 
     /// The mechanical state (D = 0) at τ in the step.
     fn mechanical(&self, p: &Propagator, tau: f64) -> V {
-        p.unscaled(&p.advance(&self.ext0, tau).1)
+        p.unscaled(&self.at(p, tau).1)
     }
 
     /// The full state at τ in the step: D from Van Loan's part and the remainder's
@@ -503,7 +530,7 @@ impl StepData {
         contact: Contact,
         tau: f64,
     ) -> State {
-        let (beta, zeta) = p.advance(&self.ext0, tau);
+        let (beta, zeta) = self.at(p, tau);
         let z = p.unscaled(&zeta);
         let j = ((tau / (0.5 * p.h)) as usize).min(2 * self.count);
         let rest = tau - j as f64 * 0.5 * p.h;
