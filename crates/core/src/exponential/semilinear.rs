@@ -45,7 +45,7 @@ use crate::model::{Contact, Model, N_STATE, Segment, State};
 use crate::params::{BacklashModel, StiffnessModel};
 use crate::solver::{Dense, Integrator, SolverOptions, StepError, SwitchValues, ZONE_SLIVER};
 use nalgebra::{SMatrix, SVector};
-use std::sync::{Arc, OnceLock};
+use std::sync::Arc;
 
 /// First of the six acceleration rows of z (where N is nonzero).
 const ACC: usize = 6;
@@ -94,15 +94,16 @@ impl Blocks {
 
     fn then(&self, next: &Blocks) -> Blocks {
         Blocks {
-            a: next.a * self.a,
-            b: next.a * self.b + next.b * self.e,
-            e: next.e * self.e,
+            a: &next.a * &self.a,
+            b: &next.a * &self.b + &next.b * &self.e,
+            e: &next.e * &self.e,
         }
     }
 
     #[inline]
     fn apply(&self, (beta, zeta): (VE, VE)) -> (VE, VE) {
-        (self.a * beta + self.b * zeta, self.e * zeta)
+        // By reference: the matrices (6 kB each) are not copied for the product.
+        (&self.a * &beta + &self.b * &zeta, &self.e * &zeta)
     }
 }
 
@@ -354,7 +355,7 @@ impl Propagator {
         let (d, kin) = model.rhs_with_ste(t, &y, seg, contact, (z[SIN], z[COS]));
         let lz = self.l_si.fixed_rows::<FORCED>(ACC) * z;
         let n = SVector::<f64, FORCED>::from_fn(|i, _| d[ACC + i] - lz[i]);
-        let r = d[DISSIPATED] - z.dot(&(self.q_si * z));
+        let r = d[DISSIPATED] - z.dot(&(&self.q_si * z));
         (n, r, SwitchValues::of(&kin))
     }
 
@@ -375,8 +376,8 @@ impl Propagator {
             let (mut tb, mut tz) = (beta, zeta);
             for k in 1..=14 {
                 let f = rest / k as f64;
-                let nb = (self.q * tz - self.l.tr_mul(&tb)) * f;
-                tz = (self.l * tz) * f;
+                let nb = (&self.q * &tz - self.l.tr_mul(&tb)) * f;
+                tz = (&self.l * &tz) * f;
                 tb = nb;
                 sb += tb;
                 sz += tz;
@@ -408,9 +409,6 @@ pub(super) struct StepData {
     r_integral: Vec<f64>,
     /// The largest ratio of the propagated defect to abs_tol + rel_tol |y| (accept ≤ 1).
     error: f64,
-    /// (β, ζ) at the half samples, for the states inside the step (made at the first need:
-    /// a step without dense output or switch does not pay for them).
-    nodes: OnceLock<Vec<(VE, VE)>>,
 }
 
 impl StepData {
@@ -436,7 +434,7 @@ impl StepData {
             ext[FORCE + i] = n0[i] / p.scale[FORCE + i];
         }
         // Predictor: exponential Euler (the remainder held at N0), N at its end.
-        let predicted = p.unscaled(&(p.powers[count].e * ext));
+        let predicted = p.unscaled(&(&p.powers[count].e * &ext));
         let (n1, _, _) = p.remainders(model, seg, contact, t0 + big_h, &predicted);
         let slope = (n1 - n0) / big_h;
         for i in 0..FORCED {
@@ -456,7 +454,7 @@ impl StepData {
         let mut propagated = V::zeros();
         let weight = |y: &V, i: usize| opts.abs_tol[i] + opts.rel_tol * y[i].abs();
         for j in 1..=halves {
-            let zeta = p.half_rows[j] * ext;
+            let zeta = &p.half_rows[j] * &ext;
             let tau = j as f64 * 0.5 * p.h;
             let z = V::from_fn(|i, _| zeta[i] * p.scale[i]);
             let (n, rj, sw) = p.remainders(model, seg, contact, t0 + tau, &z);
@@ -470,7 +468,7 @@ impl StepData {
                 input[FORCE + i] = prev[i] / p.scale[FORCE + i];
                 input[SLOPE + i] = (d[i] - prev[i]) / (0.5 * p.h) / p.scale[SLOPE + i];
             }
-            propagated = half * input;
+            propagated = &half * &input;
             let err = V::from_fn(|i, _| propagated[i] * p.scale[i]);
             for i in 0..CONTROLLED {
                 error = error.max(err[i].abs() / weight(&z, i));
@@ -490,29 +488,22 @@ impl StepData {
             r,
             r_integral,
             error,
-            nodes: OnceLock::new(),
         }
     }
 
-    /// (β, ζ) at τ in the step: from the half sample before τ, then the finer rungs of the
-    /// rest's binary expansion and the Taylor series below the finest (as `advance`, with
-    /// fewer rungs).
+    /// (β, ζ) at τ in the step: from the half sample before τ (its power, and the half
+    /// rung for an odd one), then the finer rungs of the rest's binary expansion and the
+    /// Taylor series below the finest (as the parent's `advance`).
     fn at(&self, p: &Propagator, tau: f64) -> (VE, VE) {
-        let nodes = self.nodes.get_or_init(|| {
-            (0..=2 * self.count)
-                .map(|j| {
-                    let whole = p.powers[j / 2].apply((VE::zeros(), self.ext0));
-                    if j % 2 == 0 {
-                        whole
-                    } else {
-                        p.rungs[0].apply(whole)
-                    }
-                })
-                .collect()
-        });
         let j = ((tau / (0.5 * p.h)) as usize).min(2 * self.count);
         let rest = tau - j as f64 * 0.5 * p.h;
-        p.advance_within(nodes[j], rest)
+        let whole = p.powers[j / 2].apply((VE::zeros(), self.ext0));
+        let node = if j % 2 == 0 {
+            whole
+        } else {
+            p.rungs[0].apply(whole)
+        };
+        p.advance_within(node, rest)
     }
 
     /// The mechanical state (D = 0) at τ in the step.
