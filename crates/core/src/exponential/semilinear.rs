@@ -39,6 +39,10 @@
 //! (≈ 1e-5 of the mesh damping's power) by the trapezoidal rule on the half samples.
 //! After a switch inside a zone the rest of the zone is Dormand–Prince's (as `varying.rs`).
 
+// The products take the static matrices (3–6 kB each) by reference: by value they are
+// copied for every product, which was a quarter of the run time (memmove, `perf`).
+#![allow(clippy::op_ref)]
+
 use super::{COS, SIN, augmented_rhs_at, scales, scan_for_switch, step_record};
 use super::{Exponential, Key, M, MAX_SAMPLES, N, N_LINEAR, ONE, V};
 use crate::model::{Contact, Model, N_STATE, Segment, State};
@@ -497,8 +501,9 @@ impl StepData {
     fn at(&self, p: &Propagator, tau: f64) -> (VE, VE) {
         let j = ((tau / (0.5 * p.h)) as usize).min(2 * self.count);
         let rest = tau - j as f64 * 0.5 * p.h;
-        let whole = p.powers[j / 2].apply((VE::zeros(), self.ext0));
-        let node = if j % 2 == 0 {
+        let power = &p.powers[j / 2];
+        let whole = (&power.b * &self.ext0, &power.e * &self.ext0);
+        let node = if j.is_multiple_of(2) {
             whole
         } else {
             p.rungs[0].apply(whole)
