@@ -428,10 +428,16 @@ fn free_vibration(mut p: Params) {
 fn no_contact_switch_is_missed_across_impacting_speeds() {
     // As the Dormand–Prince test of tests/physics.rs: large transmission error, light mesh
     // damping, 24 speeds; at every output point the contact state agrees with δ and b_t.
+    // Fixed backlash (exact) and both time-varying models (the semilinear steps, whose
+    // switch functions are evaluated exactly at the half samples).
     let mut mismatches = Vec::new();
-    for k in LINEAR_STIFFNESS {
+    for (b, k) in [BacklashModel::Fixed]
+        .into_iter()
+        .chain(TIME_VARYING_BACKLASH)
+        .flat_map(|b| LINEAR_STIFFNESS.map(|k| (b, k)))
+    {
         for i in 0..24 {
-            let mut p = params(k, IntegratorChoice::Exponential);
+            let mut p = with_backlash(params(k, IntegratorChoice::Exponential), b);
             p.operating_point.pinion_speed = rpm_to_rad_s(807.3 + 5200.0 * i as f64 / 23.0);
             p.design.transmission_error_amplitude = 6e-5;
             p.design.mesh_damping_ratio = 0.05;
@@ -449,7 +455,7 @@ fn no_contact_switch_is_missed_across_impacting_speeds() {
                     Contact::Separated => o.dte.abs() - o.backlash,
                 };
                 if violation > abs_tol {
-                    mismatches.push((k, o.time, violation));
+                    mismatches.push((b, k, o.time, violation));
                 }
             }
         }
