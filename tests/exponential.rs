@@ -109,13 +109,14 @@ fn the_exponential_integrator_is_selected_where_it_applies() {
     // propagation.
     for b in TIME_VARYING_BACKLASH {
         for k in LINEAR_STIFFNESS {
-            let sim =
-                Simulator::new(with_backlash(params(k, IntegratorChoice::Exponential), b)).unwrap();
-            assert_eq!(
-                sim.integrator_in_use(),
-                IntegratorChoice::Exponential,
-                "{b:?} {k:?}"
-            );
+            for choice in [IntegratorChoice::Exponential, IntegratorChoice::Auto] {
+                let sim = Simulator::new(with_backlash(params(k, choice), b)).unwrap();
+                assert_eq!(
+                    sim.integrator_in_use(),
+                    IntegratorChoice::Exponential,
+                    "{b:?} {k:?} {choice:?}"
+                );
+            }
         }
     }
     // Time-varying backlash with a stiffness varying in a zone: Dormand–Prince, with the

@@ -1288,22 +1288,36 @@ mod tests {
     /// Stopping at every contact switch (FMI 3.0's early return) stops exactly at the
     /// switches a plain run locates, in order, and changes no bit of the trajectory; with
     /// `integrator = exponential` as well (fixed backlash, rectangular stiffness: exact;
-    /// potential-energy stiffness: the Magnus propagators).
+    /// potential-energy stiffness: the Magnus propagators; time-varying backlash,
+    /// rectangular stiffness: the semilinear steps).
     #[test]
     fn advance_to_switch_stops_at_each_switch_and_changes_nothing() {
         use crate::params::StiffnessModel;
-        for (integrator, stiffness) in [
+        let default = Params::default().design.backlash_model;
+        for (integrator, stiffness, backlash) in [
             (
                 IntegratorChoice::DormandPrince,
                 StiffnessModel::PotentialEnergy,
+                default,
             ),
-            (IntegratorChoice::Exponential, StiffnessModel::Rectangular),
+            (
+                IntegratorChoice::Exponential,
+                StiffnessModel::Rectangular,
+                default,
+            ),
             (
                 IntegratorChoice::Exponential,
                 StiffnessModel::PotentialEnergy,
+                default,
+            ),
+            (
+                IntegratorChoice::Exponential,
+                StiffnessModel::Rectangular,
+                BacklashModel::TimeVarying,
             ),
         ] {
             let mut p = Params::default();
+            p.design.backlash_model = backlash;
             p.operating_point.pinion_speed = crate::units::rpm_to_rad_s(4000.0);
             p.solver.integrator = integrator;
             p.design.stiffness_model = stiffness;
