@@ -32,9 +32,11 @@
 //! Nothing is approximated but rounding, so the tolerances do not enter (`event_tol` does,
 //! for the switch times). The potential-energy and harmonic stiffness (linear, but not
 //! constant in a zone) are propagated by Magnus propagators held to the tolerances
-//! (`varying.rs`). Everything else — the time-varying backlash models (not linear in a
-//! zone), the torque-driven mode and `fixed_step` — is integrated by Dormand–Prince
-//! (`solver.rs`), which the simulator then uses instead (`supports`).
+//! (`varying.rs`); the time-varying backlash models with a stiffness constant in a zone
+//! (nearly linear) by ETD2 on each zone's Taylor model, its defect held to the tolerances
+//! (`semilinear.rs`). Everything else — the time-varying backlash models with a stiffness
+//! varying in a zone, the torque-driven mode and `fixed_step` — is integrated by
+//! Dormand–Prince (`solver.rs`), which the simulator then uses instead (`supports`).
 
 use crate::model::{Contact, Model, N_STATE, Segment, State};
 use crate::params::{BacklashModel, StiffnessModel};
@@ -47,6 +49,7 @@ use std::f64::consts::PI;
 use std::sync::Arc;
 
 mod expm;
+mod semilinear;
 mod varying;
 
 /// Components of the augmented state z: y[0..13] (displacements, velocities, W_T), then
@@ -73,12 +76,15 @@ type M = SMatrix<f64, N, N>;
 type Big = SMatrix<f64, { 2 * N }, { 2 * N }>;
 
 /// Whether the exponential integrator handles this model: equations linear between the
-/// switches (fixed backlash, a stiffness constant in each zone), a mesh phase that is a
+/// switches (fixed backlash) or nearly so (time-varying backlash with a stiffness constant
+/// in each zone, `semilinear.rs`), a mesh phase that is a
 /// function of time (speed-driven: torque-driven, the zone ends are events of the state)
 /// and adaptive steps.
 pub(crate) fn supports(model: &Model, opts: &SolverOptions) -> bool {
     let d = &model.params.design;
-    !model.torque_driven && d.backlash_model == BacklashModel::Fixed && opts.fixed_step == 0.0
+    !model.torque_driven
+        && (d.backlash_model == BacklashModel::Fixed || semilinear::applies(model))
+        && opts.fixed_step == 0.0
 }
 
 /// Whether the stiffness varies inside a zone (potential energy, harmonic): then the
@@ -176,6 +182,9 @@ pub(crate) struct Exponential {
     entries: Vec<Arc<Propagator>>,
     /// The time-varying propagators (None: the zone is declined, see `varying::Declined`).
     varying: Vec<(Key, Option<Arc<varying::Propagator>>)>,
+    /// The time-varying backlash propagators (`semilinear.rs`) and the last step's data.
+    semilinear: Vec<Arc<semilinear::Propagator>>,
+    semilinear_last: Option<Arc<semilinear::StepData>>,
 }
 
 impl std::fmt::Debug for Exponential {
@@ -528,6 +537,12 @@ impl Exponential {
             }
             return dense.eval(t);
         }
+        if semilinear::applies(model) {
+            if let Some(y) = self.semilinear_eval(model, opts, dense, t) {
+                return y;
+            }
+            return dense.eval(t);
+        }
         let p = self.propagator(model, opts, &dense.seg, dense.contact);
         let y0 = &dense.rc[0];
         let zeta0 = p.to_scaled(model, &dense.seg, dense.t0, y0);
@@ -547,6 +562,9 @@ impl Exponential {
     ) -> Result<(), StepError> {
         if varies_in_zone(model) {
             return self.varying_step(it, model, opts);
+        }
+        if semilinear::applies(model) {
+            return self.semilinear_step(it, model, opts);
         }
         let t_zone = it.seg.zone_end_time();
         let room = t_zone - it.t;

@@ -64,7 +64,7 @@ choice! {
         DormandPrince = 0, "dormand_prince" | "dopri5",
             "Dormand–Prince 5(4) with step control: every model";
         Exponential = 1, "exponential",
-            "exponential propagation zone by zone where the equations are linear between switches (fixed backlash, adaptive steps): exact for constant or rectangular stiffness, fourth-order Magnus propagators held to the tolerances for potential-energy or harmonic stiffness; Dormand–Prince otherwise";
+            "exponential propagation zone by zone (speed-driven, adaptive steps): with fixed backlash exact for constant or rectangular stiffness and sixth-order Magnus propagators held to the tolerances for potential-energy or harmonic stiffness; with time-varying backlash and constant or rectangular stiffness an exponential Runge–Kutta method on each zone's linearisation, its defect held to the tolerances; Dormand–Prince otherwise and after a contact switch to the end of its zone";
         Auto = 2, "auto",
             "exponential where it applies, except from an input change that follows the previous one within 40 mesh periods until the inputs have been held for 40 periods; Dormand–Prince otherwise";
     }
