@@ -4,7 +4,7 @@
 <fmiModelDescription
   fmiVersion="3.0"
   modelName="SpurGearPair"
-  instantiationToken="{ea229526-04c1-8a11-a114-35b7ec4beac9}"
+  instantiationToken="{2b8d7618-d7b7-8518-bcb9-b63176575014}"
   description="6-DOF bending-torsional spur gear pair with fixed or time-varying backlash, time-varying mesh stiffness and mesh damping"
   version="0.1.0"
   license="MIT OR Apache-2.0"
@@ -128,7 +128,7 @@
     </EnumerationType>
     <EnumerationType name="Integrator">
       <Item name="dormand_prince" value="0" description="Dormand–Prince 5(4) with step control: every model"/>
-      <Item name="exponential" value="1" description="exponential propagation zone by zone where the equations are linear between switches (fixed backlash, adaptive steps): exact for constant or rectangular stiffness, fourth-order Magnus propagators held to the tolerances for potential-energy or harmonic stiffness; Dormand–Prince otherwise"/>
+      <Item name="exponential" value="1" description="exponential propagation zone by zone (speed-driven, adaptive steps): with fixed backlash exact for constant or rectangular stiffness and sixth-order Magnus propagators held to the tolerances for potential-energy or harmonic stiffness; with time-varying backlash and constant or rectangular stiffness an exponential Runge–Kutta method on each zone&apos;s linearisation, its defect held to the tolerances; Dormand–Prince otherwise and after a contact switch to the end of its zone"/>
       <Item name="auto" value="2" description="exponential where it applies, except from an input change that follows the previous one within 40 mesh periods until the inputs have been held for 40 periods; Dormand–Prince otherwise"/>
     </EnumerationType>
   </TypeDefinitions>
