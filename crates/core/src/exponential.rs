@@ -118,37 +118,99 @@ impl Key {
     }
 }
 
-/// The blocks (A, B, E) of e^{τM} = [[A, B], [0, E]].
+/// The blocks (A, B, E) of e^{τM} = [[A, B], [0, E]] for a state of K components: 16 for
+/// the exact and the Magnus propagation (`Blocks`), 28 for the extended state of the
+/// time-varying backlash (`semilinear.rs`).
 #[derive(Debug, Clone, Copy)]
-struct Blocks {
-    a: M,
-    b: M,
-    e: M,
+pub(super) struct BlocksOf<const K: usize> {
+    pub(super) a: SMatrix<f64, K, K>,
+    pub(super) b: SMatrix<f64, K, K>,
+    pub(super) e: SMatrix<f64, K, K>,
 }
 
-impl Blocks {
-    fn of(big: &Big) -> Blocks {
-        Blocks {
-            a: big.fixed_view::<N, N>(0, 0).into_owned(),
-            b: big.fixed_view::<N, N>(0, N).into_owned(),
-            e: big.fixed_view::<N, N>(N, N).into_owned(),
+/// The propagators of the 16-component augmented state.
+type Blocks = BlocksOf<N>;
+
+// Clippy's `op_ref` would have the products by value, which copies each operand (6 kB at
+// 28 components: a quarter of the time-varying backlash's run time, measured).
+#[allow(clippy::op_ref)]
+impl<const K: usize> BlocksOf<K> {
+    /// e^{0·M}.
+    fn identity() -> Self {
+        BlocksOf {
+            a: SMatrix::identity(),
+            b: SMatrix::zeros(),
+            e: SMatrix::identity(),
+        }
+    }
+
+    /// The blocks of a 2K × 2K matrix.
+    fn of<const K2: usize>(big: &SMatrix<f64, K2, K2>) -> Self {
+        const { assert!(K2 == 2 * K) };
+        BlocksOf {
+            a: big.fixed_view::<K, K>(0, 0).into_owned(),
+            b: big.fixed_view::<K, K>(0, K).into_owned(),
+            e: big.fixed_view::<K, K>(K, K).into_owned(),
         }
     }
 
     /// e^{(τ1 + τ2)M} from self = e^{τ1 M} and next = e^{τ2 M}.
-    fn then(&self, next: &Blocks) -> Blocks {
-        Blocks {
-            a: next.a * self.a,
-            b: next.a * self.b + next.b * self.e,
-            e: next.e * self.e,
+    fn then(&self, next: &Self) -> Self {
+        BlocksOf {
+            a: &next.a * &self.a,
+            b: &next.a * &self.b + &next.b * &self.e,
+            e: &next.e * &self.e,
         }
     }
 
     /// Moves (β, ζ) on by this propagator: β ← A β + B ζ, ζ ← E ζ.
     #[inline]
-    fn apply(&self, (beta, zeta): (V, V)) -> (V, V) {
-        (self.a * beta + self.b * zeta, self.e * zeta)
+    fn apply(
+        &self,
+        (beta, zeta): (SVector<f64, K>, SVector<f64, K>),
+    ) -> (SVector<f64, K>, SVector<f64, K>) {
+        (&self.a * &beta + &self.b * &zeta, &self.e * &zeta)
     }
+}
+
+/// The sample grid's propagators of Van Loan's block matrix M = [[−Lᵀ, Q], [0, L]] (L, Q
+/// scaled, K components, M of 2K rows), for the exact path and the time-varying backlash's
+/// extended state alike: the rungs e^{h 2^-j M}, j = 1…J (coarsest first), and the powers
+/// e^{k h M}, k = 0…`MAX_SAMPLES`. One matrix exponential at the finest rung (J the smallest
+/// level ≥ 3 with ‖h 2^-J L‖_F ≤ 1/16, the Frobenius norm an upper bound of the 2-norm),
+/// squared up J times; `exp` is nalgebra's Padé scaling and squaring at the caller's size.
+fn rungs_and_powers<const K: usize, const K2: usize>(
+    l: &SMatrix<f64, K, K>,
+    q: &SMatrix<f64, K, K>,
+    h: f64,
+    exp: impl Fn(SMatrix<f64, K2, K2>) -> SMatrix<f64, K2, K2>,
+) -> (Vec<BlocksOf<K>>, Vec<BlocksOf<K>>) {
+    const { assert!(K2 == 2 * K) };
+    let size = (h * l.norm()).max(1e-300);
+    let levels = (libm::log2(LEVEL_BOUND_INV * size).ceil().max(3.0) as usize).min(60);
+    let finest = h / 2f64.powi(levels as i32);
+    debug_assert!(finest * l.norm() <= 1.0 / LEVEL_BOUND_INV + 1e-12);
+    let mut big = SMatrix::<f64, K2, K2>::zeros();
+    big.fixed_view_mut::<K, K>(0, 0)
+        .copy_from(&(-l.transpose()));
+    big.fixed_view_mut::<K, K>(0, K).copy_from(q);
+    big.fixed_view_mut::<K, K>(K, K).copy_from(l);
+    let mut rung = exp(big * finest);
+    let mut rungs = vec![BlocksOf::of(&rung)];
+    for _ in 0..levels {
+        rung = rung * rung;
+        rungs.push(BlocksOf::of(&rung));
+    }
+    rungs.reverse();
+    // rungs[0] = e^{hM}, rungs[j] = e^{h 2^-j M}.
+    let step = rungs[0];
+    let rungs = rungs[1..].to_vec();
+    let mut powers = vec![BlocksOf::identity()];
+    for k in 1..=MAX_SAMPLES {
+        let next = powers[k - 1].then(&step);
+        powers.push(next);
+    }
+    (rungs, powers)
 }
 
 /// Everything precomputed for one zone, contact mode and inputs, in scaled coordinates
@@ -332,36 +394,7 @@ impl Propagator {
         let w_delta = w_delta.component_mul(&scale);
         let w_rate = w_rate.component_mul(&scale);
 
-        // Rungs: e^{M h 2^-J} by Padé scaling and squaring, squared up to e^{M h}, with
-        // ‖h 2^-J L̃‖ ≤ 1/16 (Frobenius norm, an upper bound of the 2-norm).
-        let size = (h * l.norm()).max(1e-300);
-        let levels = (libm::log2(LEVEL_BOUND_INV * size).ceil().max(3.0) as usize).min(60);
-        let finest = h / 2f64.powi(levels as i32);
-        debug_assert!(finest * l.norm() <= 1.0 / LEVEL_BOUND_INV + 1e-12);
-        let mut big = Big::zeros();
-        big.fixed_view_mut::<N, N>(0, 0)
-            .copy_from(&(-l.transpose()));
-        big.fixed_view_mut::<N, N>(0, N).copy_from(&q);
-        big.fixed_view_mut::<N, N>(N, N).copy_from(&l);
-        let mut rung = (big * finest).exp();
-        let mut rungs = vec![Blocks::of(&rung)];
-        for _ in 0..levels {
-            rung = rung * rung;
-            rungs.push(Blocks::of(&rung));
-        }
-        rungs.reverse();
-        // rungs[0] = e^{hM}, rungs[j] = e^{h 2^-j M}.
-        let step = rungs[0];
-        let rungs = rungs[1..].to_vec();
-        let mut powers = vec![Blocks {
-            a: M::identity(),
-            b: M::zeros(),
-            e: M::identity(),
-        }];
-        for k in 1..=MAX_SAMPLES {
-            let next = powers[k - 1].then(&step);
-            powers.push(next);
-        }
+        let (rungs, powers) = rungs_and_powers(&l, &q, h, |big: Big| big.exp());
         // Half samples: E((k + ½) h)ᵀ w = E(h/2)ᵀ E(k h)ᵀ w.
         let half = rungs[0].e.transpose();
         let rows = |w: &V| -> Vec<V> {

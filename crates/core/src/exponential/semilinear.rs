@@ -43,7 +43,9 @@
 // copied for every product, which was a quarter of the run time (memmove, `perf`).
 #![allow(clippy::op_ref)]
 
-use super::{COS, SIN, augmented_rhs_at, scales, scan_for_switch, step_record};
+use super::{
+    BlocksOf, COS, SIN, augmented_rhs_at, rungs_and_powers, scales, scan_for_switch, step_record,
+};
 use super::{Exponential, Key, M, MAX_SAMPLES, N, N_LINEAR, ONE, V};
 use crate::model::{Contact, Model, N_STATE, Segment, State};
 use crate::params::{BacklashModel, StiffnessModel};
@@ -61,8 +63,6 @@ const NE: usize = N + 2 * FORCED;
 const DISSIPATED: usize = 13;
 /// Components under error control (the mechanical states).
 const CONTROLLED: usize = 12;
-/// As the parent's: the finest rung has ‖h 2^-J L̃‖_F ≤ 1/16.
-const LEVEL_BOUND_INV: f64 = 16.0;
 
 type VE = SVector<f64, NE>;
 type ME = SMatrix<f64, NE, NE>;
@@ -80,36 +80,7 @@ pub(super) fn applies(model: &Model) -> bool {
 }
 
 /// The blocks (A, B, E) of e^{τM} = [[A, B], [0, E]] on the extended state.
-#[derive(Debug, Clone, Copy)]
-struct Blocks {
-    a: ME,
-    b: ME,
-    e: ME,
-}
-
-impl Blocks {
-    fn of(big: &BigE) -> Blocks {
-        Blocks {
-            a: big.fixed_view::<NE, NE>(0, 0).into_owned(),
-            b: big.fixed_view::<NE, NE>(0, NE).into_owned(),
-            e: big.fixed_view::<NE, NE>(NE, NE).into_owned(),
-        }
-    }
-
-    fn then(&self, next: &Blocks) -> Blocks {
-        Blocks {
-            a: &next.a * &self.a,
-            b: &next.a * &self.b + &next.b * &self.e,
-            e: &next.e * &self.e,
-        }
-    }
-
-    #[inline]
-    fn apply(&self, (beta, zeta): (VE, VE)) -> (VE, VE) {
-        // By reference: the matrices (6 kB each) are not copied for the product.
-        (&self.a * &beta + &self.b * &zeta, &self.e * &zeta)
-    }
-}
+type Blocks = BlocksOf<NE>;
 
 /// Everything precomputed for one zone, contact mode and inputs (the parent's key).
 #[derive(Debug)]
@@ -280,33 +251,8 @@ impl Propagator {
             }
         });
 
-        // Rungs and powers as the parent's.
-        let size = (h * l.norm()).max(1e-300);
-        let levels = (libm::log2(LEVEL_BOUND_INV * size).ceil().max(3.0) as usize).min(60);
-        let finest = h / 2f64.powi(levels as i32);
-        let mut big = BigE::zeros();
-        big.fixed_view_mut::<NE, NE>(0, 0)
-            .copy_from(&(-l.transpose()));
-        big.fixed_view_mut::<NE, NE>(0, NE).copy_from(&q);
-        big.fixed_view_mut::<NE, NE>(NE, NE).copy_from(&l);
-        let mut rung = (big * finest).exp();
-        let mut rungs = vec![Blocks::of(&rung)];
-        for _ in 0..levels {
-            rung = rung * rung;
-            rungs.push(Blocks::of(&rung));
-        }
-        rungs.reverse();
-        let step = rungs[0];
-        let rungs = rungs[1..].to_vec();
-        let mut powers = vec![Blocks {
-            a: ME::identity(),
-            b: ME::zeros(),
-            e: ME::identity(),
-        }];
-        for k in 1..=MAX_SAMPLES {
-            let next = powers[k - 1].then(&step);
-            powers.push(next);
-        }
+        // Rungs and powers as the parent's, on the extended state.
+        let (rungs, powers) = rungs_and_powers(&l, &q, h, |big: BigE| big.exp());
         let half = rungs[0].e;
         let half_rows = powers
             .iter()

@@ -442,11 +442,7 @@ impl Propagator {
             let w = omega6_weights(s, p.gauss_stiffness(model, tau, s));
             expm::exp_van_loan(&p.basis.combine(&w), &p.upper.combine(&w))
         };
-        let identity = Blocks {
-            a: M::identity(),
-            b: M::zeros(),
-            e: M::identity(),
-        };
+        let identity = Blocks::identity();
         let s = h / substeps as f64;
         let mut cum = Vec::with_capacity(samples);
         let mut delta_rows = Vec::with_capacity(2 * samples);
