@@ -297,12 +297,17 @@ fn affine_columns<const R: usize>(f: impl Fn(&V) -> SVector<f64, R>) -> SMatrix<
 
 /// Q (SI) of the dissipated energy's rate Ḋ = zᵀ Q z in the segment's zone and mode.
 fn dissipation_form(model: &Model, seg: &Segment, contact: Contact) -> M {
-    // Q (SI) by polarisation of the quadratic form Ḋ(z) (it has no linear or constant
-    // part: bearing power Σ c v² and mesh damping c_m f₁², f₁ linear in the velocities
-    // and in c).
-    let q_of = |z: &V| augmented_rhs(model, seg, contact, z).1;
+    // Ḋ(z) has no linear or constant part: bearing power Σ c v² and mesh damping c_m f₁²,
+    // f₁ linear in the velocities and in c.
+    quadratic_form(|z: &V| augmented_rhs(model, seg, contact, z).1, 0)
+}
+
+/// The symmetric matrix Q of a quadratic form q(z) = zᵀ Q z of the components `first`… of z
+/// (the others' rows and columns zero), by polarisation: exact for a quadratic form but for
+/// rounding (the unit perturbations are exact).
+fn quadratic_form(q_of: impl Fn(&V) -> f64, first: usize) -> M {
     let mut q_si = M::zeros();
-    for i in 0..N {
+    for i in first..N {
         for j in i..N {
             let (mut p, mut m) = (V::zeros(), V::zeros());
             p[i] += 1.0;

@@ -44,7 +44,8 @@
 #![allow(clippy::op_ref)]
 
 use super::{
-    BlocksOf, COS, SIN, augmented_rhs_at, rungs_and_powers, scales, scan_for_switch, step_record,
+    BlocksOf, COS, SIN, augmented_rhs_at, quadratic_form, rungs_and_powers, scales,
+    scan_for_switch, step_record,
 };
 use super::{Exponential, Key, M, MAX_SAMPLES, N, N_LINEAR, ONE, V};
 use crate::model::{Contact, Model, N_STATE, Segment, State};
@@ -209,23 +210,7 @@ impl Propagator {
             pinned.as_mut_slice()[..6].copy_from_slice(&z_ref.as_slice()[..6]);
             f(&pinned).1
         };
-        let mut q_si = M::zeros();
-        for i in 6..N {
-            for j in i..N {
-                let (mut p, mut m) = (V::zeros(), V::zeros());
-                p[i] += 1.0;
-                p[j] += 1.0;
-                m[i] += 1.0;
-                m[j] -= 1.0;
-                let v = if i == j {
-                    q_of(&p) / 4.0
-                } else {
-                    (q_of(&p) - q_of(&m)) / 4.0
-                };
-                q_si[(i, j)] = v;
-                q_si[(j, i)] = v;
-            }
-        }
+        let q_si = quadratic_form(q_of, 6);
 
         // The extended system and its scaling.
         let mut l_ext = ME::zeros();
