@@ -627,14 +627,7 @@ impl Exponential {
         // same values), and a bracket they suggest is confirmed on the kinematics.
         let start = SwitchValues::of(&model.kinematics(t0, &y0, &seg));
         if start.watched(contact).0.iter().any(|&g| g < 0.0) {
-            let to = if start.g.0 > 0.0 {
-                Contact::Drive
-            } else if start.g.1 < 0.0 {
-                Contact::Back
-            } else {
-                Contact::Separated
-            };
-            it.switch_to(model, t0, to);
+            it.switch_to(model, t0, start.mode());
             return Ok(());
         }
         // How far: `n` whole samples, then (`partial`) the rest to the zone end. From a zone
@@ -689,11 +682,7 @@ impl Exponential {
                 let mut dense = dense;
                 dense.t_end = t_switch;
                 it.dense = Some(dense);
-                let to = match (contact, which) {
-                    (Contact::Separated, 0) => Contact::Drive,
-                    (Contact::Separated, _) => Contact::Back,
-                    _ => Contact::Separated,
-                };
+                let to = crate::solver::mode_after_crossing(contact, which);
                 it.switch_to(model, t_switch, to);
             }
             None => {

@@ -319,6 +319,29 @@ impl SwitchValues {
             Contact::Separated => ([-gd, gb], [-rd, rb]),
         }
     }
+
+    /// The mode these values put the state in: drive flank while δ − b_t > 0, back flank
+    /// while δ + b_t < 0, separated otherwise (a state found outside its mode at a step's
+    /// start switches to it at once).
+    pub(crate) fn mode(&self) -> Contact {
+        if self.g.0 > 0.0 {
+            Contact::Drive
+        } else if self.g.1 < 0.0 {
+            Contact::Back
+        } else {
+            Contact::Separated
+        }
+    }
+}
+
+/// The mode that a crossing of the watched function `which` (`SwitchValues::watched`) leads
+/// to from `contact`.
+pub(crate) fn mode_after_crossing(contact: Contact, which: usize) -> Contact {
+    match (contact, which) {
+        (Contact::Drive, _) | (Contact::Back, _) => Contact::Separated,
+        (Contact::Separated, 0) => Contact::Drive,
+        (Contact::Separated, _) => Contact::Back,
+    }
 }
 
 /// Why a step could not be taken.
@@ -593,14 +616,7 @@ impl Integrator {
             .iter()
             .any(|&g| g < 0.0)
         {
-            let to = if start.switch.g.0 > 0.0 {
-                Contact::Drive
-            } else if start.switch.g.1 < 0.0 {
-                Contact::Back
-            } else {
-                Contact::Separated
-            };
-            self.switch_to(model, self.t, to);
+            self.switch_to(model, self.t, start.switch.mode());
             return Ok(());
         }
         let fixed = opts.fixed_step > 0.0;
@@ -799,11 +815,7 @@ impl Integrator {
                 .watched(contact)
                 .0[which]
         };
-        let target = |which: usize| match (contact, which) {
-            (Contact::Drive, _) | (Contact::Back, _) => Contact::Separated,
-            (Contact::Separated, 0) => Contact::Drive,
-            (Contact::Separated, _) => Contact::Back,
-        };
+        let target = |which: usize| mode_after_crossing(contact, which);
         let t0 = dense.t0;
         let dt = t1 - t0;
         // The step start is the previous step's end unless the integrator restarted there.

@@ -593,15 +593,8 @@ impl Exponential {
         // Outside its mode at the start (rounding at a boundary): switch now, as the parent.
         let start = SwitchValues::of(&model.kinematics(t0, &y0, &seg));
         if start.watched(contact).0.iter().any(|&g| g < 0.0) {
-            let to = if start.g.0 > 0.0 {
-                Contact::Drive
-            } else if start.g.1 < 0.0 {
-                Contact::Back
-            } else {
-                Contact::Separated
-            };
             it.step_start = None;
-            it.switch_to(model, t0, to);
+            it.switch_to(model, t0, start.mode());
             return Ok(());
         }
         let data = self.semilinear_data(&p, model, opts, &seg, contact, t0, &y0, step);
@@ -659,11 +652,7 @@ impl Exponential {
                 let mut dense = dense;
                 dense.t_end = t_switch;
                 it.dense = Some(dense);
-                let to = match (contact, which) {
-                    (Contact::Separated, 0) => Contact::Drive,
-                    (Contact::Separated, _) => Contact::Back,
-                    _ => Contact::Separated,
-                };
+                let to = crate::solver::mode_after_crossing(contact, which);
                 // The rest of the zone is off the grid: Dormand–Prince from here.
                 it.switch_to(model, t_switch, to);
             }
